@@ -1,0 +1,19 @@
+//! The pushing model of Tang & Wisse, *Pushing manipulation with a nonholonomic mobile
+//! base*, as a library (DESIGN.md §4).
+//!
+//! * [`geometry`]: the box footprint (convex polygon), the robot's disk, contact on any
+//!   face or corner;
+//! * [`friction`]: the regularised Coulomb ground friction of Eq. 2, componentwise or
+//!   isotropic, integrated over the footprint or summed at its corners;
+//! * [`contact`]: the contact constraint and the KKT solve of Eq. 5 for the push force;
+//!
+//! Frames follow DESIGN.md §3: world W, object O (origin at the footprint centroid, x
+//! along the depth W_o, pushed face x = −W_o/2), robot R (x forward).
+
+pub mod contact;
+pub mod friction;
+pub mod geometry;
+pub mod params;
+pub mod real;
+
+pub use params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY, RobotParams};

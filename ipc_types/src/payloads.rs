@@ -1,0 +1,255 @@
+//! The payload structs. All fields are plain numbers so that any byte pattern another
+//! process writes is a valid value; meaning is checked by [`Validate`](crate::Validate).
+
+use iceoryx2::prelude::*;
+
+/// A planar pose in the world frame: metres and radians (θ counter-clockwise).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct Pose2 {
+    /// x, m.
+    pub x: f64,
+    /// y, m.
+    pub y: f64,
+    /// Heading θ, rad, counter-clockwise from the world x axis.
+    pub theta: f64,
+}
+
+impl Pose2 {
+    /// A pose from its three components.
+    pub const fn new(x: f64, y: f64, theta: f64) -> Self {
+        Self { x, y, theta }
+    }
+}
+
+/// A planar twist in the world frame: m/s and rad/s.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct Twist2 {
+    /// ẋ, m/s.
+    pub vx: f64,
+    /// ẏ, m/s.
+    pub vy: f64,
+    /// θ̇, rad/s.
+    pub omega: f64,
+}
+
+/// The robot base's state, as motion capture or wheel odometry deliver it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::RobotState")]
+#[repr(C)]
+pub struct RobotState {
+    /// Time of measurement, monotonic ns.
+    pub stamp_ns: u64,
+    /// Per-publisher sequence number, strictly increasing.
+    pub seq: u64,
+    /// Base pose in the world frame.
+    pub pose: Pose2,
+    /// Forward body velocity v, m/s.
+    pub v: f64,
+    /// Yaw rate ω, rad/s.
+    pub omega: f64,
+    /// Left wheel angular velocity, rad/s.
+    pub wheel_left: f64,
+    /// Right wheel angular velocity, rad/s.
+    pub wheel_right: f64,
+    /// A [`RobotSource`](crate::RobotSource) code.
+    pub source: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+/// The pushed object's state, as motion capture or vision deliver it.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::ObjectState")]
+#[repr(C)]
+pub struct ObjectState {
+    /// Time of measurement, monotonic ns.
+    pub stamp_ns: u64,
+    /// Per-publisher sequence number, strictly increasing.
+    pub seq: u64,
+    /// Pose of the footprint centroid in the world frame.
+    pub pose: Pose2,
+    /// Twist of the footprint centroid in the world frame.
+    pub twist: Twist2,
+    /// 1 when the tracker holds the object, 0 when it lost it (the sample is then unusable).
+    pub valid: u32,
+    /// An [`ObjectSource`](crate::ObjectSource) code.
+    pub source: u32,
+}
+
+/// Where the box should go.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::PushGoal")]
+#[repr(C)]
+pub struct PushGoal {
+    /// Time the goal was issued, monotonic ns.
+    pub stamp_ns: u64,
+    /// Per-publisher sequence number, strictly increasing.
+    pub seq: u64,
+    /// Caller-chosen goal identifier, echoed in [`ControllerStatus::goal_id`].
+    pub id: u64,
+    /// Target pose of the box centroid.
+    pub pose: Pose2,
+    /// Position tolerance, m (> 0).
+    pub pos_tolerance: f64,
+    /// Heading tolerance, rad (> 0).
+    pub yaw_tolerance: f64,
+}
+
+/// A wheel-velocity command to the base.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::WheelCommand")]
+#[repr(C)]
+pub struct WheelCommand {
+    /// Time the command was computed, monotonic ns (the tick's time in lockstep).
+    pub stamp_ns: u64,
+    /// Sequence number; in lockstep it equals the tick it answers.
+    pub seq: u64,
+    /// Left wheel angular velocity, rad/s.
+    pub left: f64,
+    /// Right wheel angular velocity, rad/s.
+    pub right: f64,
+    /// A [`CommandMode`](crate::CommandMode) code.
+    pub mode: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+/// Percentiles of a timing histogram, in nanoseconds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[repr(C)]
+pub struct LatencyStats {
+    /// Median, ns.
+    pub p50_ns: u64,
+    /// 99th percentile, ns.
+    pub p99_ns: u64,
+    /// Maximum, ns.
+    pub max_ns: u64,
+}
+
+/// What the controller is doing, published by its non-real-time thread.
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::ControllerStatus")]
+#[repr(C)]
+pub struct ControllerStatus {
+    /// Time of the cycle this status describes, monotonic ns.
+    pub stamp_ns: u64,
+    /// Sequence number, strictly increasing.
+    pub seq: u64,
+    /// Control cycles run since start.
+    pub cycle: u64,
+    /// The goal being worked on, 0 for none.
+    pub goal_id: u64,
+    /// A [`TaskState`](crate::TaskState) code.
+    pub task_state: u32,
+    /// A [`ContactState`](crate::ContactState) code.
+    pub contact_state: u32,
+    /// A [`SafeStopReason`](crate::SafeStopReason) code.
+    pub safe_stop_reason: u32,
+    /// QP iterations of the last solve, summed over its SQP iterations.
+    pub qp_iterations: u32,
+    /// Wall-clock time of the last MPC solve, ns.
+    pub last_solve_ns: u64,
+    /// Cycles that overran their deadline, since start.
+    pub deadline_misses: u64,
+    /// Input samples rejected by validation, since start.
+    pub rejected_inputs: u64,
+    /// Times contact was lost while pushing, since start.
+    pub contact_losses: u64,
+    /// MPC cost of the last solve.
+    pub cost: f64,
+    /// Box distance to the goal position, m (NaN when unknown).
+    pub distance_to_goal: f64,
+    /// Box heading error to the goal, rad (NaN when unknown).
+    pub yaw_error: f64,
+    /// Wake-up lateness of the control thread.
+    pub lateness: LatencyStats,
+    /// Compute time per cycle.
+    pub compute: LatencyStats,
+    /// MPC solve time.
+    pub solve: LatencyStats,
+}
+
+/// Maximum number of nodes a [`Plan`] carries.
+pub const PLAN_MAX_LEN: usize = 64;
+
+/// The MPC's predicted robot and box poses over its horizon.
+#[derive(Debug, Clone, Copy, PartialEq, ZeroCopySend)]
+#[type_name("basepush::Plan")]
+#[repr(C)]
+pub struct Plan {
+    /// Time of the cycle that computed the plan, monotonic ns.
+    pub stamp_ns: u64,
+    /// Sequence number, strictly increasing.
+    pub seq: u64,
+    /// Time between nodes, ns.
+    pub node_dt_ns: u64,
+    /// Number of valid nodes (≤ [`PLAN_MAX_LEN`]).
+    pub len: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+    /// Predicted robot poses; entries past `len` are zero.
+    pub robot: [Pose2; PLAN_MAX_LEN],
+    /// Predicted box poses; entries past `len` are zero.
+    pub object: [Pose2; PLAN_MAX_LEN],
+}
+
+impl Default for Plan {
+    fn default() -> Self {
+        Self {
+            stamp_ns: 0,
+            seq: 0,
+            node_dt_ns: 0,
+            len: 0,
+            reserved: 0,
+            robot: [Pose2::default(); PLAN_MAX_LEN],
+            object: [Pose2::default(); PLAN_MAX_LEN],
+        }
+    }
+}
+
+/// The simulator's ground truth, for tests and plots (never for the controller).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::SimTruth")]
+#[repr(C)]
+pub struct SimTruth {
+    /// Simulated time, ns since the start of the run.
+    pub stamp_ns: u64,
+    /// Sequence number (the simulator step or tick).
+    pub seq: u64,
+    /// Robot pose.
+    pub robot: Pose2,
+    /// Robot forward velocity, m/s.
+    pub v: f64,
+    /// Robot yaw rate, rad/s.
+    pub omega: f64,
+    /// Box pose.
+    pub object: Pose2,
+    /// Box twist.
+    pub object_twist: Twist2,
+    /// Push force λ, N (0 while contact is open).
+    pub push_force: f64,
+    /// 1 while the robot touches the box.
+    pub in_contact: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
+
+/// One lockstep tick: the simulator has published this tick's samples and waits for
+/// the [`WheelCommand`] whose `seq` equals `seq`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, ZeroCopySend)]
+#[type_name("basepush::LockstepTick")]
+#[repr(C)]
+pub struct LockstepTick {
+    /// Simulated time of the tick, ns.
+    pub stamp_ns: u64,
+    /// Tick number, from 0.
+    pub seq: u64,
+    /// Control period the simulator advances per tick, ns.
+    pub period_ns: u64,
+    /// 1 when this is the last tick of the run.
+    pub last: u32,
+    /// Reserved, zero.
+    pub reserved: u32,
+}
