@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The whole test suite, from a fresh machine: installs what it needs, then runs
+# formatting, lints and every test. This is what CI (.ci/run) runs.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+log() { printf '\n== %s\n' "$*"; }
+
+log "toolchain"
+command -v cargo >/dev/null || { echo "cargo not found: install Rust (rustup) first" >&2; exit 1; }
+rustup component add rustfmt clippy >/dev/null 2>&1 || true
+cargo --version
+
+log "system packages"
+./scripts/install-deps.sh
+
+log "cargo fmt --check"
+cargo fmt --all -- --check
+
+log "cargo clippy --all-targets -- -D warnings"
+cargo clippy --workspace --all-targets --locked -- -D warnings
+
+log "unit, integration and doc tests"
+# Library and unit tests run in parallel; the process-level tests in tests/ share
+# /dev/shm and run one at a time (each also uses its own service-name prefix).
+cargo test --workspace --locked --exclude basepush-tests
+cargo test -p basepush-tests --locked -- --test-threads=1
