@@ -13,7 +13,12 @@
 pub mod contact;
 pub mod friction;
 pub mod geometry;
+pub mod integrator;
 pub mod params;
+pub mod prediction;
 pub mod real;
+pub mod robot;
+pub mod scenario;
+pub mod world;
 
 pub use params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY, RobotParams};
