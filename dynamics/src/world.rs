@@ -1,1 +1,405 @@
-//! (in progress)
+//! The simulator's truth (DESIGN.md §4): a kinematic differential-drive cylinder that
+//! pushes a dynamic box over the ground, with unilateral frictionless contact.
+//!
+//! The box obeys M q̈_o = w_g(θ_o, q̇_o) − Cᵀ λ with M = diag(m, m, I), the ground
+//! friction wrench w_g of [`FrictionPoints`] and the contact of the robot's disk with
+//! the closest face or corner of the footprint ([`disk_contact`], re-found at every
+//! integrator stage). While contact is closed λ comes from [`solve_unilateral`]
+//! (λ = max(0, λ_kkt), the exact complementarity solution for one frictionless
+//! contact), with Baumgarte terms against drift. At the end of a step:
+//!
+//! * a closed contact **opens** when the step's push force vanished (λ_kkt < 0 at every
+//!   stage) and the bodies separate (ḣ < 0);
+//! * an open contact **closes** inelastically when the disk reaches any face or corner
+//!   (h ≥ 0) while approaching (ḣ > 0): the impulse P = ḣ / (C M⁻¹ Cᵀ), applied as
+//!   −Cᵀ P to the box, makes the normal relative velocity zero, and the Baumgarte terms
+//!   then remove the residual penetration (at most one step's approach, v dt).
+//!
+//! The robot is not pushed back (it is velocity controlled, see [`crate::robot`]).
+
+use thiserror::Error;
+
+use crate::contact::{
+    Baumgarte, ContactTerms, RobotMotion, corner_terms, face_terms, mass_diag, solve_unilateral,
+};
+use crate::friction::FrictionPoints;
+use crate::geometry::{DiskContact, Feature, Footprint, disk_contact};
+use crate::integrator::Integrator;
+use crate::params::{BoxParams, FrictionModel, FrictionParams, RobotParams};
+use crate::robot::{Robot, RobotStep};
+
+/// Penetration below which two bodies count as touching at start-up, m.
+pub const TOUCH_TOLERANCE: f64 = 1e-9;
+
+/// Everything that defines a simulated world.
+#[derive(Debug, Clone, PartialEq)]
+pub struct WorldConfig {
+    /// The box's mass, inertia and ground friction coefficient.
+    pub body: BoxParams,
+    /// The box's footprint (object frame, centroid at the origin).
+    pub footprint: Footprint,
+    /// The ground friction law and quadrature.
+    pub friction: FrictionParams,
+    /// The base.
+    pub robot: RobotParams,
+    /// Fixed step, s (default 0.001).
+    pub dt: f64,
+    /// The box integrator.
+    pub integrator: Integrator,
+    /// Drift correction of the contact constraint.
+    pub baumgarte: Baumgarte,
+}
+
+impl WorldConfig {
+    /// The paper's box on the PMB2 base: isotropic law, k = 50 s/m, patch of 16 × 16
+    /// points, RK4 at 1 ms, the default Baumgarte correction.
+    pub fn paper_default() -> Self {
+        let body = BoxParams::paper();
+        // The paper's dimensions are positive constants, so this cannot fail.
+        let footprint = match Footprint::rectangle(body.depth, body.width) {
+            Ok(f) => f,
+            Err(e) => unreachable!("the paper's box is a rectangle: {e}"),
+        };
+        Self {
+            body,
+            footprint,
+            friction: FrictionParams::default(),
+            robot: RobotParams::pmb2(),
+            dt: 0.001,
+            integrator: Integrator::Rk4,
+            baumgarte: Baumgarte::default(),
+        }
+    }
+}
+
+/// The state of the world at one instant: one row of the rollout CSV.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct WorldState {
+    /// Time, s.
+    pub t: f64,
+    /// Robot pose [x, y, θ], world frame.
+    pub robot: [f64; 3],
+    /// Robot forward velocity, m/s.
+    pub v: f64,
+    /// Robot yaw rate, rad/s.
+    pub omega: f64,
+    /// Actual left wheel angular velocity, rad/s.
+    pub wheel_left: f64,
+    /// Actual right wheel angular velocity, rad/s.
+    pub wheel_right: f64,
+    /// Box pose [x, y, θ], world frame.
+    pub object: [f64; 3],
+    /// Box twist [ẋ, ẏ, θ̇], world frame.
+    pub object_twist: [f64; 3],
+    /// Push force λ, N: the mean over the step that ended at `t` (0 while open).
+    pub push_force: f64,
+    /// Whether the contact is closed.
+    pub in_contact: bool,
+}
+
+/// Why a world could not be built.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum WorldError {
+    /// The step is not a positive finite number.
+    #[error("time step dt must be positive and finite, got {0}")]
+    BadStep(f64),
+    /// A parameter is not finite.
+    #[error("parameter `{name}` must be finite, got {value}")]
+    NonFinite {
+        /// Which parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+    },
+    /// A parameter is out of its range.
+    #[error("parameter `{name}` = {value} is out of range: {why}")]
+    OutOfRange {
+        /// Which parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// The range it must lie in.
+        why: &'static str,
+    },
+    /// The robot's disk starts inside the box.
+    #[error("the robot starts {depth} m inside the box (at most {TOUCH_TOLERANCE} m allowed)")]
+    InitialPenetration {
+        /// Penetration depth, m.
+        depth: f64,
+    },
+}
+
+/// The simulated world: the base, the box, their contact.
+#[derive(Debug, Clone)]
+pub struct World {
+    config: WorldConfig,
+    friction: FrictionPoints,
+    mass: [f64; 3],
+    robot: Robot,
+    q: [f64; 3],
+    qd: [f64; 3],
+    closed: bool,
+    push_force: f64,
+    steps: u64,
+}
+
+fn check(name: &'static str, value: f64, ok: bool, why: &'static str) -> Result<(), WorldError> {
+    if !value.is_finite() {
+        Err(WorldError::NonFinite { name, value })
+    } else if !ok {
+        Err(WorldError::OutOfRange { name, value, why })
+    } else {
+        Ok(())
+    }
+}
+
+fn validate(c: &WorldConfig, robot_pose: [f64; 3], box_pose: [f64; 3]) -> Result<(), WorldError> {
+    if !(c.dt.is_finite() && c.dt > 0.0) {
+        return Err(WorldError::BadStep(c.dt));
+    }
+    let (b, r, f) = (&c.body, &c.robot, &c.friction);
+    check("box.mass", b.mass, b.mass > 0.0, "must be > 0")?;
+    check("box.inertia", b.inertia, b.inertia > 0.0, "must be > 0")?;
+    check("box.mu", b.mu, b.mu >= 0.0, "must be >= 0")?;
+    check("friction.k", f.k, f.k > 0.0, "must be > 0")?;
+    if let FrictionModel::Patch { resolution } = f.model {
+        let n = resolution as f64;
+        check("friction.resolution", n, resolution >= 1, "must be >= 1")?;
+    }
+    check("robot.radius", r.radius, r.radius > 0.0, "must be > 0")?;
+    check(
+        "robot.wheel_radius",
+        r.wheel_radius,
+        r.wheel_radius > 0.0,
+        "must be > 0",
+    )?;
+    check(
+        "robot.wheel_separation",
+        r.wheel_separation,
+        r.wheel_separation > 0.0,
+        "must be > 0",
+    )?;
+    check(
+        "robot.wheel_lag",
+        r.wheel_lag,
+        r.wheel_lag >= 0.0,
+        "must be >= 0",
+    )?;
+    check("robot.a_max", r.a_max, r.a_max > 0.0, "must be > 0")?;
+    check(
+        "robot.alpha_max",
+        r.alpha_max,
+        r.alpha_max > 0.0,
+        "must be > 0",
+    )?;
+    let bg = &c.baumgarte;
+    check("baumgarte.alpha", bg.alpha, bg.alpha >= 0.0, "must be >= 0")?;
+    check("baumgarte.beta", bg.beta, bg.beta >= 0.0, "must be >= 0")?;
+    for i in 0..3 {
+        check(
+            ["robot.x", "robot.y", "robot.theta"][i],
+            robot_pose[i],
+            true,
+            "",
+        )?;
+        check(["box.x", "box.y", "box.theta"][i], box_pose[i], true, "")?;
+    }
+    Ok(())
+}
+
+impl World {
+    /// A world with the robot and the box at rest at the given poses. Fails on a bad
+    /// configuration or when the robot's disk starts inside the box; touching (within
+    /// [`TOUCH_TOLERANCE`]) starts with the contact closed.
+    pub fn new(
+        config: WorldConfig,
+        robot_pose: [f64; 3],
+        box_pose: [f64; 3],
+    ) -> Result<World, WorldError> {
+        validate(&config, robot_pose, box_pose)?;
+        let friction = FrictionPoints::new(&config.footprint, &config.body, &config.friction);
+        let contact = disk_contact(
+            &config.footprint,
+            box_pose,
+            [robot_pose[0], robot_pose[1]],
+            config.robot.radius,
+        );
+        if contact.gap < -TOUCH_TOLERANCE {
+            return Err(WorldError::InitialPenetration {
+                depth: -contact.gap,
+            });
+        }
+        Ok(World {
+            mass: mass_diag(config.body.mass, config.body.inertia),
+            robot: Robot::new(config.robot, robot_pose, config.dt),
+            friction,
+            q: box_pose,
+            qd: [0.0; 3],
+            closed: contact.gap <= TOUCH_TOLERANCE,
+            push_force: 0.0,
+            steps: 0,
+            config,
+        })
+    }
+
+    /// Sets the wheel angular velocity targets (left, right), rad/s.
+    pub fn set_wheel_command(&mut self, left: f64, right: f64) {
+        self.robot.set_wheel_command(left, right);
+    }
+
+    /// Sets body velocity targets (v, ω) through [`RobotParams::wheels_from_body`].
+    pub fn set_body_command(&mut self, v: f64, omega: f64) {
+        self.robot.set_body_command(v, omega);
+    }
+
+    /// Gives the box the world twist `twist` (for releasing a sliding box). An open
+    /// contact stays open; a closed one is re-judged at the next step's end.
+    pub fn set_object_twist(&mut self, twist: [f64; 3]) {
+        self.qd = twist;
+    }
+
+    /// The contact quantities of the closest feature at the box state (q, q̇).
+    #[inline]
+    fn terms(&self, q: [f64; 3], qd: [f64; 3], motion: &RobotMotion<f64>) -> ContactTerms<f64> {
+        let fp = &self.config.footprint;
+        let radius = self.config.robot.radius;
+        match disk_contact(fp, q, motion.pos, radius).feature {
+            Feature::Face(i) => face_terms(fp.normal(i), fp.offset(i), radius, q, qd, motion),
+            Feature::Corner(i) => corner_terms(fp.vertices()[i], radius, q, qd, motion),
+        }
+    }
+
+    /// Box accelerations and push force at `tau` into the robot's step `rs`.
+    #[inline]
+    fn rhs(
+        &self,
+        rs: &RobotStep,
+        closed: bool,
+        tau: f64,
+        q: [f64; 3],
+        qd: [f64; 3],
+    ) -> ([f64; 3], f64) {
+        let w = self.friction.wrench(q[2], qd);
+        if !closed {
+            let m = &self.mass;
+            return ([w[0] / m[0], w[1] / m[1], w[2] / m[2]], 0.0);
+        }
+        let terms = self.terms(q, qd, &rs.motion(tau));
+        let sol = solve_unilateral(self.mass, w, &terms, self.config.baumgarte);
+        (sol.qdd, sol.lambda)
+    }
+
+    /// Advances the world by one step dt. Does not allocate.
+    pub fn step(&mut self) {
+        let rs = self.robot.plan();
+        let closed = self.closed;
+        let dt = self.config.dt;
+        let ((q, mut qd), lambda) =
+            self.config
+                .integrator
+                .step(dt, self.q, self.qd, |tau, q, qd| {
+                    self.rhs(&rs, closed, tau, q, qd)
+                });
+        self.robot.finish(&rs);
+        let terms = self.terms(q, qd, &rs.motion(dt));
+        if closed {
+            if lambda <= 0.0 && terms.rate < 0.0 {
+                self.closed = false;
+            }
+        } else if terms.depth >= 0.0 && terms.rate > 0.0 {
+            let j = terms.jac;
+            let m = &self.mass;
+            let schur = j[0] * j[0] / m[0] + j[1] * j[1] / m[1] + j[2] * j[2] / m[2];
+            let p = terms.rate / schur;
+            for i in 0..3 {
+                qd[i] -= j[i] * p / m[i];
+            }
+            self.closed = true;
+        }
+        self.q = q;
+        self.qd = qd;
+        self.push_force = if closed { lambda } else { 0.0 };
+        self.steps += 1;
+    }
+
+    /// The current state.
+    pub fn state(&self) -> WorldState {
+        let r = self.robot.state();
+        let (wl, wr) = self.robot.wheel_speeds();
+        WorldState {
+            t: self.time(),
+            robot: r.pose,
+            v: r.v,
+            omega: r.omega,
+            wheel_left: wl,
+            wheel_right: wr,
+            object: self.q,
+            object_twist: self.qd,
+            push_force: self.push_force,
+            in_contact: self.closed,
+        }
+    }
+
+    /// The disk–footprint contact now: closest feature, gap, normal.
+    pub fn contact(&self) -> DiskContact {
+        let p = self.robot.state().pose;
+        disk_contact(
+            &self.config.footprint,
+            self.q,
+            [p[0], p[1]],
+            self.config.robot.radius,
+        )
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &WorldConfig {
+        &self.config
+    }
+
+    /// Time since start, s: the step count times dt (no accumulated rounding).
+    pub fn time(&self) -> f64 {
+        self.steps as f64 * self.config.dt
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bad_configs_are_rejected_with_the_field_named() {
+        let mut c = WorldConfig::paper_default();
+        c.dt = 0.0;
+        assert_eq!(
+            World::new(c, [-1.0, 0.0, 0.0], [0.0; 3]).err(),
+            Some(WorldError::BadStep(0.0))
+        );
+        let mut c = WorldConfig::paper_default();
+        c.body.mass = f64::NAN;
+        assert!(matches!(
+            World::new(c, [-1.0, 0.0, 0.0], [0.0; 3]),
+            Err(WorldError::NonFinite {
+                name: "box.mass",
+                ..
+            })
+        ));
+        let c = WorldConfig::paper_default();
+        assert!(matches!(
+            World::new(c, [-0.5, 0.0, 0.0], [0.0; 3]),
+            Err(WorldError::InitialPenetration { .. })
+        ));
+    }
+
+    #[test]
+    fn touching_start_is_closed_and_at_rest() {
+        let c = WorldConfig::paper_default();
+        let mut w = World::new(c, [-0.5525, 0.0, 0.0], [0.0; 3]).unwrap();
+        assert!(w.state().in_contact);
+        for _ in 0..10 {
+            w.step();
+        }
+        let s = w.state();
+        assert!(s.in_contact && s.push_force == 0.0 && s.object == [0.0; 3]);
+        assert!((s.t - 0.01).abs() < 1e-15);
+    }
+}
