@@ -35,7 +35,14 @@ pub struct FrictionPoints {
     law: FrictionLaw,
     k: f64,
     mu: f64,
+    /// The points in lanes of [`LANES`] for [`FrictionPoints::wrench_f64`]: x, y and
+    /// −μ × load, padded with zero-load points.
+    lanes: Vec<[[f64; LANES]; 3]>,
 }
+
+/// Width of the fixed accumulation lanes of the fast f64 path. The sums always run in
+/// this lane order, so the result does not depend on the machine's SIMD width.
+pub const LANES: usize = 4;
 
 impl FrictionPoints {
     /// Evaluation points for `friction` over `footprint`, with the load of `body`.
@@ -51,12 +58,23 @@ impl FrictionPoints {
                 patch_points(footprint, resolution.max(1), weight)
             }
         };
+        let mut lanes = Vec::with_capacity(points.len().div_ceil(LANES));
+        for (pts, lds) in points.chunks(LANES).zip(loads.chunks(LANES)) {
+            let mut lane = [[0.0; LANES]; 3];
+            for (l, (p, &load)) in pts.iter().zip(lds).enumerate() {
+                lane[0][l] = p[0];
+                lane[1][l] = p[1];
+                lane[2][l] = -body.mu * load;
+            }
+            lanes.push(lane);
+        }
         Self {
             points,
             loads,
             law: friction.law,
             k: friction.k,
             mu: body.mu,
+            lanes,
         }
     }
 
@@ -97,6 +115,122 @@ impl FrictionPoints {
         }
         [fx, fy, tau]
     }
+}
+
+impl FrictionPoints {
+    /// The same wrench as [`FrictionPoints::wrench`] on `f64`, written for speed: the
+    /// points are processed in lanes of [`LANES`] that the compiler vectorises, with the
+    /// branch-free [`tanh_fast`] instead of libm's. The isotropic law is evaluated in the
+    /// object frame (it is rotation invariant) and the force rotated back once. Agrees
+    /// with the generic path to rounding (a test checks 1e-13 relative).
+    #[inline]
+    pub fn wrench_f64(&self, theta: f64, twist: [f64; 3]) -> [f64; 3] {
+        let (s, co) = theta.sin_cos();
+        self.wrench_f64_sc(s, co, twist)
+    }
+
+    /// [`FrictionPoints::wrench_f64`] with sin θ and cos θ given.
+    #[inline]
+    pub fn wrench_f64_sc(&self, s: f64, co: f64, twist: [f64; 3]) -> [f64; 3] {
+        let h = 0.5 * self.k;
+        let w = twist[2];
+        let mut acc = [[0.0; LANES]; 3];
+        match self.law {
+            FrictionLaw::Isotropic => {
+                // object-frame velocity of the centroid
+                let ux = co * twist[0] + s * twist[1];
+                let uy = -s * twist[0] + co * twist[1];
+                for lane in &self.lanes {
+                    for l in 0..LANES {
+                        let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
+                        let vx = ux - w * py;
+                        let vy = uy + w * px;
+                        let g = ml * tanh_over_s_fast(vx * vx + vy * vy, h);
+                        let (fx, fy) = (g * vx, g * vy);
+                        acc[0][l] += fx;
+                        acc[1][l] += fy;
+                        acc[2][l] += px * fy - py * fx;
+                    }
+                }
+                let (fx, fy, tau) = (lane_sum(acc[0]), lane_sum(acc[1]), lane_sum(acc[2]));
+                [co * fx - s * fy, s * fx + co * fy, tau]
+            }
+            FrictionLaw::Componentwise => {
+                for lane in &self.lanes {
+                    for l in 0..LANES {
+                        let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
+                        let rx = co * px - s * py;
+                        let ry = s * px + co * py;
+                        let vx = twist[0] - w * ry;
+                        let vy = twist[1] + w * rx;
+                        let fx = ml * tanh_fast(vx * h);
+                        let fy = ml * tanh_fast(vy * h);
+                        acc[0][l] += fx;
+                        acc[1][l] += fy;
+                        acc[2][l] += rx * fy - ry * fx;
+                    }
+                }
+                [lane_sum(acc[0]), lane_sum(acc[1]), lane_sum(acc[2])]
+            }
+        }
+    }
+}
+
+#[inline(always)]
+fn lane_sum(a: [f64; LANES]) -> f64 {
+    (a[0] + a[1]) + (a[2] + a[3])
+}
+
+/// e^y − 1 for y ≤ 0, branch-free (vectorisable) and accurate to a few ulp relative,
+/// also near 0 where e^y − 1 would cancel.
+///
+/// y = n ln 2 + r with |r| ≤ ln 2 / 2 (Cody–Waite split of ln 2), e^r − 1 by its
+/// Taylor series to r¹³ (remainder below 1.3e-17 relative), then
+/// e^y − 1 = 2ⁿ (e^r − 1) + (2ⁿ − 1) with 2ⁿ built from the exponent bits. Arguments
+/// below −700 are clamped (e^y − 1 = −1 to double precision long before).
+#[inline(always)]
+pub fn expm1_neg(y: f64) -> f64 {
+    const MAGIC: f64 = 6755399441055744.0; // 1.5 × 2⁵²: adding it rounds to an integer
+    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
+    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    let y = y.max(-700.0);
+    let kf = y * std::f64::consts::LOG2_E + MAGIC;
+    let n = kf - MAGIC;
+    let r = (y - n * LN2_HI) - n * LN2_LO;
+    // Horner: r (1 + r/2 (1 + r/3 (1 + ...)))
+    let mut p = 1.0 + r * (1.0 / 13.0);
+    p = 1.0 + r * (1.0 / 12.0) * p;
+    p = 1.0 + r * (1.0 / 11.0) * p;
+    p = 1.0 + r * (1.0 / 10.0) * p;
+    p = 1.0 + r * (1.0 / 9.0) * p;
+    p = 1.0 + r * (1.0 / 8.0) * p;
+    p = 1.0 + r * (1.0 / 7.0) * p;
+    p = 1.0 + r * (1.0 / 6.0) * p;
+    p = 1.0 + r * (1.0 / 5.0) * p;
+    p = 1.0 + r * (1.0 / 4.0) * p;
+    p = 1.0 + r * (1.0 / 3.0) * p;
+    p = 1.0 + r * 0.5 * p;
+    let em = r * p;
+    // 2ⁿ: the low bits of kf hold n (two's complement, MAGIC's low 12 bits are zero);
+    // the clamp at −700 keeps n + 1023 ∈ [13, 1023], a normal exponent.
+    let scale = f64::from_bits(kf.to_bits().wrapping_add(1023) << 52);
+    scale * em + (scale - 1.0)
+}
+
+/// tanh(x), branch-free: tanh(|x|) = −m / (2 + m) with m = e^{−2|x|} − 1, sign restored.
+#[inline(always)]
+pub fn tanh_fast(x: f64) -> f64 {
+    let m = expm1_neg(-2.0 * x.abs());
+    (-m / (2.0 + m)).copysign(x)
+}
+
+/// tanh(h s) / s for s = √s2 ≥ 0, branch-free; h at s = 0 (s is floored at a tiny
+/// value where tanh(h s) / s = h exactly in double precision).
+#[inline(always)]
+pub fn tanh_over_s_fast(s2: f64, h: f64) -> f64 {
+    let x = (s2.sqrt() * h).max(1e-200);
+    let m = expm1_neg(-2.0 * x);
+    h * (-m / (x * (2.0 + m)))
 }
 
 /// tanh(h s) / s for s = √s2 ≥ 0, smooth through s = 0.
@@ -244,6 +378,69 @@ mod tests {
         let b = tanh_over_s(s2 * (1.0 + 1e-9), h);
         assert!((a - b).abs() < 1e-12 * h);
         assert!((tanh_over_s(0.0, h) - h).abs() < 1e-15);
+    }
+
+    #[test]
+    fn fast_tanh_matches_libm() {
+        let mut worst: f64 = 0.0;
+        let mut x = 1e-12;
+        while x < 40.0 {
+            for v in [x, -x] {
+                let (a, b) = (tanh_fast(v), v.tanh());
+                worst = worst.max((a - b).abs() / b.abs());
+            }
+            x *= 1.001;
+        }
+        assert!(worst < 1e-15, "worst relative error {worst}");
+        assert_eq!(tanh_fast(0.0), 0.0);
+        assert_eq!(tanh_fast(1e4), 1.0);
+        assert!((tanh_over_s_fast(0.0, 25.0) - 25.0).abs() < 1e-15);
+        for s in [1e-9, 1e-4, 0.01, 0.3, 2.0] {
+            let (a, b) = (tanh_over_s_fast(s * s, 25.0), (25.0 * s).tanh() / s);
+            assert!((a - b).abs() < 1e-15 * b, "{s}: {a} {b}");
+        }
+    }
+
+    /// The fast f64 path and the generic one agree to rounding for both laws, both
+    /// models, padded and unpadded lanes.
+    #[test]
+    fn fast_wrench_matches_the_generic_one() {
+        let arm = 0.5 * (0.565_f64.powi(2) + 0.755_f64.powi(2)).sqrt();
+        for law in [FrictionLaw::Isotropic, FrictionLaw::Componentwise] {
+            for model in [
+                FrictionModel::Corners,
+                FrictionModel::Patch { resolution: 16 },
+                FrictionModel::Patch { resolution: 7 },
+            ] {
+                let p = setup(law, model, 50.0);
+                for (i, twist) in [
+                    [0.3, 0.1, 0.8],
+                    [0.0, 0.0, 0.0],
+                    [1e-5, -2e-6, 1e-4],
+                    [-0.5, 0.2, -2.0],
+                    [0.0, 0.0, 0.3],
+                    [2.0, 0.0, 0.0],
+                ]
+                .into_iter()
+                .enumerate()
+                {
+                    let th = -1.0 + 0.7 * i as f64;
+                    let (a, b) = (p.wrench_f64(th, twist), p.wrench(th, twist));
+                    let scale = 1.5 * GRAVITY * 0.4;
+                    for j in 0..3 {
+                        let d = if j == 2 {
+                            (a[j] - b[j]) / arm
+                        } else {
+                            a[j] - b[j]
+                        };
+                        assert!(
+                            d.abs() < 1e-13 * scale,
+                            "{law:?} {model:?} {twist:?}: {a:?} {b:?}"
+                        );
+                    }
+                }
+            }
+        }
     }
 
     /// The patch wrench converges as the resolution grows, at about second order.

@@ -279,7 +279,7 @@ impl World {
         q: [f64; 3],
         qd: [f64; 3],
     ) -> ([f64; 3], f64) {
-        let w = self.friction.wrench(q[2], qd);
+        let w = self.friction.wrench_f64(q[2], qd);
         if !closed {
             let m = &self.mass;
             return ([w[0] / m[0], w[1] / m[1], w[2] / m[2]], 0.0);
