@@ -1,1 +1,381 @@
-//! (in progress)
+//! The MPC's prediction model (DESIGN.md §4–5): the pushing dynamics with the contact
+//! on the pushed face assumed closed, discretised over one control period.
+//!
+//! # State, input, continuous model
+//!
+//! ```text
+//!   x = [x_r, y_r, θ_r, v, ω, x_o, y_o, θ_o, ẋ_o, ẏ_o, θ̇_o] ∈ R¹¹,   u = [a, α] ∈ R²
+//!   ẋ_r = v cos θ_r,  ẏ_r = v sin θ_r,  θ̇_r = ω,  v̇ = a,  ω̇ = α
+//!   [q̈_o; λ] from the bilateral KKT system of Eq. 5 with Baumgarte terms
+//! ```
+//!
+//! The robot is velocity controlled, so u are the body accelerations the MPC integrates
+//! into its (v, ω) commands. λ, the push force, is an output: the MPC constrains it to
+//! λ ≥ 0 (linearised) on the sub-step grid, see [`PredictionModel::linearise`].
+//!
+//! # Discretisation: why implicit
+//!
+//! With k = 50 s/m the corners friction is stiff at low box speed (DESIGN.md §5: fastest
+//! mode ≈ −124 s⁻¹ at 0.04 m/s, −294 s⁻¹ for the rotation at rest), and the Baumgarte
+//! correction adds a critically damped −1/τ pair. Explicit RK4 over 0.1 s needs ≥ 11
+//! sub-steps and their sensitivities. The default scheme, [`Scheme::ImplicitEuler`],
+//! keeps the stiff truth (same k as the simulator) and is L-stable instead:
+//!
+//! * the robot's motion under constant (a, α) is integrated on its own (v, ω, θ exactly,
+//!   x, y by 3-point Gauss–Legendre quadrature of v cos θ, v sin θ: error ~ h⁷);
+//! * the box takes an implicit Euler step, q⁺ = q + h q̇⁺, q̇⁺ = q̇ + h q̈(q⁺, q̇⁺, robot⁺).
+//!   Substituting q⁺ leaves three unknowns, the box twist q̇⁺, found by Newton's method
+//!   with dual-number Jacobians (`DualSVec64<3>`) and a backtracking line search (plain
+//!   Newton cycles on the saturated tanh of a box coming to rest);
+//! * the step's Jacobians follow from the implicit function theorem at the converged
+//!   q̇⁺: one `DualSVec64<13>` evaluation of the residual G gives ∂G/∂q̇⁺ and ∂G/∂(x, u),
+//!   and ∂q̇⁺/∂(x, u) = −(∂G/∂q̇⁺)⁻¹ ∂G/∂(x, u). Newton is iterated to machine precision
+//!   (quadratic convergence makes the last iterations nearly free), so these are the
+//!   derivatives of exactly the function [`PredictionModel::step`] computes.
+//!
+//! [`Scheme::Rk4`] (explicit, Jacobians by propagating `DualSVec64<13>` through every
+//! stage) is kept as the reference the benchmark compares against.
+//!
+//! FIGURES_PLACEHOLDER
+
+mod explicit;
+mod implicit;
+mod manifold;
+mod model;
+
+use nalgebra::{SMatrix, SVector};
+use thiserror::Error;
+
+use crate::contact::Baumgarte;
+use crate::friction::FrictionPoints;
+use crate::geometry::Footprint;
+use crate::params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams};
+
+use model::Core;
+
+pub use manifold::{contact_y, contact_y_gradient, phi, phi_gradient, wrap_angle};
+
+/// State dimension.
+pub const NX: usize = 11;
+/// Input dimension.
+pub const NU: usize = 2;
+/// Number of variables a step depends on: the state then the input.
+pub const NP: usize = NX + NU;
+/// Largest number of sub-steps per control period a model accepts.
+pub const MAX_SUBSTEPS: usize = 64;
+/// Size of the push-force buffers: the sub-step grid including its start.
+pub const MAX_PUSH_POINTS: usize = MAX_SUBSTEPS + 1;
+
+/// x = [x_r, y_r, θ_r, v, ω, x_o, y_o, θ_o, ẋ_o, ẏ_o, θ̇_o].
+pub type State = SVector<f64, NX>;
+/// u = [a, α]: robot forward and yaw acceleration, held over the control period.
+pub type Input = SVector<f64, NU>;
+/// ∂x⁺/∂x.
+pub type JacobianX = SMatrix<f64, NX, NX>;
+/// ∂x⁺/∂u.
+pub type JacobianU = SMatrix<f64, NX, NU>;
+/// A gradient with respect to (x, u), state entries first.
+pub type Gradient = SVector<f64, NP>;
+
+/// Indices into [`State`].
+pub mod idx {
+    /// Robot x, m.
+    pub const XR: usize = 0;
+    /// Robot y, m.
+    pub const YR: usize = 1;
+    /// Robot heading, rad.
+    pub const THR: usize = 2;
+    /// Robot forward velocity, m/s.
+    pub const V: usize = 3;
+    /// Robot yaw rate, rad/s.
+    pub const W: usize = 4;
+    /// Box x, m.
+    pub const XO: usize = 5;
+    /// Box y, m.
+    pub const YO: usize = 6;
+    /// Box heading, rad.
+    pub const THO: usize = 7;
+    /// Box ẋ, m/s.
+    pub const VXO: usize = 8;
+    /// Box ẏ, m/s.
+    pub const VYO: usize = 9;
+    /// Box θ̇, rad/s.
+    pub const WO: usize = 10;
+}
+
+/// How one sub-step is integrated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Scheme {
+    /// Robot exact/quadrature, box implicit Euler solved by Newton (L-stable; default).
+    ImplicitEuler,
+    /// Classical explicit RK4 on the whole state (stable only for small sub-steps at
+    /// k = 50: about dt/11 or less).
+    Rk4,
+}
+
+/// Everything the prediction model is built from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PredictionConfig {
+    /// The box.
+    pub body: BoxParams,
+    /// Its footprint; the pushed face is `footprint.push_face()`.
+    pub footprint: Footprint,
+    /// Radius r_r of the robot's cylinder, m.
+    pub robot_radius: f64,
+    /// Ground friction; the MPC's default is the corners model.
+    pub friction: FrictionParams,
+    /// Control period, s.
+    pub dt: f64,
+    /// Sub-steps per control period (1..=[`MAX_SUBSTEPS`]).
+    pub substeps: usize,
+    /// Drift correction of the contact constraint.
+    pub baumgarte: Baumgarte,
+    /// Integration scheme of one sub-step.
+    pub scheme: Scheme,
+}
+
+impl PredictionConfig {
+    /// The paper's box and the PMB2 base; corners friction with the simulator truth's
+    /// isotropic law and k = 50 s/m; dt = 0.1 s; implicit Euler with 2 sub-steps.
+    pub fn paper_default() -> Self {
+        let body = BoxParams::paper();
+        // The paper's dimensions are positive constants, so the rectangle always exists;
+        // a degenerate fallback would be worse than a panic that can never happen.
+        let footprint = match Footprint::rectangle(body.depth, body.width) {
+            Ok(f) => f,
+            Err(e) => unreachable!("paper footprint: {e}"),
+        };
+        Self {
+            body,
+            footprint,
+            robot_radius: 0.27,
+            friction: FrictionParams {
+                law: FrictionLaw::Isotropic,
+                k: 50.0,
+                model: FrictionModel::Corners,
+            },
+            dt: 0.1,
+            substeps: 2,
+            baumgarte: Baumgarte::default(),
+            scheme: Scheme::ImplicitEuler,
+        }
+    }
+}
+
+/// A configuration the model cannot be built from.
+#[derive(Debug, Clone, PartialEq, Error)]
+pub enum PredictionError {
+    /// A number out of its allowed range.
+    #[error("prediction model: {name} = {value} is invalid; allowed: {allowed}")]
+    Invalid {
+        /// The parameter.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What would be accepted.
+        allowed: &'static str,
+    },
+}
+
+fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), PredictionError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(PredictionError::Invalid {
+            name,
+            value,
+            allowed,
+        })
+    }
+}
+
+/// One control period's linearisation: the successor state, its Jacobians, and the
+/// push force on the sub-step grid with its gradients. Pre-sized, so filling it does
+/// not allocate.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Linearisation {
+    /// x⁺ = F(x, u).
+    pub x_next: State,
+    /// ∂F/∂x.
+    pub a: JacobianX,
+    /// ∂F/∂u.
+    pub b: JacobianU,
+    /// λ at t + j·h for j = 0..=substeps, with the input u (entry 0 is λ just after the
+    /// input switches to u). Only the first [`Linearisation::points`] entries are valid.
+    pub lambda: [f64; MAX_PUSH_POINTS],
+    /// ∂λ_j/∂(x, u), state entries first.
+    pub lambda_grad: [Gradient; MAX_PUSH_POINTS],
+    /// Number of valid push-force entries: substeps + 1.
+    pub points: usize,
+    /// Total Newton iterations over the sub-steps (0 for RK4).
+    pub newton_iterations: usize,
+    /// Whether every Newton solve converged to machine precision (always true for RK4).
+    pub converged: bool,
+}
+
+impl Default for Linearisation {
+    fn default() -> Self {
+        Self {
+            x_next: State::zeros(),
+            a: JacobianX::zeros(),
+            b: JacobianU::zeros(),
+            lambda: [0.0; MAX_PUSH_POINTS],
+            lambda_grad: [Gradient::zeros(); MAX_PUSH_POINTS],
+            points: 0,
+            newton_iterations: 0,
+            converged: true,
+        }
+    }
+}
+
+impl Linearisation {
+    /// The valid push forces.
+    pub fn lambdas(&self) -> &[f64] {
+        &self.lambda[..self.points]
+    }
+
+    /// The valid push-force gradients.
+    pub fn lambda_grads(&self) -> &[Gradient] {
+        &self.lambda_grad[..self.points]
+    }
+}
+
+/// The discretised prediction model. Built once; every method after [`PredictionModel::new`]
+/// works on the stack and does not allocate.
+#[derive(Debug, Clone)]
+pub struct PredictionModel {
+    config: PredictionConfig,
+    core: Core,
+    h: f64,
+}
+
+impl PredictionModel {
+    /// Validates `config` and precomputes the friction points and the pushed face.
+    pub fn new(config: PredictionConfig) -> Result<Self, PredictionError> {
+        let b = &config.body;
+        check("body.mass", b.mass, b.mass > 0.0, "> 0 kg")?;
+        check("body.inertia", b.inertia, b.inertia > 0.0, "> 0 kg m^2")?;
+        check("body.mu", b.mu, b.mu >= 0.0, ">= 0")?;
+        check(
+            "robot_radius",
+            config.robot_radius,
+            config.robot_radius > 0.0,
+            "> 0 m",
+        )?;
+        check("friction.k", config.friction.k, config.friction.k > 0.0, "> 0 s/m")?;
+        check("dt", config.dt, config.dt > 0.0, "> 0 s")?;
+        let s = config.substeps;
+        check(
+            "substeps",
+            s as f64,
+            (1..=MAX_SUBSTEPS).contains(&s),
+            "1..=64",
+        )?;
+        let bg = config.baumgarte;
+        check("baumgarte.alpha", bg.alpha, bg.alpha >= 0.0, ">= 0 1/s")?;
+        check("baumgarte.beta", bg.beta, bg.beta >= 0.0, ">= 0 1/s")?;
+        let face = config.footprint.push_face();
+        let normal = config.footprint.normal(face);
+        check(
+            "footprint push-face normal x",
+            normal[0],
+            normal[0] < -1e-9,
+            "< 0 (a face looking towards -x)",
+        )?;
+        let friction = FrictionPoints::new(&config.footprint, &config.body, &config.friction);
+        let core = Core {
+            mass: crate::contact::mass_diag(b.mass, b.inertia),
+            friction,
+            normal_o: normal,
+            offset: config.footprint.offset(face),
+            radius: config.robot_radius,
+            stab: bg,
+        };
+        Ok(Self {
+            h: config.dt / s as f64,
+            config,
+            core,
+        })
+    }
+
+    /// The configuration the model was built from.
+    pub fn config(&self) -> &PredictionConfig {
+        &self.config
+    }
+
+    /// The sub-step length h = dt / substeps, s.
+    pub fn substep(&self) -> f64 {
+        self.h
+    }
+
+    /// Number of push-force grid points per period: substeps + 1.
+    pub fn push_force_points(&self) -> usize {
+        self.config.substeps + 1
+    }
+
+    /// The continuous-time model: ẋ and the push force λ.
+    pub fn derivative(&self, x: &State, u: &Input) -> (State, f64) {
+        let (d, l) = self.core.derivative(&to_arr(x), &[u[0], u[1]]);
+        (State::from(d), l)
+    }
+
+    /// One control period.
+    pub fn step(&self, x: &State, u: &Input) -> State {
+        let mut xs = to_arr(x);
+        let uu = [u[0], u[1]];
+        for _ in 0..self.config.substeps {
+            xs = match self.config.scheme {
+                Scheme::ImplicitEuler => implicit::substep(&self.core, &xs, &uu, self.h).0,
+                Scheme::Rk4 => explicit::rk4(&self.core, &xs, &uu, self.h),
+            };
+        }
+        State::from(xs)
+    }
+
+    /// One control period with ∂x⁺/∂x and ∂x⁺/∂u.
+    pub fn step_with_jacobians(&self, x: &State, u: &Input) -> (State, JacobianX, JacobianU) {
+        let mut lin = Linearisation::default();
+        self.propagate(x, u, &mut lin, false);
+        (lin.x_next, lin.a, lin.b)
+    }
+
+    /// One control period with Jacobians, push forces on the sub-step grid and their
+    /// gradients, written into `out`.
+    pub fn linearise(&self, x: &State, u: &Input, out: &mut Linearisation) {
+        self.propagate(x, u, out, true);
+    }
+
+    /// The push force λ on the sub-step grid t + j·h, j = 0..=substeps, under input u.
+    /// Writes `min(out.len(), substeps + 1)` entries.
+    pub fn push_forces(&self, x: &State, u: &Input, out: &mut [f64]) {
+        let uu = [u[0], u[1]];
+        let mut xs = to_arr(x);
+        let n = out.len().min(self.push_force_points());
+        for (j, slot) in out.iter_mut().take(n).enumerate() {
+            if j > 0 {
+                xs = match self.config.scheme {
+                    Scheme::ImplicitEuler => implicit::substep(&self.core, &xs, &uu, self.h).0,
+                    Scheme::Rk4 => explicit::rk4(&self.core, &xs, &uu, self.h),
+                };
+            }
+            *slot = self.core.derivative(&xs, &uu).1;
+        }
+    }
+
+    fn propagate(&self, x: &State, u: &Input, out: &mut Linearisation, lambdas: bool) {
+        match self.config.scheme {
+            Scheme::ImplicitEuler => {
+                implicit::propagate(&self.core, x, u, self.h, self.config.substeps, out, lambdas)
+            }
+            Scheme::Rk4 => {
+                explicit::propagate(&self.core, x, u, self.h, self.config.substeps, out, lambdas)
+            }
+        }
+    }
+}
+
+pub(crate) fn to_arr(x: &State) -> [f64; NX] {
+    let mut a = [0.0; NX];
+    a.copy_from_slice(x.as_slice());
+    a
+}

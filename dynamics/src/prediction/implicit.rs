@@ -1,0 +1,331 @@
+//! The default scheme: the robot's flow, then an implicit Euler step of the box solved
+//! by Newton's method, with sensitivities from the implicit function theorem.
+//!
+//! Unknown: the box twist at the end of the sub-step, w = q̇⁺. With q⁺ = q + h w the
+//! step is the root of
+//!
+//! ```text
+//!   G(w; x, u) = w − q̇ − h A(q + h w, w, robot⁺(x, u)) = 0,
+//! ```
+//!
+//! A the box accelerations of the KKT solve. Then ∂w/∂p = −G_w⁻¹ G_p for every p in
+//! (x, u), and ∂q⁺/∂p = ∂q/∂p + h ∂w/∂p.
+
+use nalgebra::{Matrix3, SMatrix, Vector3};
+use num_dual::DualSVec64;
+
+use crate::contact::RobotMotion;
+
+use super::model::{Core, grad, konst, robot_flow, seed};
+use super::{Input, Linearisation, NP, NU, NX, State, to_arr};
+
+type D3 = DualSVec64<3>;
+type D13 = DualSVec64<13>;
+
+/// Newton iteration cap per sub-step. With the line search the solve converges in
+/// 3–8 iterations over the whole state range the tests sweep; the cap only bounds the
+/// worst case (a bad linearisation point) in the real-time loop.
+const MAX_NEWTON: usize = 30;
+/// A full Newton step this small (relative) means the iterate is at machine precision:
+/// convergence is quadratic there, so the error after it is about its square.
+const STEP_TOL: f64 = 1e-10;
+/// Halvings of the line search before a step is taken whatever its merit.
+const MAX_HALVINGS: usize = 12;
+
+/// The Newton solve of one sub-step.
+pub(super) struct Solve {
+    /// Robot [x, y, θ, v, ω] at the end of the sub-step.
+    pub robot: [f64; 5],
+    /// The box twist at the end.
+    pub twist: [f64; 3],
+    pub iterations: usize,
+    pub converged: bool,
+}
+
+fn norm(g: &[f64; 3]) -> f64 {
+    (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt()
+}
+
+/// G and ∂G/∂w at w, with the end-of-step robot motion held fixed.
+fn eval3(
+    core: &Core,
+    w: [f64; 3],
+    x: &[f64; NX],
+    robot: &RobotMotion<D3>,
+    h: f64,
+) -> ([f64; 3], Matrix3<f64>) {
+    let wd: [D3; 3] = [seed(w[0], 0), seed(w[1], 1), seed(w[2], 2)];
+    let q: [D3; 3] = [
+        wd[0] * h + x[5],
+        wd[1] * h + x[6],
+        wd[2] * h + x[7],
+    ];
+    let (acc, _) = core.box_accel(robot, q, wd);
+    let mut g = [0.0; 3];
+    let mut jac = Matrix3::zeros();
+    for i in 0..3 {
+        let gi = wd[i] - acc[i] * h - x[8 + i];
+        g[i] = gi.re;
+        jac.set_row(i, &grad(&gi).transpose());
+    }
+    (g, jac)
+}
+
+/// Solves one sub-step from `x` under `u`.
+pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Solve {
+    let robot = robot_flow([x[0], x[1], x[2], x[3], x[4]], *u, h);
+    let motion = RobotMotion::unicycle(
+        konst::<3>(robot[0]),
+        konst(robot[1]),
+        konst(robot[2]),
+        konst(robot[3]),
+        konst(robot[4]),
+        konst(u[0]),
+    );
+    let mut w = [x[8], x[9], x[10]];
+    let (mut g, mut jac) = eval3(core, w, x, &motion, h);
+    let mut iterations = 0;
+    let mut converged = false;
+    while iterations < MAX_NEWTON {
+        let gn = norm(&g);
+        if !gn.is_finite() {
+            break;
+        }
+        if gn == 0.0 {
+            converged = true;
+            break;
+        }
+        let Some(delta) = jac.lu().solve(&Vector3::new(-g[0], -g[1], -g[2])) else {
+            break;
+        };
+        iterations += 1;
+        // Backtracking on |G|: plain Newton cycles between the two saturated branches
+        // of tanh when a fast box comes to rest within the step.
+        let mut t = 1.0;
+        let mut halvings = 0;
+        let (trial, gt, jt) = loop {
+            let trial = [w[0] + t * delta[0], w[1] + t * delta[1], w[2] + t * delta[2]];
+            let (gt, jt) = eval3(core, trial, x, &motion, h);
+            if norm(&gt) <= (1.0 - 1e-4 * t) * gn || halvings >= MAX_HALVINGS {
+                break (trial, gt, jt);
+            }
+            t *= 0.5;
+            halvings += 1;
+        };
+        let scale = 1.0 + w[0].abs().max(w[1].abs()).max(w[2].abs());
+        let step = t * delta.amax();
+        w = trial;
+        g = gt;
+        jac = jt;
+        if t == 1.0 && step <= STEP_TOL * scale {
+            converged = true;
+            break;
+        }
+    }
+    Solve {
+        robot,
+        twist: w,
+        iterations,
+        converged,
+    }
+}
+
+/// The state after one sub-step and the solve's diagnostics.
+pub(super) fn substep(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> ([f64; NX], Solve) {
+    let s = solve(core, x, u, h);
+    (assemble(x, &s, h), s)
+}
+
+fn assemble(x: &[f64; NX], s: &Solve, h: f64) -> [f64; NX] {
+    let w = s.twist;
+    [
+        s.robot[0],
+        s.robot[1],
+        s.robot[2],
+        s.robot[3],
+        s.robot[4],
+        x[5] + h * w[0],
+        x[6] + h * w[1],
+        x[7] + h * w[2],
+        w[0],
+        w[1],
+        w[2],
+    ]
+}
+
+/// Dual direction layout of the sensitivity pass: the unknown w, then the box pose,
+/// the robot state and the input of the sub-step's start. The start twist enters G
+/// only as −q̇, handled in closed form.
+const W0: usize = 0;
+const Q0: usize = 3;
+const R0: usize = 6;
+const U0: usize = 11;
+
+/// The direct dual direction of state entry `j`, if it has one.
+fn direction(j: usize) -> Option<usize> {
+    match j {
+        0..=4 => Some(R0 + j),
+        5..=7 => Some(Q0 + j - 5),
+        _ => None,
+    }
+}
+
+/// One sub-step's Jacobians and end-of-step push force with its gradient, all with
+/// respect to the sub-step's own start (x, u).
+struct SubstepLinearisation {
+    x_next: [f64; NX],
+    jx: SMatrix<f64, NX, NX>,
+    ju: SMatrix<f64, NX, NU>,
+    lambda: f64,
+    lambda_x: SMatrix<f64, 1, NX>,
+    lambda_u: SMatrix<f64, 1, NU>,
+    solve: Solve,
+}
+
+fn linearise_substep(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> SubstepLinearisation {
+    let s = solve(core, x, u, h);
+    let w = s.twist;
+    let wd: [D13; 3] = [seed(w[0], W0), seed(w[1], W0 + 1), seed(w[2], W0 + 2)];
+    let r: [D13; 5] = [
+        seed(x[0], R0),
+        seed(x[1], R0 + 1),
+        seed(x[2], R0 + 2),
+        seed(x[3], R0 + 3),
+        seed(x[4], R0 + 4),
+    ];
+    let ud: [D13; 2] = [seed(u[0], U0), seed(u[1], U0 + 1)];
+    let rn = robot_flow(r, ud, h);
+    let motion = RobotMotion::unicycle(rn[0], rn[1], rn[2], rn[3], rn[4], ud[0]);
+    let q: [D13; 3] = [
+        wd[0] * h + seed::<13>(x[5], Q0),
+        wd[1] * h + seed::<13>(x[6], Q0 + 1),
+        wd[2] * h + seed::<13>(x[7], Q0 + 2),
+    ];
+    let (acc, lam) = core.box_accel(&motion, q, wd);
+    let mut gmat = SMatrix::<f64, 3, NP>::zeros();
+    for i in 0..3 {
+        let gi = wd[i] - acc[i] * h - x[8 + i];
+        gmat.set_row(i, &grad(&gi).transpose());
+    }
+    let gw: Matrix3<f64> = gmat.fixed_view::<3, 3>(0, W0).into_owned();
+    let (gw_inv, ok) = match gw.try_inverse() {
+        Some(m) => (m, true),
+        None => (Matrix3::zeros(), false),
+    };
+    // ∂w/∂x_j and ∂w/∂u_k
+    let mut dw_dx = SMatrix::<f64, 3, NX>::zeros();
+    for j in 0..NX {
+        let col = match direction(j) {
+            Some(d) => -(gw_inv * gmat.column(d)),
+            // G = w − q̇ − …: ∂G/∂q̇_i = −e_i
+            None => gw_inv.column(j - 8).into_owned(),
+        };
+        dw_dx.set_column(j, &col);
+    }
+    let mut dw_du = SMatrix::<f64, 3, NU>::zeros();
+    for k in 0..NU {
+        dw_du.set_column(k, &(-(gw_inv * gmat.column(U0 + k))));
+    }
+    let mut jx = SMatrix::<f64, NX, NX>::zeros();
+    let mut ju = SMatrix::<f64, NX, NU>::zeros();
+    for (i, ri) in rn.iter().enumerate() {
+        let gr = grad(ri);
+        for j in 0..5 {
+            jx[(i, j)] = gr[R0 + j];
+        }
+        for k in 0..NU {
+            ju[(i, k)] = gr[U0 + k];
+        }
+    }
+    for i in 0..3 {
+        for j in 0..NX {
+            jx[(8 + i, j)] = dw_dx[(i, j)];
+            jx[(5 + i, j)] = h * dw_dx[(i, j)];
+        }
+        jx[(5 + i, 5 + i)] += 1.0;
+        for k in 0..NU {
+            ju[(8 + i, k)] = dw_du[(i, k)];
+            ju[(5 + i, k)] = h * dw_du[(i, k)];
+        }
+    }
+    let lg = grad(&lam);
+    let lw = SMatrix::<f64, 1, 3>::new(lg[W0], lg[W0 + 1], lg[W0 + 2]);
+    let mut lambda_x = lw * dw_dx;
+    for j in 0..NX {
+        if let Some(d) = direction(j) {
+            lambda_x[j] += lg[d];
+        }
+    }
+    let mut lambda_u = lw * dw_du;
+    for k in 0..NU {
+        lambda_u[k] += lg[U0 + k];
+    }
+    let mut solve = s;
+    solve.converged &= ok;
+    SubstepLinearisation {
+        x_next: assemble(x, &solve, h),
+        jx,
+        ju,
+        lambda: lam.re,
+        lambda_x,
+        lambda_u,
+        solve,
+    }
+}
+
+/// λ and its gradient at the start of the period, from the continuous model.
+pub(super) fn start_lambda(core: &Core, x: &[f64; NX], u: &[f64; NU]) -> (f64, super::Gradient) {
+    let mut xd = [konst::<13>(0.0); NX];
+    for (j, slot) in xd.iter_mut().enumerate() {
+        *slot = seed(x[j], j);
+    }
+    let ud = [seed::<13>(u[0], NX), seed(u[1], NX + 1)];
+    let (_, lam) = core.derivative(&xd, &ud);
+    (lam.re, grad(&lam))
+}
+
+/// The whole control period: `substeps` sub-steps, Jacobians chained, push forces
+/// and their gradients on the grid when `lambdas`.
+pub(super) fn propagate(
+    core: &Core,
+    x: &State,
+    u: &Input,
+    h: f64,
+    substeps: usize,
+    out: &mut Linearisation,
+    lambdas: bool,
+) {
+    let uu = [u[0], u[1]];
+    let mut xs = to_arr(x);
+    out.a = SMatrix::identity();
+    out.b = SMatrix::zeros();
+    out.newton_iterations = 0;
+    out.converged = true;
+    out.points = if lambdas { substeps + 1 } else { 0 };
+    if lambdas {
+        let (l, g) = start_lambda(core, &xs, &uu);
+        out.lambda[0] = l;
+        out.lambda_grad[0] = g;
+    }
+    for j in 0..substeps {
+        let s = linearise_substep(core, &xs, &uu, h);
+        if lambdas {
+            let gx = s.lambda_x * out.a;
+            let gu = s.lambda_x * out.b + s.lambda_u;
+            let g = &mut out.lambda_grad[j + 1];
+            for i in 0..NX {
+                g[i] = gx[i];
+            }
+            for k in 0..NU {
+                g[NX + k] = gu[k];
+            }
+            out.lambda[j + 1] = s.lambda;
+        }
+        out.a = s.jx * out.a;
+        out.b = s.jx * out.b + s.ju;
+        out.newton_iterations += s.solve.iterations;
+        out.converged &= s.solve.converged;
+        xs = s.x_next;
+    }
+    out.x_next = State::from(xs);
+}
