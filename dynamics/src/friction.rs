@@ -38,6 +38,8 @@ pub struct FrictionPoints {
     /// The points in lanes of [`LANES`] for [`FrictionPoints::wrench_f64`]: x, y and
     /// −μ × load, padded with zero-load points.
     lanes: Vec<[[f64; LANES]; 3]>,
+    /// Whether the CPU has AVX2 (the lanes then run in one register).
+    avx2: bool,
 }
 
 /// Width of the fixed accumulation lanes of the fast f64 path. The sums always run in
@@ -75,6 +77,7 @@ impl FrictionPoints {
             k: friction.k,
             mu: body.mu,
             lanes,
+            avx2: has_avx2(),
         }
     }
 
@@ -133,46 +136,105 @@ impl FrictionPoints {
     #[inline]
     pub fn wrench_f64_sc(&self, s: f64, co: f64, twist: [f64; 3]) -> [f64; 3] {
         let h = 0.5 * self.k;
-        let w = twist[2];
-        let mut acc = [[0.0; LANES]; 3];
         match self.law {
             FrictionLaw::Isotropic => {
                 // object-frame velocity of the centroid
                 let ux = co * twist[0] + s * twist[1];
                 let uy = -s * twist[0] + co * twist[1];
-                for lane in &self.lanes {
-                    for l in 0..LANES {
-                        let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
-                        let vx = ux - w * py;
-                        let vy = uy + w * px;
-                        let g = ml * tanh_over_s_fast(vx * vx + vy * vy, h);
-                        let (fx, fy) = (g * vx, g * vy);
-                        acc[0][l] += fx;
-                        acc[1][l] += fy;
-                        acc[2][l] += px * fy - py * fx;
-                    }
-                }
+                let args = (ux, uy, twist[2], h);
+                #[cfg(target_arch = "x86_64")]
+                let acc = if self.avx2 {
+                    // SAFETY: `avx2` is set only when the CPU reports AVX2.
+                    unsafe { isotropic_lanes_avx2(&self.lanes, args) }
+                } else {
+                    isotropic_lanes(&self.lanes, args)
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let acc = isotropic_lanes(&self.lanes, args);
                 let (fx, fy, tau) = (lane_sum(acc[0]), lane_sum(acc[1]), lane_sum(acc[2]));
                 [co * fx - s * fy, s * fx + co * fy, tau]
             }
             FrictionLaw::Componentwise => {
-                for lane in &self.lanes {
-                    for l in 0..LANES {
-                        let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
-                        let rx = co * px - s * py;
-                        let ry = s * px + co * py;
-                        let vx = twist[0] - w * ry;
-                        let vy = twist[1] + w * rx;
-                        let fx = ml * tanh_fast(vx * h);
-                        let fy = ml * tanh_fast(vy * h);
-                        acc[0][l] += fx;
-                        acc[1][l] += fy;
-                        acc[2][l] += rx * fy - ry * fx;
-                    }
-                }
+                let args = (s, co, twist, h);
+                #[cfg(target_arch = "x86_64")]
+                let acc = if self.avx2 {
+                    // SAFETY: `avx2` is set only when the CPU reports AVX2.
+                    unsafe { componentwise_lanes_avx2(&self.lanes, args) }
+                } else {
+                    componentwise_lanes(&self.lanes, args)
+                };
+                #[cfg(not(target_arch = "x86_64"))]
+                let acc = componentwise_lanes(&self.lanes, args);
                 [lane_sum(acc[0]), lane_sum(acc[1]), lane_sum(acc[2])]
             }
         }
+    }
+}
+
+type Lanes = [[f64; LANES]; 3];
+
+/// The isotropic law in the object frame, lane by lane: `(ux, uy, ω, k/2)`.
+#[inline(always)]
+fn isotropic_lanes(lanes: &[Lanes], (ux, uy, w, h): (f64, f64, f64, f64)) -> Lanes {
+    let mut acc = [[0.0; LANES]; 3];
+    for lane in lanes {
+        for l in 0..LANES {
+            let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
+            let vx = ux - w * py;
+            let vy = uy + w * px;
+            let g = ml * tanh_over_s_fast(vx * vx + vy * vy, h);
+            let (fx, fy) = (g * vx, g * vy);
+            acc[0][l] += fx;
+            acc[1][l] += fy;
+            acc[2][l] += px * fy - py * fx;
+        }
+    }
+    acc
+}
+
+/// The componentwise law in the world frame, lane by lane: `(sin θ, cos θ, twist, k/2)`.
+#[inline(always)]
+fn componentwise_lanes(lanes: &[Lanes], (s, co, t, h): (f64, f64, [f64; 3], f64)) -> Lanes {
+    let mut acc = [[0.0; LANES]; 3];
+    for lane in lanes {
+        for l in 0..LANES {
+            let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
+            let rx = co * px - s * py;
+            let ry = s * px + co * py;
+            let vx = t[0] - t[2] * ry;
+            let vy = t[1] + t[2] * rx;
+            let fx = ml * tanh_fast(vx * h);
+            let fy = ml * tanh_fast(vy * h);
+            acc[0][l] += fx;
+            acc[1][l] += fy;
+            acc[2][l] += rx * fy - ry * fx;
+        }
+    }
+    acc
+}
+
+// The same code compiled for AVX2 (one lane group per register). No FMA is enabled
+// and Rust never contracts a·b + c, so the results are bit-identical to the SSE2 ones.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn isotropic_lanes_avx2(lanes: &[Lanes], args: (f64, f64, f64, f64)) -> Lanes {
+    isotropic_lanes(lanes, args)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+fn componentwise_lanes_avx2(lanes: &[Lanes], args: (f64, f64, [f64; 3], f64)) -> Lanes {
+    componentwise_lanes(lanes, args)
+}
+
+fn has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
     }
 }
 
@@ -185,7 +247,8 @@ fn lane_sum(a: [f64; LANES]) -> f64 {
 /// also near 0 where e^y − 1 would cancel.
 ///
 /// y = n ln 2 + r with |r| ≤ ln 2 / 2 (Cody–Waite split of ln 2), e^r − 1 by its
-/// Taylor series to r¹³ (remainder below 1.3e-17 relative), then
+/// Taylor series to r¹³ (remainder below 1.3e-17 relative) evaluated by Estrin's
+/// scheme, then
 /// e^y − 1 = 2ⁿ (e^r − 1) + (2ⁿ − 1) with 2ⁿ built from the exponent bits. Arguments
 /// below −700 are clamped (e^y − 1 = −1 to double precision long before).
 #[inline(always)]
@@ -197,19 +260,31 @@ pub fn expm1_neg(y: f64) -> f64 {
     let kf = y * std::f64::consts::LOG2_E + MAGIC;
     let n = kf - MAGIC;
     let r = (y - n * LN2_HI) - n * LN2_LO;
-    // Horner: r (1 + r/2 (1 + r/3 (1 + ...)))
-    let mut p = 1.0 + r * (1.0 / 13.0);
-    p = 1.0 + r * (1.0 / 12.0) * p;
-    p = 1.0 + r * (1.0 / 11.0) * p;
-    p = 1.0 + r * (1.0 / 10.0) * p;
-    p = 1.0 + r * (1.0 / 9.0) * p;
-    p = 1.0 + r * (1.0 / 8.0) * p;
-    p = 1.0 + r * (1.0 / 7.0) * p;
-    p = 1.0 + r * (1.0 / 6.0) * p;
-    p = 1.0 + r * (1.0 / 5.0) * p;
-    p = 1.0 + r * (1.0 / 4.0) * p;
-    p = 1.0 + r * (1.0 / 3.0) * p;
-    p = 1.0 + r * 0.5 * p;
+    // Estrin's scheme on the Taylor coefficients c_k = 1/(k+1)!, e^r − 1 = r Σ c_k r^k:
+    // a short dependency chain, which matters for the four-point corners model where
+    // there is no other work to overlap with.
+    const C: [f64; 13] = [
+        1.0,
+        1.0 / 2.0,
+        1.0 / 6.0,
+        1.0 / 24.0,
+        1.0 / 120.0,
+        1.0 / 720.0,
+        1.0 / 5_040.0,
+        1.0 / 40_320.0,
+        1.0 / 362_880.0,
+        1.0 / 3_628_800.0,
+        1.0 / 39_916_800.0,
+        1.0 / 479_001_600.0,
+        1.0 / 6_227_020_800.0,
+    ];
+    let r2 = r * r;
+    let r4 = r2 * r2;
+    let r8 = r4 * r4;
+    let s0 = (C[0] + C[1] * r) + (C[2] + C[3] * r) * r2;
+    let s1 = (C[4] + C[5] * r) + (C[6] + C[7] * r) * r2;
+    let s2 = (C[8] + C[9] * r) + (C[10] + C[11] * r) * r2;
+    let p = (s0 + s1 * r4) + (s2 + C[12] * r4) * r8;
     let em = r * p;
     // 2ⁿ: the low bits of kf hold n (two's complement, MAGIC's low 12 bits are zero);
     // the clamp at −700 keeps n + 1023 ∈ [13, 1023], a normal exponent.

@@ -21,7 +21,7 @@ pub mod robot;
 pub mod scenario;
 pub mod world;
 
-pub use params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY, RobotParams};
 pub use integrator::Integrator;
+pub use params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY, RobotParams};
 pub use robot::{Robot, RobotKinematics, RobotStep};
 pub use world::{World, WorldConfig, WorldError, WorldState};

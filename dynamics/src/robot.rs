@@ -48,43 +48,54 @@ pub struct RobotStep {
     pub alpha: f64,
 }
 
-/// sin(u)/u, smooth through 0.
-#[inline]
-fn sinc(u: f64) -> f64 {
-    let u2 = u * u;
-    if u2 < 1e-6 {
-        // 1 − u²/6 + u⁴/120; the next term u⁶/5040 < 2e-22 here
-        1.0 - u2 / 6.0 + u2 * u2 / 120.0
-    } else {
-        u.sin() / u
-    }
-}
-
 impl RobotStep {
     /// The kinematic state at time `tau` into the step.
     #[inline]
     pub fn at(&self, tau: f64) -> RobotKinematics {
-        let s = &self.start;
-        let v_mean = s.v + 0.5 * self.a * tau;
-        let delta = (s.omega + 0.5 * self.alpha * tau) * tau;
-        let chord = v_mean * tau * sinc(0.5 * delta);
-        let (sm, cm) = (s.pose[2] + 0.5 * delta).sin_cos();
-        RobotKinematics {
-            pose: [
-                s.pose[0] + chord * cm,
-                s.pose[1] + chord * sm,
-                s.pose[2] + delta,
-            ],
-            v: s.v + self.a * tau,
-            omega: s.omega + self.alpha * tau,
-        }
+        self.eval(tau).0
     }
 
     /// The centre's position, velocity and acceleration at time `tau` into the step.
     #[inline]
     pub fn motion(&self, tau: f64) -> RobotMotion<f64> {
-        let k = self.at(tau);
-        RobotMotion::unicycle(k.pose[0], k.pose[1], k.pose[2], k.v, k.omega, self.a)
+        let (k, st, ct) = self.eval(tau);
+        let vw = k.v * k.omega;
+        RobotMotion {
+            pos: [k.pose[0], k.pose[1]],
+            vel: [k.v * ct, k.v * st],
+            acc: [self.a * ct - vw * st, self.a * st + vw * ct],
+        }
+    }
+
+    /// The state at `tau` with sin θ(τ), cos θ(τ). One sin_cos for the usual small
+    /// turn per step: the chord's direction θ + Δ/2 = θ(τ) − Δ/2 is rotated back from
+    /// θ(τ) with the series of sin and cos of Δ/2.
+    #[inline]
+    fn eval(&self, tau: f64) -> (RobotKinematics, f64, f64) {
+        let s = &self.start;
+        let v_mean = s.v + 0.5 * self.a * tau;
+        let delta = (s.omega + 0.5 * self.alpha * tau) * tau;
+        let theta = s.pose[2] + delta;
+        let (st, ct) = theta.sin_cos();
+        let u = 0.5 * delta;
+        let (su, cu, sinc_u) = if u.abs() < 0.025 {
+            // truncation below u⁹/9! < 1e-20 (sin), u¹⁰/10! < 3e-23 (cos)
+            let u2 = u * u;
+            let sinc_u = 1.0 - u2 / 6.0 * (1.0 - u2 / 20.0 * (1.0 - u2 / 42.0));
+            let cu = 1.0 - u2 / 2.0 * (1.0 - u2 / 12.0 * (1.0 - u2 / 30.0 * (1.0 - u2 / 56.0)));
+            (u * sinc_u, cu, sinc_u)
+        } else {
+            let (su, cu) = u.sin_cos();
+            (su, cu, su / u)
+        };
+        let chord = v_mean * tau * sinc_u;
+        let (sm, cm) = (st * cu - ct * su, ct * cu + st * su);
+        let k = RobotKinematics {
+            pose: [s.pose[0] + chord * cm, s.pose[1] + chord * sm, theta],
+            v: s.v + self.a * tau,
+            omega: s.omega + self.alpha * tau,
+        };
+        (k, st, ct)
     }
 }
 
@@ -231,6 +242,29 @@ mod tests {
             assert!((d - radius).abs() < 1e-14, "{tau}: {d}");
             assert!((k.pose[2] - (0.3 + 0.8 * tau)).abs() < 1e-14);
         }
+    }
+
+    /// The series branch for small turns and the sin_cos branch agree where they meet.
+    #[test]
+    fn small_and_large_turns_agree_at_the_switch() {
+        let mk = |omega: f64| RobotStep {
+            start: RobotKinematics {
+                pose: [0.1, 0.2, 2.9],
+                v: 0.5,
+                omega,
+            },
+            a: 0.0,
+            alpha: 0.0,
+        };
+        let (a, b) = (
+            mk(0.05 * (1.0 - 1e-12)).at(1.0),
+            mk(0.05 * (1.0 + 1e-12)).at(1.0),
+        );
+        for i in 0..3 {
+            assert!((a.pose[i] - b.pose[i]).abs() < 1e-13, "{a:?} {b:?}");
+        }
+        let m = mk(0.05).motion(1.0);
+        assert!((m.vel[0] - 0.5 * 2.95_f64.cos()).abs() < 1e-15);
     }
 
     /// Position, velocity and acceleration of the step's motion are consistent: the

@@ -26,7 +26,7 @@ use crate::friction::FrictionPoints;
 use crate::geometry::{DiskContact, Feature, Footprint, disk_contact};
 use crate::integrator::Integrator;
 use crate::params::{BoxParams, FrictionModel, FrictionParams, RobotParams};
-use crate::robot::{Robot, RobotStep};
+use crate::robot::Robot;
 
 /// Penetration below which two bodies count as touching at start-up, m.
 pub const TOUCH_TOLERANCE: f64 = 1e-9;
@@ -258,33 +258,44 @@ impl World {
         self.qd = twist;
     }
 
-    /// The contact quantities of the closest feature at the box state (q, q̇).
+    /// The contact quantities of the closest feature at the box state (q, q̇), with
+    /// (sin θ_o, cos θ_o) given.
     #[inline]
-    fn terms(&self, q: [f64; 3], qd: [f64; 3], motion: &RobotMotion<f64>) -> ContactTerms<f64> {
+    fn terms(
+        &self,
+        (s, co): (f64, f64),
+        q: [f64; 3],
+        qd: [f64; 3],
+        motion: &RobotMotion<f64>,
+    ) -> ContactTerms<f64> {
         let fp = &self.config.footprint;
         let radius = self.config.robot.radius;
-        match disk_contact(fp, q, motion.pos, radius).feature {
+        // the robot centre in the object frame (geometry::to_frame without its sin_cos)
+        let d = [motion.pos[0] - q[0], motion.pos[1] - q[1]];
+        let local = [co * d[0] + s * d[1], -s * d[0] + co * d[1]];
+        match fp.closest(local).feature {
             Feature::Face(i) => face_terms(fp.normal(i), fp.offset(i), radius, q, qd, motion),
             Feature::Corner(i) => corner_terms(fp.vertices()[i], radius, q, qd, motion),
         }
     }
 
-    /// Box accelerations and push force at `tau` into the robot's step `rs`.
+    /// Box accelerations and push force at the box state (q, q̇) with the robot
+    /// moving as `motion`.
     #[inline]
     fn rhs(
         &self,
-        rs: &RobotStep,
+        motion: &RobotMotion<f64>,
         closed: bool,
-        tau: f64,
         q: [f64; 3],
         qd: [f64; 3],
     ) -> ([f64; 3], f64) {
-        let w = self.friction.wrench_f64(q[2], qd);
+        let sc = q[2].sin_cos();
+        let w = self.friction.wrench_f64_sc(sc.0, sc.1, qd);
         if !closed {
             let m = &self.mass;
             return ([w[0] / m[0], w[1] / m[1], w[2] / m[2]], 0.0);
         }
-        let terms = self.terms(q, qd, &rs.motion(tau));
+        let terms = self.terms(sc, q, qd, motion);
         let sol = solve_unilateral(self.mass, w, &terms, self.config.baumgarte);
         (sol.qdd, sol.lambda)
     }
@@ -294,14 +305,27 @@ impl World {
         let rs = self.robot.plan();
         let closed = self.closed;
         let dt = self.config.dt;
+        // The integrators evaluate at τ = 0, dt/2 and dt only: the robot's motion at
+        // those times is computed once per step.
+        let half = 0.5 * dt;
+        let motions = [rs.motion(0.0), rs.motion(half), rs.motion(dt)];
         let ((q, mut qd), lambda) =
             self.config
                 .integrator
                 .step(dt, self.q, self.qd, |tau, q, qd| {
-                    self.rhs(&rs, closed, tau, q, qd)
+                    let m = if tau == 0.0 {
+                        motions[0]
+                    } else if tau == half {
+                        motions[1]
+                    } else if tau == dt {
+                        motions[2]
+                    } else {
+                        rs.motion(tau)
+                    };
+                    self.rhs(&m, closed, q, qd)
                 });
         self.robot.finish(&rs);
-        let terms = self.terms(q, qd, &rs.motion(dt));
+        let terms = self.terms(q[2].sin_cos(), q, qd, &motions[2]);
         if closed {
             if lambda <= 0.0 && terms.rate < 0.0 {
                 self.closed = false;

@@ -1,21 +1,238 @@
-//! (in progress: being written by its owner)
+//! `basepush bench friction` and `basepush bench rollout`: cost and accuracy of the
+//! friction wrench, and simulated seconds per wall second of `dynamics::World`.
+//!
+//! Figures are printed, never asserted: the machine is shared and noisy.
 
+use std::hint::black_box;
 use std::process::ExitCode;
+use std::time::{Duration, Instant};
 
-/// Arguments of `bench friction` (in progress).
-#[derive(Debug, clap::Args)]
-pub struct FrictionArgs {}
+use anyhow::{Context, bail};
+use basepush_dynamics::friction::FrictionPoints;
+use basepush_dynamics::{
+    BoxParams, FrictionLaw, FrictionModel, FrictionParams, Integrator, World, WorldConfig,
+};
 
-/// Arguments of `bench rollout` (in progress).
+/// Arguments of `bench friction`.
 #[derive(Debug, clap::Args)]
-pub struct RolloutArgs {}
+pub struct FrictionArgs {
+    /// Patch resolutions to measure (points per side); corners are always added.
+    #[arg(long, value_delimiter = ',', default_value = "4,8,16,32,64,128")]
+    pub resolutions: Vec<usize>,
+    /// Resolution of the reference wrench the errors are measured against.
+    #[arg(long, default_value_t = 1024)]
+    pub reference: usize,
+    /// Friction law: isotropic or componentwise.
+    #[arg(long, default_value = "isotropic")]
+    pub law: String,
+    /// Sigmoid steepness k, s/m.
+    #[arg(long, default_value_t = 50.0)]
+    pub k: f64,
+    /// Wall time spent timing each row, ms.
+    #[arg(long, default_value_t = 300)]
+    pub millis: u64,
+}
+
+/// Arguments of `bench rollout`.
+#[derive(Debug, clap::Args)]
+pub struct RolloutArgs {
+    /// Simulated duration of each rollout, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub seconds: f64,
+    /// Patch resolution (points per side) of the patch rollouts.
+    #[arg(long, default_value_t = 16)]
+    pub resolution: usize,
+    /// Integration step, s.
+    #[arg(long, default_value_t = 0.001)]
+    pub dt: f64,
+    /// Push speed, m/s.
+    #[arg(long, default_value_t = 0.3)]
+    pub speed: f64,
+    /// Amplitude of the slow weaving turn set-point, rad/s.
+    #[arg(long, default_value_t = 0.15)]
+    pub turn: f64,
+    /// Repetitions of each rollout; the fastest is reported.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: usize,
+}
+
+fn parse_law(s: &str) -> anyhow::Result<FrictionLaw> {
+    match s {
+        "isotropic" => Ok(FrictionLaw::Isotropic),
+        "componentwise" => Ok(FrictionLaw::Componentwise),
+        other => bail!("--law must be `isotropic` or `componentwise`, got `{other}`"),
+    }
+}
+
+/// The twist of the crate docs' convergence table: the instantaneous centre of
+/// rotation lies inside the footprint, the hard case for quadrature.
+const TWIST: [f64; 3] = [0.3, 0.1, 0.8];
+const THETA: f64 = 0.4;
+
+fn points(model: FrictionModel, law: FrictionLaw, k: f64) -> anyhow::Result<FrictionPoints> {
+    let body = BoxParams::paper();
+    let footprint = basepush_dynamics::geometry::Footprint::rectangle(body.depth, body.width)
+        .context("building the paper's footprint")?;
+    Ok(FrictionPoints::new(
+        &footprint,
+        &body,
+        &FrictionParams { law, k, model },
+    ))
+}
+
+/// |w − w_ref| / |w_ref| with the torque scaled by the half-diagonal.
+fn rel_err(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let body = BoxParams::paper();
+    let arm = 0.5 * body.depth.hypot(body.width);
+    let d = ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + ((a[2] - b[2]) / arm).powi(2)).sqrt();
+    let n = (b[0].powi(2) + b[1].powi(2) + (b[2] / arm).powi(2)).sqrt();
+    d / n
+}
+
+/// Nanoseconds per call of `f`, timed in batches for about `budget`.
+fn ns_per_call(budget: Duration, mut f: impl FnMut(f64) -> [f64; 3]) -> f64 {
+    let mut calls = 0u64;
+    let mut batch = 16u64;
+    let start = Instant::now();
+    let mut sink = 0.0;
+    while start.elapsed() < budget {
+        for i in 0..batch {
+            // vary θ a little so nothing is hoisted out of the loop
+            let w = f(black_box(THETA + 1e-9 * i as f64));
+            sink += w[0];
+        }
+        calls += batch;
+        batch = (batch * 2).min(1 << 16);
+    }
+    black_box(sink);
+    start.elapsed().as_nanos() as f64 / calls as f64
+}
 
 /// Runs `bench friction`.
-pub fn run_friction(_args: FrictionArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("this subcommand is not built yet")
+pub fn run_friction(args: FrictionArgs) -> anyhow::Result<ExitCode> {
+    let law = parse_law(&args.law)?;
+    if !(args.k.is_finite() && args.k > 0.0) {
+        bail!("--k must be positive and finite, got {}", args.k);
+    }
+    if args.reference < 1 || args.resolutions.contains(&0) {
+        bail!("resolutions must be at least 1");
+    }
+    let budget = Duration::from_millis(args.millis);
+    let reference = points(
+        FrictionModel::Patch {
+            resolution: args.reference,
+        },
+        law,
+        args.k,
+    )?
+    .wrench_f64(THETA, TWIST);
+    println!(
+        "law {}, k = {} s/m, twist {TWIST:?} at θ = {THETA} rad, reference: patch {}",
+        args.law, args.k, args.reference
+    );
+    println!();
+    println!("| model | points | rel. error | ns/eval (fast f64) | ns/eval (generic) |");
+    println!("|---|---:|---:|---:|---:|");
+    let mut models: Vec<(String, FrictionModel)> = args
+        .resolutions
+        .iter()
+        .map(|&n| (format!("patch {n}"), FrictionModel::Patch { resolution: n }))
+        .collect();
+    models.push(("corners".into(), FrictionModel::Corners));
+    for (name, model) in models {
+        let p = points(model, law, args.k)?;
+        let err = rel_err(p.wrench_f64(THETA, TWIST), reference);
+        let fast = ns_per_call(budget, |th| p.wrench_f64(th, TWIST));
+        let generic = ns_per_call(budget, |th| p.wrench(th, TWIST));
+        println!(
+            "| {name} | {} | {err:.2e} | {fast:.0} | {generic:.0} |",
+            p.points().len()
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+/// One rollout: a push from the centre of the pushed face at `speed` along a slowly
+/// weaving path, steered by a proportional law on the contact offset so the contact
+/// stays closed (open loop it would be lost within seconds). Returns the wall time and
+/// the fraction of steps in contact.
+fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<(Duration, f64)> {
+    let touch = -(config.body.depth / 2.0 + config.robot.radius);
+    let mut world = World::new(config.clone(), [touch, 0.0, 0.0], [0.0; 3])
+        .context("building the benchmark world")?;
+    let steps = (args.seconds / config.dt).round() as u64;
+    let mut closed = 0u64;
+    let start = Instant::now();
+    for _ in 0..steps {
+        let s = world.state();
+        let (sn, cs) = s.object[2].sin_cos();
+        let offset = -sn * (s.robot[0] - s.object[0]) + cs * (s.robot[1] - s.object[1]);
+        let weave = args.turn * (0.4 * s.t).sin();
+        world.set_body_command(
+            args.speed,
+            weave - offset + 2.0 * (s.object[2] - s.robot[2]),
+        );
+        world.step();
+        closed += u64::from(world.state().in_contact);
+    }
+    let wall = start.elapsed();
+    black_box(world.state());
+    Ok((wall, closed as f64 / steps.max(1) as f64))
 }
 
 /// Runs `bench rollout`.
-pub fn run_rollout(_args: RolloutArgs) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("this subcommand is not built yet")
+pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        bail!(
+            "--seconds must be positive and finite, got {}",
+            args.seconds
+        );
+    }
+    if !(args.dt.is_finite() && args.dt > 0.0) {
+        bail!("--dt must be positive and finite, got {}", args.dt);
+    }
+    if args.resolution < 1 || args.repeat < 1 {
+        bail!("--resolution and --repeat must be at least 1");
+    }
+    println!(
+        "{} s rollouts, dt = {} s, push {} m/s with a ±{} rad/s weave; best of {}",
+        args.seconds, args.dt, args.speed, args.turn, args.repeat
+    );
+    println!();
+    println!("| model | integrator | wall (ms) | × real time | µs/step | in contact |");
+    println!("|---|---|---:|---:|---:|---:|");
+    for (name, model) in [
+        (
+            format!("patch {}", args.resolution),
+            FrictionModel::Patch {
+                resolution: args.resolution,
+            },
+        ),
+        ("corners".to_string(), FrictionModel::Corners),
+    ] {
+        for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+            let mut config = WorldConfig::paper_default();
+            config.friction.model = model;
+            config.integrator = integrator;
+            config.dt = args.dt;
+            let mut best = Duration::MAX;
+            let mut contact = 0.0;
+            for _ in 0..args.repeat {
+                let (wall, c) = rollout(&config, &args)?;
+                best = best.min(wall);
+                contact = c;
+            }
+            let secs = best.as_secs_f64();
+            let steps = (args.seconds / args.dt).round();
+            println!(
+                "| {name} | {} | {:.1} | {:.0} | {:.2} | {:.1} % |",
+                integrator.name(),
+                secs * 1e3,
+                args.seconds / secs,
+                secs * 1e6 / steps,
+                contact * 100.0
+            );
+        }
+    }
+    Ok(ExitCode::SUCCESS)
 }
