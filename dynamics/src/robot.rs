@@ -25,6 +25,7 @@
 
 use crate::contact::RobotMotion;
 use crate::params::RobotParams;
+use crate::world::trig::sin_cos;
 
 /// The base's kinematic state.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -76,7 +77,7 @@ impl RobotStep {
         let v_mean = s.v + 0.5 * self.a * tau;
         let delta = (s.omega + 0.5 * self.alpha * tau) * tau;
         let theta = s.pose[2] + delta;
-        let (st, ct) = theta.sin_cos();
+        let (st, ct) = sin_cos(theta);
         let u = 0.5 * delta;
         let (su, cu, sinc_u) = if u.abs() < 0.025 {
             // truncation below u⁹/9! < 1e-20 (sin), u¹⁰/10! < 3e-23 (cos)
@@ -85,7 +86,7 @@ impl RobotStep {
             let cu = 1.0 - u2 / 2.0 * (1.0 - u2 / 12.0 * (1.0 - u2 / 30.0 * (1.0 - u2 / 56.0)));
             (u * sinc_u, cu, sinc_u)
         } else {
-            let (su, cu) = u.sin_cos();
+            let (su, cu) = sin_cos(u);
             (su, cu, su / u)
         };
         let chord = v_mean * tau * sinc_u;

@@ -19,6 +19,8 @@
 
 use thiserror::Error;
 
+pub mod trig;
+
 use crate::contact::{
     Baumgarte, ContactTerms, RobotMotion, corner_terms, face_terms, mass_diag, solve_unilateral,
 };
@@ -207,6 +209,49 @@ fn validate(c: &WorldConfig, robot_pose: [f64; 3], box_pose: [f64; 3]) -> Result
     Ok(())
 }
 
+/// The feature of a convex footprint closest to the object-frame point `p`: the same
+/// answer as [`Footprint::closest`] (a test checks it) without its square roots and
+/// divisions, which dominate a corners-model step. Outside the footprint the closest
+/// point is inside face i exactly when p lies in that face's half-strip (d_i > 0 and
+/// the projection falls strictly inside the edge; for a convex polygon these strips are
+/// disjoint), else it is the nearest vertex.
+#[inline]
+fn closest_feature(fp: &Footprint, p: [f64; 2]) -> Feature {
+    let n = fp.len();
+    let v = fp.vertices();
+    let mut best = 0;
+    let mut best_d = f64::NEG_INFINITY;
+    for i in 0..n {
+        let nr = fp.normal(i);
+        let d = nr[0] * p[0] + nr[1] * p[1] - fp.offset(i);
+        if d > best_d {
+            best_d = d;
+            best = i;
+        }
+        if d > 0.0 {
+            let (a, b) = (v[i], v[(i + 1) % n]);
+            let e = [b[0] - a[0], b[1] - a[1]];
+            let t = (p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1];
+            if t > 0.0 && t < e[0] * e[0] + e[1] * e[1] {
+                return Feature::Face(i);
+            }
+        }
+    }
+    if best_d <= 0.0 {
+        return Feature::Face(best);
+    }
+    let mut corner = 0;
+    let mut best_d2 = f64::INFINITY;
+    for (j, c) in v.iter().enumerate() {
+        let d2 = (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2);
+        if d2 < best_d2 {
+            best_d2 = d2;
+            corner = j;
+        }
+    }
+    Feature::Corner(corner)
+}
+
 impl World {
     /// A world with the robot and the box at rest at the given poses. Fails on a bad
     /// configuration or when the robot's disk starts inside the box; touching (within
@@ -273,7 +318,7 @@ impl World {
         // the robot centre in the object frame (geometry::to_frame without its sin_cos)
         let d = [motion.pos[0] - q[0], motion.pos[1] - q[1]];
         let local = [co * d[0] + s * d[1], -s * d[0] + co * d[1]];
-        match fp.closest(local).feature {
+        match closest_feature(fp, local) {
             Feature::Face(i) => face_terms(fp.normal(i), fp.offset(i), radius, q, qd, motion),
             Feature::Corner(i) => corner_terms(fp.vertices()[i], radius, q, qd, motion),
         }
@@ -289,7 +334,7 @@ impl World {
         q: [f64; 3],
         qd: [f64; 3],
     ) -> ([f64; 3], f64) {
-        let sc = q[2].sin_cos();
+        let sc = trig::sin_cos(q[2]);
         let w = self.friction.wrench_f64_sc(sc.0, sc.1, qd);
         if !closed {
             let m = &self.mass;
@@ -325,7 +370,7 @@ impl World {
                     self.rhs(&m, closed, q, qd)
                 });
         self.robot.finish(&rs);
-        let terms = self.terms(q[2].sin_cos(), q, qd, &motions[2]);
+        let terms = self.terms(trig::sin_cos(q[2]), q, qd, &motions[2]);
         if closed {
             if lambda <= 0.0 && terms.rate < 0.0 {
                 self.closed = false;
@@ -412,6 +457,32 @@ mod tests {
             World::new(c, [-0.5, 0.0, 0.0], [0.0; 3]),
             Err(WorldError::InitialPenetration { .. })
         ));
+    }
+
+    #[test]
+    fn closest_feature_agrees_with_the_geometry() {
+        let fp = WorldConfig::paper_default().footprint;
+        let hexagon = Footprint::convex(
+            (0..6)
+                .map(|k| {
+                    let a = k as f64 * std::f64::consts::PI / 3.0 + 0.1;
+                    [0.4 * a.cos(), 0.4 * a.sin()]
+                })
+                .collect(),
+        )
+        .unwrap();
+        for f in [fp, hexagon] {
+            let mut counts = [0usize; 2];
+            for i in 0..120 {
+                for j in 0..120 {
+                    let p = [-1.2 + 0.02 * i as f64 + 1e-4, -1.2 + 0.02 * j as f64 + 3e-4];
+                    let want = f.closest(p).feature;
+                    assert_eq!(closest_feature(&f, p), want, "{p:?}");
+                    counts[matches!(want, Feature::Corner(_)) as usize] += 1;
+                }
+            }
+            assert!(counts[0] > 1000 && counts[1] > 1000, "{counts:?}");
+        }
     }
 
     #[test]

@@ -1,0 +1,107 @@
+//! A fast, deterministic sin/cos for the simulator's hot path.
+//!
+//! libm's `sin` and `cos` are two calls of ~10–20 ns each here; a World step needs
+//! about a dozen. This is fdlibm's algorithm without its large-argument path:
+//! x = k π/2 + r with a three-part Cody–Waite split of π/2 (exact for |k| < 2²⁰),
+//! fdlibm's minimax kernels on |r| ≤ π/4, and the quadrant swap. Accurate to about
+//! one ulp; |x| ≥ 10⁵ (never a heading in practice) and non-finite x go to libm.
+
+const MAGIC: f64 = 6755399441055744.0; // 1.5 × 2⁵²: adding it rounds to an integer
+const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
+// π/2 = P1 + P2 + P3 + P3T, P1..P3 with 33 significant bits (fdlibm's pio2_1..3)
+const P1: f64 = 1.570_796_326_734_125_614_17;
+const P2: f64 = 6.077_100_506_303_965_976_60e-11;
+const P3: f64 = 2.022_266_248_711_166_455_80e-21;
+const P3T: f64 = 8.478_427_660_368_899_569_97e-32;
+
+const S1: f64 = -1.666_666_666_666_663_243_48e-1;
+const S2: f64 = 8.333_333_333_322_489_461_24e-3;
+const S3: f64 = -1.984_126_982_985_794_931_34e-4;
+const S4: f64 = 2.755_731_370_707_006_767_89e-6;
+const S5: f64 = -2.505_076_025_340_686_341_95e-8;
+const S6: f64 = 1.589_690_995_211_550_102_21e-10;
+
+const C1: f64 = 4.166_666_666_666_660_190_37e-2;
+const C2: f64 = -1.388_888_888_887_410_957_49e-3;
+const C3: f64 = 2.480_158_728_947_672_941_78e-5;
+const C4: f64 = -2.755_731_435_139_066_330_35e-7;
+const C5: f64 = 2.087_572_321_298_174_827_90e-9;
+const C6: f64 = -1.135_964_755_778_819_482_65e-11;
+
+#[inline(always)]
+fn kernel_sin(x: f64) -> f64 {
+    let z = x * x;
+    let v = z * x;
+    let r = S2 + z * (S3 + z * (S4 + z * (S5 + z * S6)));
+    x + v * (S1 + z * r)
+}
+
+#[inline(always)]
+fn kernel_cos(x: f64) -> f64 {
+    let z = x * x;
+    let r = z * (C1 + z * (C2 + z * (C3 + z * (C4 + z * (C5 + z * C6)))));
+    let hz = 0.5 * z;
+    let w = 1.0 - hz;
+    w + (((1.0 - w) - hz) + z * r)
+}
+
+/// (sin x, cos x).
+#[inline]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    if !(x.abs() < 1e5) {
+        return x.sin_cos();
+    }
+    let kf = x * TWO_OVER_PI + MAGIC;
+    let k = kf - MAGIC;
+    let r = (((x - k * P1) - k * P2) - k * P3) - k * P3T;
+    let (s, c) = (kernel_sin(r), kernel_cos(r));
+    // the low bits of kf hold k in two's complement
+    match kf.to_bits() & 3 {
+        0 => (s, c),
+        1 => (c, -s),
+        2 => (-s, -c),
+        _ => (-c, s),
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn agrees_with_libm_to_an_ulp() {
+        let mut worst: f64 = 0.0;
+        let mut check = |x: f64| {
+            let (s, c) = sin_cos(x);
+            let (ls, lc) = x.sin_cos();
+            worst = worst.max((s - ls).abs()).max((c - lc).abs());
+        };
+        for i in -200_000..=200_000 {
+            check(i as f64 * 2.5e-4);
+        }
+        for x in [
+            1e-300,
+            1e-9,
+            0.785398,
+            1.5707963267948966,
+            3.141592653589793,
+            99999.0,
+        ] {
+            check(x);
+            check(-x);
+        }
+        assert!(worst <= 2.3e-16, "worst absolute error {worst}");
+        assert_eq!(sin_cos(0.0), (0.0, 1.0));
+        assert_eq!(sin_cos(2e5), 2e5_f64.sin_cos());
+        assert!(sin_cos(f64::NAN).0.is_nan());
+    }
+
+    #[test]
+    fn is_odd_and_even() {
+        for x in [0.3, 1.9, -2.7, 40.0] {
+            let (a, b) = (sin_cos(x), sin_cos(-x));
+            assert_eq!(a.0, -b.0);
+            assert_eq!(a.1, b.1);
+        }
+    }
+}
