@@ -1,1 +1,25 @@
-//! placeholder
+//! The hardware-abstraction layer of basepush and its simulator backend.
+//!
+//! * [`Hal`]: the trait the daemon writes wheel commands through (send, stop,
+//!   feedback, health), with backends chosen by [`HalBackend`] and built by [`open`];
+//!   every command passes the base's limits ([`limits`]) and the report says which
+//!   limits bit;
+//! * [`ipc`]: node creation with dead-node clean-up and the quality of service of
+//!   every basepush stream;
+//! * [`sim`]: [`SimCore`](sim::SimCore), the deterministic simulator (the
+//!   `dynamics::World`, the sensor model and the base's command rules) advanced tick
+//!   by tick, which `basepush-sim` wraps in iceoryx2 and `basepush eval` runs
+//!   in-process.
+
+pub mod api;
+pub mod ipc;
+pub mod limits;
+pub mod sim;
+mod sim_backend;
+
+pub use api::{
+    BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
+    SendError, SendReport, StopError, open,
+};
+pub use limits::{ClampCounters, ClampFlags, ClampReport, CommandLimiter};
+pub use sim_backend::SimHal;
