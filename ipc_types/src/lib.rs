@@ -20,6 +20,7 @@ mod services;
 mod validate;
 
 pub use codes::{CommandMode, ContactState, ObjectSource, RobotSource, SafeStopReason, TaskState};
+pub use payloads::BridgeHeartbeat;
 pub use payloads::{
     ControllerStatus, LatencyStats, LockstepTick, ObjectState, PLAN_MAX_LEN, Plan, Pose2, PushGoal,
     RobotState, SimTruth, Twist2, WheelCommand,

@@ -253,3 +253,42 @@ pub struct LockstepTick {
     /// Reserved, zero.
     pub reserved: u32,
 }
+
+/// The Tiago bridge's status, published periodically (default 10 Hz) so that the
+/// daemon's `tiago` HAL backend can tell "bridge gone" (no heartbeat) from "bridge up,
+/// ROS link down" (`ros_link_up == 0`).
+#[derive(Debug, Clone, Copy, PartialEq, Default, ZeroCopySend)]
+#[type_name("basepush::BridgeHeartbeat")]
+#[repr(C)]
+pub struct BridgeHeartbeat {
+    /// Time of publication, monotonic ns.
+    pub stamp_ns: u64,
+    /// Sequence number, strictly increasing.
+    pub seq: u64,
+    /// 1 while the bridge is registered with a live ROS master, else 0.
+    pub ros_link_up: u32,
+    /// 1 while fresh commands are being forwarded to the base, else 0.
+    pub commanding: u32,
+    /// Times the bridge (re)established its ROS link, since start.
+    pub ros_connects: u64,
+    /// Valid wheel commands received, since start.
+    pub commands_received: u64,
+    /// Wheel commands rejected by validation, since start.
+    pub commands_rejected: u64,
+    /// Commands whose velocity or acceleration was clamped to the base's limits.
+    pub commands_clamped: u64,
+    /// Twists published on the ROS command topic, since start.
+    pub twists_published: u64,
+    /// Times the command stream went stale and the bridge stopped the base.
+    pub stale_stops: u64,
+    /// Odometry messages turned into RobotState, since start.
+    pub odometry_received: u64,
+    /// Odometry messages rejected (non-finite or implausible), since start.
+    pub odometry_rejected: u64,
+    /// Monotonic stamp of the last odometry sample published, ns (0 before the first).
+    pub last_odometry_ns: u64,
+    /// Forward velocity of the last published Twist, m/s.
+    pub last_v: f64,
+    /// Yaw rate of the last published Twist, rad/s.
+    pub last_omega: f64,
+}

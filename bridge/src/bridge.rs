@@ -1,0 +1,302 @@
+//! The bridge's main loop: WheelCommand → Twist, Odometry → RobotState, heartbeat.
+//!
+//! One thread polls the iceoryx2 command service every `poll_period_s` (sleeping in
+//! `Node::wait`, which also reports SIGINT/SIGTERM), forwards each fresh command at
+//! once and re-sends the ramping Twist at `publish_rate_hz` in between; the ROS traffic
+//! that can block (master calls) lives in [`crate::link`].
+//!
+//! Command rules:
+//! - a command is used only when it validates (finite, known mode, plausible wheel
+//!   speeds), its stamp is at most `command_timeout_s` old and at most
+//!   `max_command_future_s` ahead, and its `seq` increased (the sequence guard is reset
+//!   whenever the stream went stale, so a restarted daemon is accepted);
+//! - wheel speeds become (v, ω), scaled into the velocity limits by one common factor
+//!   ([`clamp_velocity`]) and ramped within the acceleration limits ([`AccelLimiter`]);
+//!   a `Stop` command ramps to rest;
+//! - no fresh command for `command_timeout_s` → `stop_repeats` zero Twists one
+//!   publish period apart, a warning, then silence (twist_mux's other inputs are then
+//!   free); SIGTERM/SIGINT → `stop_repeats` zero Twists, then exit.
+
+use crate::clock_map::ClockMap;
+use crate::config::BridgeConfig;
+use crate::kinematics::{AccelLimiter, BodyTwist, clamp_velocity, wheels_to_body};
+use crate::link::RosLink;
+use crate::monotonic_ns;
+use crate::odometry::{OdomSample, to_robot_state};
+use anyhow::{Context, Result};
+use basepush_ipc_types::{
+    BridgeHeartbeat, CommandMode, Limits, RobotState, SeqGuard, ServiceNames, StampCheck, Validate,
+    WheelCommand,
+};
+use iceoryx2::node::NodeWaitFailure;
+use iceoryx2::prelude::*;
+use std::sync::mpsc::{Receiver, TryRecvError, sync_channel};
+use std::time::Duration;
+
+/// Capacity of the odometry hand-over from the ROS callback thread (≈ 1 s at 50 Hz).
+const ODOM_QUEUE: usize = 64;
+
+/// Logs the first few occurrences of a repeated event and then every 100th.
+fn worth_logging(count: u64) -> bool {
+    count <= 5 || count.is_multiple_of(100)
+}
+
+/// The command path's state.
+struct Commands {
+    guard: SeqGuard,
+    target: BodyTwist,
+    limiter: AccelLimiter,
+    last_rx_ns: u64,
+    last_pub_ns: Option<u64>,
+    commanding: bool,
+    stops_left: u32,
+}
+
+/// Runs the bridge until SIGINT/SIGTERM. Returns after the base was sent zero Twists.
+pub fn run(cfg: &BridgeConfig) -> Result<()> {
+    let names = ServiceNames::new(cfg.ipc.prefix.clone());
+    let node_name = NodeName::new("basepush-tiago-bridge").context("iceoryx2 node name")?;
+    let node = NodeBuilder::new()
+        .name(&node_name)
+        .create::<ipc::Service>()
+        .context("cannot create the iceoryx2 node")?;
+    let open =
+        |name: String| ServiceName::new(&name).with_context(|| format!("service name {name}"));
+    let cmd_service = node
+        .service_builder(&open(names.tiago_wheel_command())?)
+        .publish_subscribe::<WheelCommand>()
+        .open_or_create()
+        .with_context(|| format!("cannot open service {}", names.tiago_wheel_command()))?;
+    let commands = cmd_service
+        .subscriber_builder()
+        .create()
+        .context("cannot create the command subscriber")?;
+    let odom_service = node
+        .service_builder(&open(names.robot_odometry())?)
+        .publish_subscribe::<RobotState>()
+        .open_or_create()
+        .with_context(|| format!("cannot open service {}", names.robot_odometry()))?;
+    let odom_pub = odom_service
+        .publisher_builder()
+        .create()
+        .context("cannot create the odometry publisher")?;
+    let hb_service = node
+        .service_builder(&open(names.tiago_heartbeat())?)
+        .publish_subscribe::<BridgeHeartbeat>()
+        .open_or_create()
+        .with_context(|| format!("cannot open service {}", names.tiago_heartbeat()))?;
+    let hb_pub = hb_service
+        .publisher_builder()
+        .create()
+        .context("cannot create the heartbeat publisher")?;
+
+    let (odom_tx, odom_rx) = sync_channel::<OdomSample>(ODOM_QUEUE);
+    let link = RosLink::start(&cfg.ros, odom_tx).context("cannot start the ROS link")?;
+    tracing::info!(
+        prefix = %cfg.ipc.prefix,
+        master = %cfg.ros.master_uri,
+        cmd_vel = %cfg.ros.cmd_vel_topic,
+        odom = %cfg.ros.odom_topic,
+        "bridge running"
+    );
+
+    let t = &cfg.timing;
+    let timeout_ns = (t.command_timeout_s * 1e9) as u64;
+    let period_ns = (1e9 / t.publish_rate_hz) as u64;
+    let hb_period_ns = (1e9 / t.heartbeat_rate_hz) as u64;
+    let poll = Duration::from_secs_f64(t.poll_period_s);
+    let limits = Limits::default();
+    let mut hb = BridgeHeartbeat::default();
+    let mut clock = ClockMap::new(&cfg.clock);
+    let mut odom_seq: u64 = 0;
+    let mut next_hb_ns = 0;
+    let mut c = Commands {
+        guard: SeqGuard::new(),
+        target: BodyTwist::default(),
+        limiter: AccelLimiter::new(),
+        last_rx_ns: 0,
+        last_pub_ns: None,
+        commanding: false,
+        stops_left: 0,
+    };
+    let mut was_up = false;
+
+    loop {
+        let now = monotonic_ns();
+        let mut fresh = false;
+        loop {
+            let sample = match commands.receive() {
+                Ok(Some(s)) => *s.payload(),
+                Ok(None) => break,
+                Err(e) => {
+                    tracing::error!(error = ?e, "receiving wheel commands failed");
+                    break;
+                }
+            };
+            let stamps = StampCheck {
+                now_ns: now,
+                max_age_ns: timeout_ns,
+                max_future_ns: (t.max_command_future_s * 1e9) as u64,
+            };
+            match sample.validate_all(&limits, &stamps, &mut c.guard) {
+                Ok(()) => {
+                    hb.commands_received += 1;
+                    let wanted = if sample.mode == CommandMode::Stop.code() {
+                        BodyTwist::default()
+                    } else {
+                        wheels_to_body(&cfg.base, sample.left, sample.right)
+                    };
+                    let (target, clamped) = clamp_velocity(&cfg.base, wanted);
+                    if clamped {
+                        hb.commands_clamped += 1;
+                    }
+                    c.target = target;
+                    c.last_rx_ns = now;
+                    fresh = true;
+                    if !c.commanding {
+                        tracing::info!(seq = sample.seq, "commands arriving: driving the base");
+                    }
+                    c.commanding = true;
+                    c.stops_left = 0;
+                }
+                Err(e) => {
+                    hb.commands_rejected += 1;
+                    if worth_logging(hb.commands_rejected) {
+                        tracing::warn!(seq = sample.seq, error = %e,
+                            rejected = hb.commands_rejected, "wheel command rejected");
+                    }
+                }
+            }
+        }
+
+        let since_pub = c.last_pub_ns.map_or(u64::MAX, |p| now.saturating_sub(p));
+        if c.commanding && now.saturating_sub(c.last_rx_ns) > timeout_ns {
+            c.commanding = false;
+            c.stops_left = t.stop_repeats;
+            c.limiter.reset();
+            c.guard = SeqGuard::new();
+            hb.stale_stops += 1;
+            tracing::warn!(
+                timeout_s = t.command_timeout_s,
+                "no fresh wheel command: stopping the base"
+            );
+        }
+        if c.commanding && (fresh || since_pub >= period_ns) {
+            let dt = since_pub.min(period_ns) as f64 * 1e-9;
+            let (twist, _) = c.limiter.step(&cfg.base, c.target, dt);
+            send(&link, &mut hb, twist);
+            c.last_pub_ns = Some(now);
+        } else if c.stops_left > 0 && since_pub >= period_ns {
+            send(&link, &mut hb, BodyTwist::default());
+            c.last_pub_ns = Some(now);
+            c.stops_left -= 1;
+            if c.stops_left == 0 {
+                tracing::info!(
+                    repeats = t.stop_repeats,
+                    "zero Twist sent; quiet until commands return"
+                );
+            }
+        }
+
+        drain_odometry(
+            cfg,
+            &limits,
+            &odom_rx,
+            &mut clock,
+            &mut odom_seq,
+            &mut hb,
+            &odom_pub,
+        );
+
+        let up = link.is_up();
+        if up != was_up {
+            was_up = up;
+            // Always beat at once on a link change, so the HAL learns it without delay.
+            next_hb_ns = now;
+        }
+        if now >= next_hb_ns {
+            hb.stamp_ns = now;
+            hb.seq += 1;
+            hb.ros_link_up = u32::from(up);
+            hb.commanding = u32::from(c.commanding);
+            hb.ros_connects = link.connects();
+            if let Err(e) = hb_pub.send_copy(hb) {
+                tracing::error!(error = ?e, "heartbeat publish failed");
+            }
+            next_hb_ns = now + hb_period_ns;
+        }
+
+        match node.wait(poll) {
+            Ok(()) | Err(NodeWaitFailure::Interrupt) => {}
+            Err(NodeWaitFailure::TerminationRequest) => break,
+        }
+    }
+
+    tracing::info!("termination requested: stopping the base");
+    for i in 0..t.stop_repeats {
+        if i > 0 {
+            std::thread::sleep(Duration::from_nanos(period_ns));
+        }
+        send(&link, &mut hb, BodyTwist::default());
+    }
+    // Give rosrust's per-subscriber writer threads time to put the zeros on the wire
+    // before the publisher is unregistered and its connections close.
+    std::thread::sleep(Duration::from_millis(100));
+    hb.stamp_ns = monotonic_ns();
+    hb.seq += 1;
+    hb.ros_link_up = 0;
+    hb.commanding = 0;
+    let _ = hb_pub.send_copy(hb);
+    link.shutdown();
+    tracing::info!(
+        commands = hb.commands_received,
+        rejected = hb.commands_rejected,
+        twists = hb.twists_published,
+        odometry = hb.odometry_received,
+        "bridge stopped"
+    );
+    Ok(())
+}
+
+fn send(link: &RosLink, hb: &mut BridgeHeartbeat, twist: BodyTwist) {
+    if link.send(twist) {
+        hb.twists_published += 1;
+    }
+    hb.last_v = twist.v;
+    hb.last_omega = twist.omega;
+}
+
+fn drain_odometry(
+    cfg: &BridgeConfig,
+    limits: &Limits,
+    rx: &Receiver<OdomSample>,
+    clock: &mut ClockMap,
+    seq: &mut u64,
+    hb: &mut BridgeHeartbeat,
+    publisher: &iceoryx2::port::publisher::Publisher<ipc::Service, RobotState, ()>,
+) {
+    loop {
+        let s = match rx.try_recv() {
+            Ok(s) => s,
+            Err(TryRecvError::Empty | TryRecvError::Disconnected) => return,
+        };
+        let stamp = clock.map(s.stamp_ns, s.mono_rx, s.real_rx);
+        match to_robot_state(&cfg.base, limits, &s, stamp, *seq + 1) {
+            Ok(state) => {
+                *seq += 1;
+                hb.odometry_received += 1;
+                hb.last_odometry_ns = stamp;
+                if let Err(e) = publisher.send_copy(state) {
+                    tracing::error!(error = ?e, "RobotState publish failed");
+                }
+            }
+            Err(e) => {
+                hb.odometry_rejected += 1;
+                if worth_logging(hb.odometry_rejected) {
+                    tracing::warn!(error = %e, rejected = hb.odometry_rejected,
+                        "odometry rejected");
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,45 @@
+//! `basepush-tiago-bridge`: the only basepush process that speaks ROS.
+//!
+//! It subscribes the daemon's [`WheelCommand`](basepush_ipc_types::WheelCommand)s on the
+//! iceoryx2 service `<prefix>/tiago/wheel_command`, turns them into
+//! `geometry_msgs/Twist` within the PMB2 base's limits and publishes them on a ROS
+//! topic (default `/nav_vel`, twist_mux's navigation input); it turns the base
+//! controller's `nav_msgs/Odometry` into [`RobotState`](basepush_ipc_types::RobotState)
+//! (source: odometry) on `<prefix>/robot_odometry`, and publishes a
+//! [`BridgeHeartbeat`](basepush_ipc_types::BridgeHeartbeat) on `<prefix>/tiago/heartbeat`.
+//!
+//! Modules: [`config`] (TOML), [`kinematics`] (wheel ⇄ body velocities, limits),
+//! [`clock_map`] (ROS stamps → `CLOCK_MONOTONIC`), [`odometry`] (Odometry →
+//! RobotState), [`link`] (the ROS connection, kept alive across master restarts),
+//! [`bridge`] (the main loop).
+
+pub mod bridge;
+pub mod clock_map;
+pub mod config;
+pub mod kinematics;
+pub mod link;
+pub mod msgs;
+pub mod odometry;
+
+/// `CLOCK_MONOTONIC` now, ns (the clock every basepush stamp is on).
+pub fn monotonic_ns() -> u64 {
+    clock_ns(libc::CLOCK_MONOTONIC)
+}
+
+/// `CLOCK_REALTIME` now, ns since the Unix epoch (the clock ROS 1 stamps are on).
+pub fn realtime_ns() -> u64 {
+    clock_ns(libc::CLOCK_REALTIME)
+}
+
+fn clock_ns(clock: libc::clockid_t) -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; both clocks exist on Linux, so the
+    // call cannot fail and leaves `ts` filled in.
+    unsafe { libc::clock_gettime(clock, &mut ts) };
+    (ts.tv_sec as u64)
+        .saturating_mul(1_000_000_000)
+        .saturating_add(ts.tv_nsec as u64)
+}

@@ -1,0 +1,26 @@
+#!/usr/bin/env bash
+# Installs Debian's ROS 1 packages the Tiago bridge and its end-to-end tests need, only
+# when missing (idempotent). Debian bookworm packages ros_comm 1.15 (Noetic era):
+# roscore comes with python3-roslaunch; the bridge's message generation reads the
+# .msg files that ros-*-msgs install under /usr/share (ROSRUST_MSG_PATH=/usr/share).
+# A lock serialises concurrent callers (the tests call this in parallel).
+set -euo pipefail
+pkgs=(python3-rosmaster python3-rospy python3-rostopic python3-roslaunch
+      ros-geometry-msgs ros-std-msgs ros-nav-msgs)
+need=()
+for pkg in "${pkgs[@]}"; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
+[ ${#need[@]} -eq 0 ] && exit 0
+if [ "$(id -u)" -ne 0 ]; then SUDO=sudo; else SUDO=; fi
+exec 9>/tmp/basepush-install-ros.lock
+flock 9
+# Another caller may have installed them while we waited for the lock.
+need=()
+for pkg in "${pkgs[@]}"; do
+  dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")
+done
+[ ${#need[@]} -eq 0 ] && exit 0
+echo "install-ros: installing ${need[*]}" >&2
+$SUDO apt-get update -qq
+DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq --no-install-recommends "${need[@]}" >&2
