@@ -152,16 +152,32 @@ pub fn run_friction(args: FrictionArgs) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
+/// CPU time of the calling thread, s (Linux `/proc/thread-self/schedstat`); `None`
+/// where it cannot be read. On a shared machine it is steadier than wall time.
+fn thread_cpu_seconds() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = text.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+/// Wall and CPU time of one rollout.
+struct Timing {
+    wall: Duration,
+    cpu: Option<f64>,
+    contact: f64,
+}
+
 /// One rollout: a push from the centre of the pushed face at `speed` along a slowly
 /// weaving path, steered by a proportional law on the contact offset so the contact
 /// stays closed (open loop it would be lost within seconds). Returns the wall time and
 /// the fraction of steps in contact.
-fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<(Duration, f64)> {
+fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<Timing> {
     let touch = -(config.body.depth / 2.0 + config.robot.radius);
     let mut world = World::new(config.clone(), [touch, 0.0, 0.0], [0.0; 3])
         .context("building the benchmark world")?;
     let steps = (args.seconds / config.dt).round() as u64;
     let mut closed = 0u64;
+    let cpu0 = thread_cpu_seconds();
     let start = Instant::now();
     for _ in 0..steps {
         let s = world.state();
@@ -176,8 +192,13 @@ fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<(Duration
         closed += u64::from(world.state().in_contact);
     }
     let wall = start.elapsed();
+    let cpu = thread_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
     black_box(world.state());
-    Ok((wall, closed as f64 / steps.max(1) as f64))
+    Ok(Timing {
+        wall,
+        cpu,
+        contact: closed as f64 / steps.max(1) as f64,
+    })
 }
 
 /// Runs `bench rollout`.
@@ -199,8 +220,10 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
         args.seconds, args.dt, args.speed, args.turn, args.repeat
     );
     println!();
-    println!("| model | integrator | wall (ms) | × real time | µs/step | in contact |");
-    println!("|---|---|---:|---:|---:|---:|");
+    println!(
+        "| model | integrator | wall (ms) | × real time | CPU (ms) | × real time (CPU) | µs/step | in contact |"
+    );
+    println!("|---|---|---:|---:|---:|---:|---:|---:|");
     for (name, model) in [
         (
             format!("patch {}", args.resolution),
@@ -215,22 +238,30 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
             config.friction.model = model;
             config.integrator = integrator;
             config.dt = args.dt;
-            let mut best = Duration::MAX;
-            let mut contact = 0.0;
+            let mut best: Option<Timing> = None;
             for _ in 0..args.repeat {
-                let (wall, c) = rollout(&config, &args)?;
-                best = best.min(wall);
-                contact = c;
+                let t = rollout(&config, &args)?;
+                if best.as_ref().is_none_or(|b| t.wall < b.wall) {
+                    best = Some(t);
+                }
             }
-            let secs = best.as_secs_f64();
+            let Some(t) = best else { continue };
+            let secs = t.wall.as_secs_f64();
             let steps = (args.seconds / args.dt).round();
+            let (cpu_ms, cpu_x) = match t.cpu {
+                Some(c) => (
+                    format!("{:.1}", c * 1e3),
+                    format!("{:.0}", args.seconds / c),
+                ),
+                None => ("n/a".into(), "n/a".into()),
+            };
             println!(
-                "| {name} | {} | {:.1} | {:.0} | {:.2} | {:.1} % |",
+                "| {name} | {} | {:.1} | {:.0} | {cpu_ms} | {cpu_x} | {:.2} | {:.1} % |",
                 integrator.name(),
                 secs * 1e3,
                 args.seconds / secs,
                 secs * 1e6 / steps,
-                contact * 100.0
+                t.contact * 100.0
             );
         }
     }
