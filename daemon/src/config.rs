@@ -1,0 +1,526 @@
+//! `basepushd`'s configuration: a TOML file (`config/basepushd.toml`), validated
+//! before anything moves, with command-line overrides applied on top.
+//!
+//! Every table rejects unknown keys by name (`deny_unknown_fields`), and
+//! [`Config::validate`] names the key, the value and what is allowed. The
+//! `[controller]` and `[mpc]` tables are kept as raw TOML here and handed to the
+//! controller, which owns (and checks) their schema.
+
+use std::path::Path;
+
+use basepush_ipc_types::Limits;
+use serde::Deserialize;
+
+pub use basepush_hal::HalBackend;
+
+/// A configuration that cannot be used.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The file could not be read.
+    #[error("cannot read the configuration file {path}: {source}")]
+    Read {
+        /// The file.
+        path: String,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The file is not TOML of the expected shape (unknown key, wrong type, …).
+    #[error("configuration file {path}: {message}")]
+    Parse {
+        /// The file (or `<string>`).
+        path: String,
+        /// The parser's message, which names the key and its line.
+        message: String,
+    },
+    /// A value is out of its allowed range.
+    #[error("configuration key `{key}` = {value} is invalid: allowed {allowed}")]
+    Invalid {
+        /// The dotted key.
+        key: &'static str,
+        /// Its value, as given.
+        value: String,
+        /// What is allowed.
+        allowed: &'static str,
+    },
+}
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[serde(deny_unknown_fields, default)]
+pub struct Config {
+    /// Loop timing, services, backend, real-time scheduling.
+    pub runtime: RuntimeConfig,
+    /// Limits of the inbound-sample validation (DESIGN.md §8).
+    pub validation: ValidationConfig,
+    /// The base's kinematics and limits, used for wheel conversion and stop ramps.
+    pub base: BaseConfig,
+    /// The controller's own table, parsed by the controller.
+    pub controller: toml::Table,
+    /// The MPC's own table, parsed by the controller.
+    pub mpc: toml::Table,
+}
+
+/// The `[runtime]` table.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RuntimeConfig {
+    /// Control period, s.
+    pub period_s: f64,
+    /// Prefix of every iceoryx2 service name.
+    pub service_prefix: String,
+    /// HAL backend.
+    pub hal: HalBackend,
+    /// Lockstep with the simulator's tick instead of the monotonic clock.
+    pub lockstep: bool,
+    /// HAL feedback (odometry) older than this is a HAL fault, s.
+    pub hal_feedback_timeout_s: f64,
+    /// Age after which the robot state counts as stale, in periods.
+    pub stale_robot_periods: f64,
+    /// Age after which the object state counts as stale, in periods.
+    pub stale_object_periods: f64,
+    /// CPU the control thread is pinned to; `-1` leaves it unpinned.
+    pub cpu: i64,
+    /// SCHED_FIFO priority of the control thread (1–99); `0` keeps SCHED_OTHER.
+    pub priority: i32,
+    /// Lock all memory (`mlockall`) before the loop starts.
+    pub mlockall: bool,
+    /// ControllerStatus publish rate, Hz.
+    pub status_rate_hz: f64,
+    /// Part of the period kept free after the control law for HAL write and telemetry, s.
+    pub compute_margin_s: f64,
+    /// In lockstep, how long the control thread sleeps between polls for a tick, s.
+    pub lockstep_poll_s: f64,
+    /// Capacity of the telemetry ring, records.
+    pub telemetry_capacity: usize,
+    /// Shortest interval between two repeated warnings of the same kind, s.
+    pub warn_interval_s: f64,
+}
+
+impl Default for RuntimeConfig {
+    fn default() -> Self {
+        Self {
+            period_s: 0.1,
+            service_prefix: basepush_ipc_types::DEFAULT_PREFIX.to_string(),
+            hal: HalBackend::Sim,
+            lockstep: false,
+            hal_feedback_timeout_s: 0.5,
+            stale_robot_periods: 3.0,
+            stale_object_periods: 3.0,
+            cpu: -1,
+            priority: 0,
+            mlockall: true,
+            status_rate_hz: 10.0,
+            compute_margin_s: 0.0005,
+            lockstep_poll_s: 0.000_02,
+            telemetry_capacity: 256,
+            warn_interval_s: 5.0,
+        }
+    }
+}
+
+/// The `[validation]` table: see [`Limits`].
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ValidationConfig {
+    /// Largest |x|, |y| of any pose, m.
+    pub max_abs_position_m: f64,
+    /// Largest |θ| of any pose, rad.
+    pub max_abs_heading_rad: f64,
+    /// Largest linear speed of robot or box, m/s.
+    pub max_speed_mps: f64,
+    /// Largest yaw rate of robot or box, rad/s.
+    pub max_yaw_rate_radps: f64,
+    /// Largest wheel angular velocity, rad/s.
+    pub max_wheel_speed_radps: f64,
+    /// Largest goal tolerance, m or rad.
+    pub max_tolerance: f64,
+    /// How far in the future a sample's stamp may lie (clock offsets), s.
+    pub max_future_s: f64,
+}
+
+impl Default for ValidationConfig {
+    fn default() -> Self {
+        let l = Limits::default();
+        Self {
+            max_abs_position_m: l.max_abs_position,
+            max_abs_heading_rad: l.max_abs_heading,
+            max_speed_mps: l.max_speed,
+            max_yaw_rate_radps: l.max_yaw_rate,
+            max_wheel_speed_radps: l.max_wheel_speed,
+            max_tolerance: l.max_tolerance,
+            max_future_s: 0.05,
+        }
+    }
+}
+
+impl ValidationConfig {
+    /// The content limits for [`basepush_ipc_types::Validate`].
+    pub fn limits(&self) -> Limits {
+        Limits {
+            max_abs_position: self.max_abs_position_m,
+            max_abs_heading: self.max_abs_heading_rad,
+            max_speed: self.max_speed_mps,
+            max_yaw_rate: self.max_yaw_rate_radps,
+            max_wheel_speed: self.max_wheel_speed_radps,
+            max_tolerance: self.max_tolerance,
+        }
+    }
+}
+
+/// The `[base]` table: differential-drive kinematics and limits (DESIGN.md §3).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BaseConfig {
+    /// Wheel radius r_w, m.
+    pub wheel_radius_m: f64,
+    /// Wheel separation b, m.
+    pub wheel_separation_m: f64,
+    /// Largest linear acceleration |a|, m/s².
+    pub a_max: f64,
+    /// Largest angular acceleration |α|, rad/s².
+    pub alpha_max: f64,
+}
+
+impl Default for BaseConfig {
+    fn default() -> Self {
+        let p = basepush_dynamics::params::RobotParams::pmb2();
+        Self {
+            wheel_radius_m: p.wheel_radius,
+            wheel_separation_m: p.wheel_separation,
+            a_max: p.a_max,
+            alpha_max: p.alpha_max,
+        }
+    }
+}
+
+/// Command-line values that replace the file's (each `None` keeps the file's value).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Overrides {
+    /// `runtime.period_s`.
+    pub period_s: Option<f64>,
+    /// `runtime.service_prefix`.
+    pub service_prefix: Option<String>,
+    /// `runtime.hal`.
+    pub hal: Option<HalBackend>,
+    /// `runtime.lockstep`.
+    pub lockstep: Option<bool>,
+    /// `runtime.cpu`.
+    pub cpu: Option<i64>,
+    /// `runtime.priority`.
+    pub priority: Option<i32>,
+    /// `runtime.mlockall`.
+    pub mlockall: Option<bool>,
+    /// `runtime.status_rate_hz`.
+    pub status_rate_hz: Option<f64>,
+}
+
+fn positive(key: &'static str, v: f64, allowed: &'static str) -> Result<(), ConfigError> {
+    if v.is_finite() && v > 0.0 {
+        Ok(())
+    } else {
+        Err(invalid(key, v, allowed))
+    }
+}
+
+fn range(
+    key: &'static str,
+    v: f64,
+    lo: f64,
+    hi: f64,
+    allowed: &'static str,
+) -> Result<(), ConfigError> {
+    if v.is_finite() && (lo..=hi).contains(&v) {
+        Ok(())
+    } else {
+        Err(invalid(key, v, allowed))
+    }
+}
+
+fn invalid(key: &'static str, v: impl ToString, allowed: &'static str) -> ConfigError {
+    ConfigError::Invalid {
+        key,
+        value: v.to_string(),
+        allowed,
+    }
+}
+
+impl Config {
+    /// Parses a configuration from TOML text; `origin` names it in messages.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Self, ConfigError> {
+        toml::from_str(text).map_err(|e| ConfigError::Parse {
+            path: origin.to_string(),
+            message: e.to_string(),
+        })
+    }
+
+    /// Reads and parses a configuration file (not yet validated).
+    pub fn load(path: &Path) -> Result<Self, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Applies command-line overrides.
+    pub fn apply(&mut self, o: &Overrides) {
+        let r = &mut self.runtime;
+        if let Some(v) = o.period_s {
+            r.period_s = v;
+        }
+        if let Some(v) = &o.service_prefix {
+            r.service_prefix.clone_from(v);
+        }
+        if let Some(v) = o.hal {
+            r.hal = v;
+        }
+        if let Some(v) = o.lockstep {
+            r.lockstep = v;
+        }
+        if let Some(v) = o.cpu {
+            r.cpu = v;
+        }
+        if let Some(v) = o.priority {
+            r.priority = v;
+        }
+        if let Some(v) = o.mlockall {
+            r.mlockall = v;
+        }
+        if let Some(v) = o.status_rate_hz {
+            r.status_rate_hz = v;
+        }
+    }
+
+    /// Checks every value; the first bad one is reported by key.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let r = &self.runtime;
+        range(
+            "runtime.period_s",
+            r.period_s,
+            0.001,
+            1.0,
+            "0.001 ≤ period_s ≤ 1.0 s",
+        )?;
+        let prefix_ok = !r.service_prefix.is_empty()
+            && r.service_prefix.len() <= 64
+            && !r.service_prefix.ends_with('/')
+            && r.service_prefix
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-/.".contains(c));
+        if !prefix_ok {
+            return Err(invalid(
+                "runtime.service_prefix",
+                format!("{:?}", r.service_prefix),
+                "1–64 characters of [A-Za-z0-9_-/.], not ending in '/'",
+            ));
+        }
+        range(
+            "runtime.hal_feedback_timeout_s",
+            r.hal_feedback_timeout_s,
+            0.001,
+            60.0,
+            "0.001 ≤ s ≤ 60",
+        )?;
+        range(
+            "runtime.stale_robot_periods",
+            r.stale_robot_periods,
+            1.0,
+            100.0,
+            "1 ≤ periods ≤ 100",
+        )?;
+        range(
+            "runtime.stale_object_periods",
+            r.stale_object_periods,
+            1.0,
+            100.0,
+            "1 ≤ periods ≤ 100",
+        )?;
+        let cpus = std::thread::available_parallelism().map_or(1024, |n| n.get()) as i64;
+        if r.cpu < -1 || r.cpu >= cpus.max(1024) {
+            return Err(invalid(
+                "runtime.cpu",
+                r.cpu,
+                "-1 (unpinned) or a CPU index ≥ 0",
+            ));
+        }
+        if !(0..=99).contains(&r.priority) {
+            return Err(invalid(
+                "runtime.priority",
+                r.priority,
+                "0 (SCHED_OTHER) or a SCHED_FIFO priority 1–99",
+            ));
+        }
+        range(
+            "runtime.status_rate_hz",
+            r.status_rate_hz,
+            0.1,
+            1000.0,
+            "0.1 ≤ rate ≤ 1000 Hz",
+        )?;
+        if !(r.compute_margin_s.is_finite()
+            && r.compute_margin_s >= 0.0
+            && r.compute_margin_s < r.period_s)
+        {
+            return Err(invalid(
+                "runtime.compute_margin_s",
+                r.compute_margin_s,
+                "0 ≤ margin < runtime.period_s",
+            ));
+        }
+        range(
+            "runtime.lockstep_poll_s",
+            r.lockstep_poll_s,
+            1e-6,
+            0.01,
+            "1e-6 ≤ poll ≤ 0.01 s",
+        )?;
+        if !(8..=65_536).contains(&r.telemetry_capacity) {
+            return Err(invalid(
+                "runtime.telemetry_capacity",
+                r.telemetry_capacity,
+                "8 ≤ records ≤ 65536",
+            ));
+        }
+        range(
+            "runtime.warn_interval_s",
+            r.warn_interval_s,
+            0.0,
+            3600.0,
+            "0 ≤ s ≤ 3600",
+        )?;
+
+        let v = &self.validation;
+        positive("validation.max_abs_position_m", v.max_abs_position_m, "> 0")?;
+        positive(
+            "validation.max_abs_heading_rad",
+            v.max_abs_heading_rad,
+            "> 0",
+        )?;
+        positive("validation.max_speed_mps", v.max_speed_mps, "> 0")?;
+        positive("validation.max_yaw_rate_radps", v.max_yaw_rate_radps, "> 0")?;
+        positive(
+            "validation.max_wheel_speed_radps",
+            v.max_wheel_speed_radps,
+            "> 0",
+        )?;
+        positive("validation.max_tolerance", v.max_tolerance, "> 0")?;
+        range(
+            "validation.max_future_s",
+            v.max_future_s,
+            0.0,
+            10.0,
+            "0 ≤ s ≤ 10",
+        )?;
+
+        let b = &self.base;
+        positive("base.wheel_radius_m", b.wheel_radius_m, "> 0")?;
+        positive("base.wheel_separation_m", b.wheel_separation_m, "> 0")?;
+        positive("base.a_max", b.a_max, "> 0")?;
+        positive("base.alpha_max", b.alpha_max, "> 0")?;
+        Ok(())
+    }
+
+    /// Control period, ns.
+    pub fn period_ns(&self) -> u64 {
+        (self.runtime.period_s * 1e9).round() as u64
+    }
+
+    /// Robot-state stale age, ns.
+    pub fn stale_robot_ns(&self) -> u64 {
+        (self.runtime.stale_robot_periods * self.runtime.period_s * 1e9).round() as u64
+    }
+
+    /// Object-state stale age, ns.
+    pub fn stale_object_ns(&self) -> u64 {
+        (self.runtime.stale_object_periods * self.runtime.period_s * 1e9).round() as u64
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const SHIPPED: &str = include_str!("../../config/basepushd.toml");
+
+    #[test]
+    fn the_shipped_file_parses_validates_and_equals_the_defaults() {
+        let c = Config::from_toml_str(SHIPPED, "basepushd.toml").unwrap();
+        c.validate().unwrap();
+        let d = Config::default();
+        assert_eq!(c.runtime, d.runtime);
+        assert_eq!(c.validation, d.validation);
+        assert_eq!(c.base, d.base);
+        assert_eq!(c.period_ns(), 100_000_000);
+        assert_eq!(c.stale_object_ns(), 300_000_000);
+    }
+
+    #[test]
+    fn unknown_keys_are_rejected_by_name() {
+        let e = Config::from_toml_str("[runtime]\nperiod = 0.1\n", "x").unwrap_err();
+        assert!(e.to_string().contains("unknown field `period`"), "{e}");
+        let e = Config::from_toml_str("[runtim]\n", "x").unwrap_err();
+        assert!(e.to_string().contains("unknown field `runtim`"), "{e}");
+        let e = Config::from_toml_str("[runtime]\nhal = \"ros\"\n", "x").unwrap_err();
+        assert!(e.to_string().contains("ros"), "{e}");
+    }
+
+    #[test]
+    fn bad_values_name_key_value_and_range() {
+        let mut c = Config::default();
+        c.runtime.period_s = 0.0;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("runtime.period_s") && e.contains("= 0 "), "{e}");
+        let mut c = Config::default();
+        c.runtime.priority = 120;
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("runtime.priority") && e.contains("120"), "{e}");
+        let mut c = Config::default();
+        c.validation.max_speed_mps = f64::NAN;
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("max_speed_mps")
+        );
+        let mut c = Config::default();
+        c.runtime.service_prefix = "a b".into();
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("service_prefix")
+        );
+        let mut c = Config::default();
+        c.runtime.compute_margin_s = 0.2;
+        assert!(
+            c.validate()
+                .unwrap_err()
+                .to_string()
+                .contains("compute_margin_s")
+        );
+    }
+
+    #[test]
+    fn overrides_replace_file_values_and_ten_ms_is_allowed() {
+        let mut c = Config::from_toml_str("[runtime]\nperiod_s = 0.05\ncpu = 1\n", "x").unwrap();
+        c.apply(&Overrides {
+            period_s: Some(0.01),
+            hal: Some(HalBackend::Tiago),
+            lockstep: Some(true),
+            ..Default::default()
+        });
+        c.validate().unwrap();
+        assert_eq!(c.period_ns(), 10_000_000);
+        assert_eq!(c.runtime.cpu, 1);
+        assert_eq!(c.runtime.hal, HalBackend::Tiago);
+        assert!(c.runtime.lockstep);
+        assert_eq!(c.stale_robot_ns(), 30_000_000);
+    }
+
+    #[test]
+    fn controller_tables_pass_through() {
+        let c = Config::from_toml_str("[mpc]\nhorizon = 30\n[controller]\nx = 1\n", "x").unwrap();
+        assert_eq!(c.mpc.get("horizon").and_then(|v| v.as_integer()), Some(30));
+        assert!(c.controller.contains_key("x"));
+    }
+}

@@ -1,0 +1,124 @@
+//! `basepushd`: the real-time pushing controller (issue 5).
+//!
+//! Exit codes: 0 after a clean shutdown (SIGTERM/SIGINT, base commanded to rest),
+//! 2 for a bad command line or configuration (nothing has moved), 1 for a failure
+//! while running.
+
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use anyhow::Result;
+use basepush_daemon::config::{Config, HalBackend, Overrides};
+use basepush_daemon::runtime::daemon;
+use clap::Parser;
+
+/// basepushd: pushes a box with a differential-drive base, in real time.
+#[derive(Debug, Parser)]
+#[command(name = "basepushd", version, about, long_about = None)]
+struct Args {
+    /// Configuration file (TOML); without it the built-in defaults apply.
+    #[arg(long, short = 'c', value_name = "FILE")]
+    config: Option<PathBuf>,
+    /// Control period, s (overrides runtime.period_s).
+    #[arg(long, value_name = "SECONDS")]
+    period: Option<f64>,
+    /// Service-name prefix (overrides runtime.service_prefix).
+    #[arg(long, value_name = "PREFIX")]
+    prefix: Option<String>,
+    /// HAL backend: sim or tiago (overrides runtime.hal).
+    #[arg(long, value_name = "BACKEND", value_parser = parse_backend)]
+    hal: Option<HalBackend>,
+    /// Follow the simulator's lockstep ticks (overrides runtime.lockstep).
+    #[arg(long, conflicts_with = "realtime")]
+    lockstep: bool,
+    /// Run on the monotonic clock (overrides runtime.lockstep = true).
+    #[arg(long)]
+    realtime: bool,
+    /// CPU of the control thread, -1 for none (overrides runtime.cpu).
+    #[arg(long, value_name = "N", allow_negative_numbers = true)]
+    cpu: Option<i64>,
+    /// SCHED_FIFO priority 1–99, 0 for none (overrides runtime.priority).
+    #[arg(long, value_name = "P")]
+    priority: Option<i32>,
+    /// Do not lock memory (overrides runtime.mlockall).
+    #[arg(long)]
+    no_mlockall: bool,
+    /// ControllerStatus rate, Hz (overrides runtime.status_rate_hz).
+    #[arg(long, value_name = "HZ")]
+    status_rate: Option<f64>,
+    /// Validate the configuration, print it and exit.
+    #[arg(long)]
+    check_config: bool,
+}
+
+fn parse_backend(s: &str) -> Result<HalBackend, String> {
+    s.parse()
+}
+
+impl Args {
+    fn overrides(&self) -> Overrides {
+        Overrides {
+            period_s: self.period,
+            service_prefix: self.prefix.clone(),
+            hal: self.hal,
+            lockstep: if self.lockstep {
+                Some(true)
+            } else if self.realtime {
+                Some(false)
+            } else {
+                None
+            },
+            cpu: self.cpu,
+            priority: self.priority,
+            mlockall: self.no_mlockall.then_some(false),
+            status_rate_hz: self.status_rate,
+        }
+    }
+}
+
+fn load(args: &Args) -> Result<Config, basepush_daemon::config::ConfigError> {
+    let mut config = match &args.config {
+        Some(path) => Config::load(path)?,
+        None => Config::default(),
+    };
+    config.apply(&args.overrides());
+    config.validate()?;
+    Ok(config)
+}
+
+fn main() -> ExitCode {
+    let args = Args::parse();
+    tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .init();
+
+    let config = match load(&args) {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("basepushd: {e}");
+            return ExitCode::from(2);
+        }
+    };
+    if args.check_config {
+        println!("{config:#?}");
+        return ExitCode::SUCCESS;
+    }
+    match daemon::run(&config, basepush_daemon::runtime::law::build) {
+        Ok(summary) => {
+            tracing::info!(
+                cycles = summary.counters.cycles,
+                deadline_misses = summary.deadline.deadline_misses(),
+                "clean shutdown"
+            );
+            ExitCode::SUCCESS
+        }
+        Err(e) => {
+            eprintln!("basepushd: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}

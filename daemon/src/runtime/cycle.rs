@@ -1,0 +1,413 @@
+//! The loop body: one control cycle, from the newest samples to the command written
+//! through the HAL and the telemetry record handed to the non-real-time thread.
+//!
+//! Everything here runs on the real-time thread after start-up: no allocation, no
+//! lock, no log, no blocking call. [`LoopCore`] owns all its state up front.
+
+use basepush_hal::BaseCommand;
+use basepush_ipc_types::{
+    CommandMode, ObjectState, PushGoal, RobotState, SafeStopReason, SeqGuard, StampCheck,
+    TaskState, Validate, ValidationError,
+};
+use ringbuf::traits::Producer;
+
+use super::clock::Tick;
+use super::monitor::DeadlineMonitor;
+use super::os;
+use super::telemetry::{Counters, MAX_REJECTIONS, Rejection, StreamKind, Telemetry};
+use super::{CommandSink, ControlLaw, Inputs, Sample};
+use crate::config::Config;
+use crate::controller::{CycleInput, CycleOutput};
+
+/// The numbers the loop body needs, taken from the [`Config`] once.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct CoreSettings {
+    /// Control period, ns.
+    pub period_ns: u64,
+    /// Robot-state stale age, ns.
+    pub stale_robot_ns: u64,
+    /// Object-state stale age, ns.
+    pub stale_object_ns: u64,
+    /// Allowed lead of a stamp over the daemon's clock, ns.
+    pub max_future_ns: u64,
+    /// Content limits of the validation.
+    pub limits: basepush_ipc_types::Limits,
+    /// Linear acceleration limit for stop ramps, m/s².
+    pub a_max: f64,
+    /// Angular acceleration limit for stop ramps, rad/s².
+    pub alpha_max: f64,
+    /// Time kept free after the control law, ns.
+    pub compute_margin_ns: u64,
+    /// Every how many cycles the percentiles are attached to the telemetry.
+    pub stats_every: u64,
+}
+
+impl CoreSettings {
+    /// The settings of a validated configuration.
+    pub fn from_config(c: &Config) -> Self {
+        let period_ns = c.period_ns();
+        let status_period_ns = (1e9 / c.runtime.status_rate_hz) as u64;
+        Self {
+            period_ns,
+            stale_robot_ns: c.stale_robot_ns(),
+            stale_object_ns: c.stale_object_ns(),
+            max_future_ns: (c.validation.max_future_s * 1e9) as u64,
+            limits: c.validation.limits(),
+            a_max: c.base.a_max,
+            alpha_max: c.base.alpha_max,
+            compute_margin_ns: (c.runtime.compute_margin_s * 1e9) as u64,
+            stats_every: (status_period_ns / period_ns.max(1)).max(1),
+        }
+    }
+}
+
+/// What the loop should do after a cycle.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Verdict {
+    /// Keep cycling.
+    Continue,
+    /// Shutdown was requested and the base has been commanded to rest: exit.
+    ShutdownComplete,
+}
+
+/// One input stream's validation state.
+#[derive(Debug, Clone, Copy)]
+struct Stream<T> {
+    guard: SeqGuard,
+    latest: Option<T>,
+    last_stamp_ns: u64,
+}
+
+impl<T> Default for Stream<T> {
+    fn default() -> Self {
+        Self {
+            guard: SeqGuard::new(),
+            latest: None,
+            last_stamp_ns: 0,
+        }
+    }
+}
+
+impl<T: Validate + Copy> Stream<T> {
+    fn is_stale(&self, now_ns: u64, max_age_ns: u64) -> bool {
+        self.latest.is_none() || now_ns.saturating_sub(self.last_stamp_ns) > max_age_ns
+    }
+
+    /// Validates and, on success, keeps the sample. A publisher that restarted
+    /// (its seq went backwards) is accepted again once the stream has gone stale,
+    /// so a restarted simulator or tracker is picked up without a daemon restart,
+    /// while a replayed old sample on a live stream is still rejected.
+    fn offer(
+        &mut self,
+        s: T,
+        limits: &basepush_ipc_types::Limits,
+        stamps: &StampCheck,
+        stale_age_ns: u64,
+    ) -> Result<(), ValidationError> {
+        let r = s.validate_all(limits, stamps, &mut self.guard);
+        let r = match r {
+            Err(ValidationError::SeqNotIncreasing { .. })
+                if self.is_stale(stamps.now_ns, stale_age_ns) =>
+            {
+                self.guard.reset();
+                s.validate_all(limits, stamps, &mut self.guard)
+            }
+            other => other,
+        };
+        if r.is_ok() {
+            self.latest = Some(s);
+            self.last_stamp_ns = s.stamp_ns();
+        }
+        r
+    }
+}
+
+/// Moves `x` towards 0 by at most `step`.
+fn toward_zero(x: f64, step: f64) -> f64 {
+    if !x.is_finite() {
+        0.0
+    } else if x > step {
+        x - step
+    } else if x < -step {
+        x + step
+    } else {
+        0.0
+    }
+}
+
+/// The state of the control loop and its body, generic over the control law.
+pub struct LoopCore<L> {
+    settings: CoreSettings,
+    law: L,
+    input: CycleInput,
+    out: CycleOutput,
+    robot: Stream<RobotState>,
+    object: Stream<ObjectState>,
+    goal: Stream<PushGoal>,
+    monitor: DeadlineMonitor,
+    counters: Counters,
+    /// Body velocity of the last command sent (for stop ramps and the fallback).
+    last_v: f64,
+    last_omega: f64,
+    hal_fault: bool,
+    record: Telemetry,
+}
+
+impl<L: ControlLaw> LoopCore<L> {
+    /// Allocates everything the loop will ever need.
+    pub fn new(settings: CoreSettings, law: L) -> Self {
+        Self {
+            settings,
+            law,
+            input: CycleInput::default(),
+            out: CycleOutput::default(),
+            robot: Stream::default(),
+            object: Stream::default(),
+            goal: Stream::default(),
+            monitor: DeadlineMonitor::new(),
+            counters: Counters::default(),
+            last_v: 0.0,
+            last_omega: 0.0,
+            hal_fault: false,
+            record: Telemetry::default(),
+        }
+    }
+
+    /// The settings.
+    pub fn settings(&self) -> &CoreSettings {
+        &self.settings
+    }
+
+    /// The control law.
+    pub fn law(&self) -> &L {
+        &self.law
+    }
+
+    /// The counters since start.
+    pub fn counters(&self) -> &Counters {
+        &self.counters
+    }
+
+    /// The deadline monitor.
+    pub fn monitor(&self) -> &DeadlineMonitor {
+        &self.monitor
+    }
+
+    fn note_rejection(&mut self, stream: StreamKind, error: ValidationError) {
+        self.counters.rejected_inputs += 1;
+        let n = self.record.rejections_this_cycle as usize;
+        if n < MAX_REJECTIONS {
+            self.record.rejections[n] = Some(Rejection { stream, error });
+        }
+        self.record.rejections_this_cycle = self.record.rejections_this_cycle.saturating_add(1);
+    }
+
+    fn offer(&mut self, sample: Sample) {
+        let s = &self.settings;
+        let limits = s.limits;
+        let check = |max_age_ns| StampCheck {
+            now_ns: self.input.now_ns,
+            max_age_ns,
+            max_future_ns: s.max_future_ns,
+        };
+        let (stream, r) = match sample {
+            Sample::Robot(x) => {
+                let c = check(s.stale_robot_ns);
+                (
+                    StreamKind::Robot,
+                    self.robot.offer(x, &limits, &c, s.stale_robot_ns),
+                )
+            }
+            Sample::Object(x) => {
+                let c = check(s.stale_object_ns);
+                (
+                    StreamKind::Object,
+                    self.object.offer(x, &limits, &c, s.stale_object_ns),
+                )
+            }
+            // A goal is a latched request, valid however long ago it was issued.
+            Sample::Goal(x) => {
+                let c = check(u64::MAX);
+                (StreamKind::Goal, self.goal.offer(x, &limits, &c, u64::MAX))
+            }
+        };
+        if let Err(e) = r {
+            self.note_rejection(stream, e);
+        }
+    }
+
+    /// The command to send when the runtime itself must stop the base: one period of
+    /// deceleration within the base's limits from the last command.
+    fn ramp_down(&self) -> (f64, f64) {
+        let dt = self.settings.period_ns as f64 * 1e-9;
+        (
+            toward_zero(self.last_v, self.settings.a_max * dt),
+            toward_zero(self.last_omega, self.settings.alpha_max * dt),
+        )
+    }
+
+    /// Runs one cycle. `shutdown` asks for a stop within the base's limits;
+    /// `send` false runs the body without writing a command (the start-up warm-up).
+    pub fn cycle<I, S, P>(
+        &mut self,
+        tick: &Tick,
+        inputs: &mut I,
+        sink: &mut S,
+        tx: &mut P,
+        shutdown: bool,
+        send: bool,
+    ) -> Verdict
+    where
+        I: Inputs + ?Sized,
+        S: CommandSink + ?Sized,
+        P: Producer<Item = Telemetry>,
+    {
+        self.record.rejections = [None; MAX_REJECTIONS];
+        self.record.rejections_this_cycle = 0;
+        self.record.hal_error = None;
+        self.input.now_ns = tick.now_ns;
+        self.monitor.record_lateness(tick.lateness_ns);
+        self.monitor.counters.missed_cycles += tick.missed;
+
+        inputs.drain(&mut |s| self.offer(s));
+
+        let now = tick.now_ns;
+        let st = self.settings;
+        let robot_stale = self.robot.is_stale(now, st.stale_robot_ns);
+        let object_stale = self.object.is_stale(now, st.stale_object_ns);
+        let hal_fault = self.hal_fault || !sink.healthy(now);
+        let solve_budget_ns = tick.deadline_mono_ns.map(|d| {
+            d.saturating_sub(st.compute_margin_ns)
+                .saturating_sub(os::monotonic_ns())
+        });
+        self.input = CycleInput {
+            now_ns: now,
+            robot: self.robot.latest,
+            object: self.object.latest,
+            goal: self.goal.latest,
+            robot_stale,
+            object_stale,
+            hal_fault,
+            rejected_input: self.record.rejections_this_cycle > 0,
+            shutdown,
+            solve_budget_ns,
+        };
+        self.law.cycle(&self.input, &mut self.out);
+        let after_law = os::monotonic_ns();
+
+        // The runtime's own safe stop, whatever the control law says: the base must
+        // stop on stale input, a HAL fault or shutdown even if the law misbehaves.
+        let override_reason = if shutdown {
+            SafeStopReason::Shutdown
+        } else if hal_fault {
+            SafeStopReason::HalFault
+        } else if robot_stale {
+            SafeStopReason::StaleRobotState
+        } else if object_stale {
+            SafeStopReason::StaleObjectState
+        } else if !(self.out.v.is_finite() && self.out.omega.is_finite()) {
+            SafeStopReason::SolverFailure
+        } else {
+            SafeStopReason::None
+        };
+        let late = tick
+            .deadline_mono_ns
+            .is_some_and(|d| after_law.saturating_add(st.compute_margin_ns) > d);
+        let (v, omega, mode, fallback) = if override_reason != SafeStopReason::None {
+            let (v, w) = self.ramp_down();
+            (v, w, CommandMode::Stop, false)
+        } else if late {
+            // The law's answer is for a state the base has left; brake gently
+            // from the last command instead of sending it late.
+            let (v, w) = self.ramp_down();
+            (v, w, CommandMode::Drive, true)
+        } else {
+            (self.out.v, self.out.omega, self.out.mode.0, false)
+        };
+        let command = BaseCommand {
+            stamp_ns: now,
+            seq: tick.seq,
+            v,
+            omega,
+            mode,
+        };
+        if send {
+            // The ramp follows what was commanded even when the write failed, so
+            // that a stop completes however the HAL behaves.
+            self.last_v = v;
+            self.last_omega = omega;
+            match sink.send(&command) {
+                Ok(()) => self.hal_fault = false,
+                Err(e) => {
+                    self.hal_fault = true;
+                    self.counters.hal_errors += 1;
+                    self.record.hal_error = Some(e.0);
+                }
+            }
+        }
+        if fallback {
+            self.monitor.counters.fallbacks += 1;
+        }
+        if self.out.solve_ns > 0 {
+            self.monitor.record_solve(self.out.solve_ns);
+        }
+        let done = os::monotonic_ns();
+        let overrun = tick.deadline_mono_ns.is_some_and(|d| done > d);
+        if overrun {
+            self.monitor.counters.overruns += 1;
+        }
+        let compute_ns = done.saturating_sub(tick.wake_mono_ns);
+        self.monitor.record_compute(compute_ns);
+        self.counters.cycles += 1;
+
+        let r = &mut self.record;
+        r.cycle = self.counters.cycles;
+        r.tick = *tick;
+        r.output = self.out;
+        r.command = command;
+        r.sent = send;
+        r.v = v;
+        r.omega = omega;
+        r.goal_id = self.goal.latest.map_or(0, |g| g.id);
+        r.compute_ns = compute_ns;
+        r.robot_stale = robot_stale;
+        r.object_stale = object_stale;
+        r.hal_fault = hal_fault;
+        r.override_reason = override_reason;
+        r.fallback = fallback;
+        r.overrun = overrun;
+        r.deadline = self.monitor.counters;
+        r.counters = self.counters;
+        r.stats = if shutdown || self.counters.cycles % st.stats_every == 1 || st.stats_every == 1 {
+            Some(self.monitor.stats())
+        } else {
+            None
+        };
+        let stopped = v == 0.0 && omega == 0.0;
+        r.last = shutdown && stopped && send;
+        if tx.try_push(*r).is_err() {
+            self.counters.telemetry_dropped += 1;
+        }
+        if shutdown && stopped && send {
+            Verdict::ShutdownComplete
+        } else {
+            Verdict::Continue
+        }
+    }
+}
+
+/// The task state and safe-stop reason a status should show for a record: the
+/// controller's, unless the runtime overrode it with its own safe stop.
+pub fn reported_task(t: &Telemetry) -> (TaskState, SafeStopReason) {
+    let task = t.output.task.0;
+    let reason = t.output.safe_stop_reason.0;
+    if t.override_reason == SafeStopReason::None || reason != SafeStopReason::None {
+        return (task, reason);
+    }
+    match task {
+        TaskState::Idle | TaskState::Done if t.override_reason != SafeStopReason::Shutdown => {
+            (task, t.override_reason)
+        }
+        _ => (TaskState::SafeStop, t.override_reason),
+    }
+}

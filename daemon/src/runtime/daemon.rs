@@ -1,0 +1,332 @@
+//! Start-up, the two threads and shutdown of `basepushd` (issue 5 item 1).
+//!
+//! Order: (the caller has parsed and validated the configuration) termination
+//! handlers → dead-node clean-up → telemetry thread with its publishers → control
+//! thread: input subscriptions, HAL port, control law, pre-sized loop state,
+//! `mlockall`, CPU pin, SCHED_FIFO → first cycle (real time; in lockstep the first
+//! cycle needs the simulator's first tick, so readiness comes once the ports are
+//! open) → `READY=1`. Each real-time request the system refuses costs one warning.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::thread;
+use std::time::Duration;
+
+use anyhow::{Context, Result, anyhow};
+use basepush_hal::BaseCommand;
+use basepush_ipc_types::{CommandMode, ControllerStatus, ServiceNames};
+use ringbuf::HeapRb;
+use ringbuf::traits::{Consumer, Split};
+
+use super::clock::{Clock, LockstepClock, MonotonicClock, Wait};
+use super::cycle::{CoreSettings, LoopCore, Verdict};
+use super::monitor::{DeadlineCounters, TimingStats};
+use super::ports::{self, HalSink, IoxInputs, IoxStatus, IoxTicks};
+use super::telemetry::{Counters, Telemetry, TelemetryWorker};
+use super::{CommandSink, ControlLaw, os};
+use crate::config::Config;
+
+/// What a finished run reports.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct RunSummary {
+    /// Runtime counters.
+    pub counters: Counters,
+    /// Deadline counters.
+    pub deadline: DeadlineCounters,
+    /// Final percentiles.
+    pub stats: TimingStats,
+    /// The last status published.
+    pub final_status: Option<ControllerStatus>,
+}
+
+struct Shared {
+    heartbeat: AtomicU64,
+    ready: AtomicBool,
+    control_done: AtomicBool,
+}
+
+enum AnyClock {
+    Mono(MonotonicClock),
+    Lockstep(LockstepClock<IoxTicks>),
+}
+
+impl Clock for AnyClock {
+    fn next_tick(&mut self, stop: &AtomicBool) -> Wait {
+        match self {
+            Self::Mono(c) => c.next_tick(stop),
+            Self::Lockstep(c) => c.next_tick(stop),
+        }
+    }
+    fn has_deadlines(&self) -> bool {
+        matches!(self, Self::Mono(_))
+    }
+}
+
+fn notify(state: &[sd_notify::NotifyState]) {
+    // Not under systemd (no NOTIFY_SOCKET) this is a no-op; a failing socket is
+    // worth a warning but never stops the robot.
+    if let Err(e) = sd_notify::notify(false, state) {
+        tracing::warn!(error = %e, "sd_notify failed");
+    }
+}
+
+/// Runs the daemon until SIGTERM/SIGINT; `make_law` builds the control law on the
+/// control thread from the validated configuration.
+pub fn run<L, F>(config: &Config, make_law: F) -> Result<RunSummary>
+where
+    L: ControlLaw,
+    F: FnOnce(&Config) -> Result<L> + Send + 'static,
+{
+    os::install_termination_handlers().context("cannot install SIGTERM/SIGINT handlers")?;
+    let names = ServiceNames::new(config.runtime.service_prefix.clone());
+
+    let cleaned = basepush_hal::ipc::cleanup_dead_nodes();
+    if cleaned.removed + cleaned.failed > 0 {
+        tracing::info!(
+            removed = cleaned.removed,
+            failed = cleaned.failed,
+            "cleaned up after dead iceoryx2 nodes"
+        );
+    }
+
+    let shared = Arc::new(Shared {
+        heartbeat: AtomicU64::new(0),
+        ready: AtomicBool::new(false),
+        control_done: AtomicBool::new(false),
+    });
+    let ring = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity);
+    let (mut tx, rx) = ring.split();
+
+    let telemetry = {
+        let names = names.clone();
+        let shared = Arc::clone(&shared);
+        let status_every_ns = (1e9 / config.runtime.status_rate_hz) as u64;
+        let warn_ns = (config.runtime.warn_interval_s * 1e9) as u64;
+        let idle = Duration::from_nanos((config.period_ns() / 4).clamp(200_000, 5_000_000));
+        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<()>>();
+        let handle = thread::Builder::new()
+            .name("basepushd-telemetry".into())
+            .spawn(move || -> Result<RunSummary> {
+                let opened = ports::node("basepushd-telemetry")
+                    .and_then(|n| IoxStatus::open(&n, &names).map(|p| (n, p)));
+                let (_node, pubs) = match opened {
+                    Ok(x) => {
+                        let _ = ready_tx.send(Ok(()));
+                        x
+                    }
+                    Err(e) => {
+                        let _ = ready_tx.send(Err(anyhow!("{e:#}")));
+                        return Err(e);
+                    }
+                };
+                telemetry_loop(rx, pubs, shared, status_every_ns, warn_ns, idle)
+            })
+            .context("cannot spawn the telemetry thread")?;
+        ready_rx
+            .recv()
+            .context("the telemetry thread died during start-up")??;
+        handle
+    };
+
+    let control = {
+        let config = config.clone();
+        let shared = Arc::clone(&shared);
+        thread::Builder::new()
+            .name("basepushd-rt".into())
+            .spawn(move || -> Result<()> {
+                let result = control_thread(&config, &names, make_law, &mut tx, &shared);
+                shared.control_done.store(true, Ordering::SeqCst);
+                result
+            })
+            .context("cannot spawn the control thread")?
+    };
+
+    while !shared.ready.load(Ordering::SeqCst) && !control.is_finished() {
+        thread::sleep(Duration::from_millis(1));
+    }
+    if shared.ready.load(Ordering::SeqCst) {
+        notify(&[
+            sd_notify::NotifyState::Ready,
+            sd_notify::NotifyState::Status("controlling"),
+        ]);
+        tracing::info!(
+            period_s = config.runtime.period_s,
+            lockstep = config.runtime.lockstep,
+            hal = config.runtime.hal.as_str(),
+            prefix = %config.runtime.service_prefix,
+            "basepushd ready"
+        );
+    }
+    let control_result = control
+        .join()
+        .map_err(|_| anyhow!("the control thread panicked"))?;
+    notify(&[sd_notify::NotifyState::Stopping]);
+    let summary = telemetry
+        .join()
+        .map_err(|_| anyhow!("the telemetry thread panicked"))??;
+    control_result?;
+    Ok(summary)
+}
+
+fn control_thread<L, F>(
+    config: &Config,
+    names: &ServiceNames,
+    make_law: F,
+    tx: &mut ringbuf::HeapProd<Telemetry>,
+    shared: &Shared,
+) -> Result<()>
+where
+    L: ControlLaw,
+    F: FnOnce(&Config) -> Result<L>,
+{
+    let node = ports::node("basepushd-rt")?;
+    let mut inputs = IoxInputs::open(&node, names)?;
+    let mut sink = HalSink::open(config)?;
+    let mut clock = if config.runtime.lockstep {
+        AnyClock::Lockstep(LockstepClock::new(
+            IoxTicks::open(&node, names)?,
+            (config.runtime.lockstep_poll_s * 1e9) as u64,
+            500_000_000,
+        ))
+    } else {
+        AnyClock::Mono(MonotonicClock::new(config.period_ns()))
+    };
+    let law = make_law(config).context("cannot build the control law")?;
+    let mut core = LoopCore::new(CoreSettings::from_config(config), law);
+
+    if config.runtime.mlockall {
+        match os::lock_memory() {
+            Ok(()) => tracing::info!("memory locked (mlockall)"),
+            Err(e) => tracing::warn!("{e}; running with pageable memory"),
+        }
+    }
+    if config.runtime.cpu >= 0 {
+        match os::pin_current_thread(config.runtime.cpu as usize) {
+            Ok(()) => tracing::info!(cpu = config.runtime.cpu, "control thread pinned"),
+            Err(e) => tracing::warn!("{e}; the control thread runs unpinned"),
+        }
+    }
+    if config.runtime.priority > 0 {
+        match os::set_fifo_priority(config.runtime.priority) {
+            Ok(()) => tracing::info!(priority = config.runtime.priority, "SCHED_FIFO set"),
+            Err(e) => tracing::warn!("{e}; the control thread runs under SCHED_OTHER"),
+        }
+    }
+    if !clock.has_deadlines() {
+        shared.ready.store(true, Ordering::SeqCst);
+    }
+
+    // From here on: no allocation, no lock, no log, no blocking but the clock.
+    let stop = os::termination_flag();
+    let mut last_seq = None;
+    loop {
+        match clock.next_tick(stop) {
+            Wait::Tick(t) => {
+                let shutdown = stop.load(Ordering::Relaxed);
+                let verdict = core.cycle(&t, &mut inputs, &mut sink, tx, shutdown, true);
+                last_seq = Some(t.seq);
+                shared.heartbeat.fetch_add(1, Ordering::Relaxed);
+                shared.ready.store(true, Ordering::Release);
+                if verdict == Verdict::ShutdownComplete {
+                    break;
+                }
+            }
+            Wait::Stopped => {
+                // Lockstep without further ticks: one last unsolicited stop.
+                let cmd = BaseCommand {
+                    stamp_ns: 0,
+                    seq: last_seq.map_or(0, |s| s + 1),
+                    v: 0.0,
+                    omega: 0.0,
+                    mode: CommandMode::Stop,
+                };
+                let _ = sink.send(&cmd);
+                break;
+            }
+        }
+    }
+    Ok(())
+}
+
+fn telemetry_loop(
+    mut rx: ringbuf::HeapCons<Telemetry>,
+    pubs: IoxStatus,
+    shared: Arc<Shared>,
+    status_every_ns: u64,
+    warn_ns: u64,
+    idle: Duration,
+) -> Result<RunSummary> {
+    let mut worker = TelemetryWorker::new(status_every_ns, warn_ns);
+    let mut watchdog_usec = 0u64;
+    let watchdog = sd_notify::watchdog_enabled(false, &mut watchdog_usec);
+    let watchdog_every_ns = watchdog_usec * 1000 / 2;
+    let mut last_watchdog_ns = os::monotonic_ns();
+    let mut last_beat = 0u64;
+    let mut last_status = None;
+    let mut publish_errors = 0u64;
+    loop {
+        let done = shared.control_done.load(Ordering::SeqCst);
+        let mut any = false;
+        while let Some(rec) = rx.try_pop() {
+            any = true;
+            let out = worker.handle(&rec, os::monotonic_ns());
+            if let Some(s) = out.status {
+                if pubs.status.send_copy(s).is_err() {
+                    publish_errors += 1;
+                }
+                last_status = Some(s);
+            }
+            if let Some(p) = out.plan {
+                if pubs.plan.send_copy(p).is_err() {
+                    publish_errors += 1;
+                }
+            }
+        }
+        let now = os::monotonic_ns();
+        if watchdog && now.saturating_sub(last_watchdog_ns) >= watchdog_every_ns {
+            let beat = shared.heartbeat.load(Ordering::Relaxed);
+            // Only a loop that advanced since the last check is healthy.
+            if beat != last_beat {
+                notify(&[sd_notify::NotifyState::Watchdog]);
+                last_beat = beat;
+            }
+            last_watchdog_ns = now;
+        }
+        if done && !any {
+            break;
+        }
+        if !any {
+            thread::sleep(idle);
+        }
+    }
+    if publish_errors > 0 {
+        tracing::warn!(
+            publish_errors,
+            "some status/plan samples could not be published"
+        );
+    }
+    let Some(latest) = worker.latest().copied() else {
+        return Ok(RunSummary::default());
+    };
+    let final_status = worker.status_of(&latest);
+    if pubs.status.send_copy(final_status).is_err() {
+        tracing::warn!("the final status could not be published");
+    }
+    last_status = Some(final_status).or(last_status);
+    let stats = worker.stats();
+    tracing::info!(
+        cycles = latest.counters.cycles,
+        deadline_misses = latest.deadline.deadline_misses(),
+        missed_periods = latest.deadline.missed_cycles,
+        overruns = latest.deadline.overruns,
+        fallbacks = latest.deadline.fallbacks,
+        rejected_inputs = latest.counters.rejected_inputs,
+        "basepushd stopped"
+    );
+    Ok(RunSummary {
+        counters: latest.counters,
+        deadline: latest.deadline,
+        stats,
+        final_status: last_status,
+    })
+}

@@ -1,0 +1,73 @@
+//! The real-time runtime of `basepushd` (DESIGN.md §6, issue 5): the injected clock,
+//! the loop body, the deadline monitor, the watchdogs and the telemetry path.
+//!
+//! ```text
+//!  control thread (pinned, SCHED_FIFO)           telemetry thread (normal)
+//!  Clock::next_tick ─► Inputs::drain ─► validate     ┌─► tracing (throttled)
+//!  ─► ControlLaw::cycle ─► CommandSink::send ─► ring ┼─► ControllerStatus, Plan
+//!                                                    └─► sd_notify WATCHDOG=1
+//! ```
+//!
+//! The loop body ([`cycle::LoopCore::cycle`]) is generic over the control law, the
+//! input source, the command sink and the clock, so that the very same code runs
+//! over iceoryx2 in the daemon and over in-memory sources in the allocation test.
+
+pub mod clock;
+pub mod cycle;
+pub mod daemon;
+pub mod law;
+pub mod monitor;
+pub mod os;
+pub mod ports;
+pub mod telemetry;
+
+use basepush_hal::BaseCommand;
+use basepush_ipc_types::{ObjectState, PushGoal, RobotState};
+
+use crate::controller::{CycleInput, CycleOutput};
+
+pub use clock::{Clock, LockstepClock, MonotonicClock, Tick, TickSource, Wait};
+pub use cycle::{CoreSettings, LoopCore, Verdict};
+pub use monitor::{DeadlineCounters, DeadlineMonitor, TimingStats};
+pub use telemetry::{Counters, Telemetry, TelemetryWorker};
+
+/// The control law the runtime runs each cycle (the task state machine and MPC).
+///
+/// Implementations must not allocate, lock, log or block.
+pub trait ControlLaw {
+    /// One cycle: read `input`, overwrite `out`.
+    fn cycle(&mut self, input: &CycleInput, out: &mut CycleOutput);
+}
+
+/// One inbound sample, before validation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Sample {
+    /// A robot state.
+    Robot(RobotState),
+    /// An object state.
+    Object(ObjectState),
+    /// A goal.
+    Goal(PushGoal),
+}
+
+/// Where the loop reads its samples from.
+pub trait Inputs {
+    /// Hands every sample received since the last call to `f`, oldest first per
+    /// stream. Must not block or allocate.
+    fn drain(&mut self, f: &mut dyn FnMut(Sample));
+}
+
+/// A HAL write failure: a static message so that it can travel without allocating.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct SinkError(pub &'static str);
+
+/// Where the loop writes its commands: the HAL ([`ports::HalSink`]), which limits
+/// them, converts them to wheel speeds and sends them.
+pub trait CommandSink {
+    /// Writes one command; [`CommandMode::Stop`](basepush_ipc_types::CommandMode)
+    /// asks the base to come to rest within its limits. Must not block or allocate.
+    fn send(&mut self, cmd: &BaseCommand) -> Result<(), SinkError>;
+
+    /// Whether the backend is healthy at `now_ns` (false → safe stop).
+    fn healthy(&mut self, now_ns: u64) -> bool;
+}

@@ -1,0 +1,160 @@
+//! The operating-system side of real time: the monotonic clock, absolute-time
+//! sleeps, memory locking, CPU affinity, SCHED_FIFO and termination signals.
+//!
+//! Each request that the system may refuse returns a [`Refused`] instead of failing:
+//! the daemon warns once and runs on (DESIGN.md §6).
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+/// Why the system refused a real-time request.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{what} refused: {reason}")]
+pub struct Refused {
+    /// What was requested.
+    pub what: &'static str,
+    /// The system's reason.
+    pub reason: String,
+}
+
+fn refused(what: &'static str) -> Refused {
+    Refused {
+        what,
+        reason: std::io::Error::last_os_error().to_string(),
+    }
+}
+
+/// `CLOCK_MONOTONIC`, ns.
+pub fn monotonic_ns() -> u64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+/// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (`TIMER_ABSTIME`), resuming
+/// after signal interruptions unless `stop` is set. Returns at once for a past deadline.
+pub fn sleep_until_ns(deadline_ns: u64, stop: &AtomicBool) {
+    let ts = libc::timespec {
+        tv_sec: (deadline_ns / 1_000_000_000) as libc::time_t,
+        tv_nsec: (deadline_ns % 1_000_000_000) as libc::c_long,
+    };
+    loop {
+        // SAFETY: `ts` is a valid timespec; the remainder pointer may be null with
+        // TIMER_ABSTIME.
+        let rc = unsafe {
+            libc::clock_nanosleep(
+                libc::CLOCK_MONOTONIC,
+                libc::TIMER_ABSTIME,
+                &ts,
+                std::ptr::null_mut(),
+            )
+        };
+        if rc != libc::EINTR || stop.load(Ordering::Relaxed) {
+            return;
+        }
+    }
+}
+
+/// Locks current and future memory so that page faults cannot stall the loop.
+pub fn lock_memory() -> Result<(), Refused> {
+    // SAFETY: plain system call without pointers.
+    if unsafe { libc::mlockall(libc::MCL_CURRENT | libc::MCL_FUTURE) } == 0 {
+        Ok(())
+    } else {
+        Err(refused("mlockall"))
+    }
+}
+
+/// Pins the calling thread to `cpu`.
+pub fn pin_current_thread(cpu: usize) -> Result<(), Refused> {
+    if cpu >= libc::CPU_SETSIZE as usize {
+        return Err(Refused {
+            what: "CPU affinity",
+            reason: format!("CPU {cpu} is beyond CPU_SETSIZE"),
+        });
+    }
+    // SAFETY: `set` is a zeroed cpu_set_t, filled by the libc macros, and passed with
+    // its size; pid 0 is the calling thread.
+    unsafe {
+        let mut set: libc::cpu_set_t = std::mem::zeroed();
+        libc::CPU_ZERO(&mut set);
+        libc::CPU_SET(cpu, &mut set);
+        if libc::sched_setaffinity(0, std::mem::size_of::<libc::cpu_set_t>(), &set) == 0 {
+            Ok(())
+        } else {
+            Err(refused("CPU affinity"))
+        }
+    }
+}
+
+/// Switches the calling thread to SCHED_FIFO at `priority` (1–99).
+pub fn set_fifo_priority(priority: i32) -> Result<(), Refused> {
+    let param = libc::sched_param {
+        sched_priority: priority,
+    };
+    // SAFETY: `param` is a valid sched_param; pthread_self() is the calling thread.
+    let rc = unsafe { libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) };
+    if rc == 0 {
+        Ok(())
+    } else {
+        Err(Refused {
+            what: "SCHED_FIFO",
+            reason: std::io::Error::from_raw_os_error(rc).to_string(),
+        })
+    }
+}
+
+static TERMINATE: AtomicBool = AtomicBool::new(false);
+
+extern "C" fn on_terminate(_signal: libc::c_int) {
+    // Only an atomic store: async-signal-safe.
+    TERMINATE.store(true, Ordering::SeqCst);
+}
+
+/// Installs SIGTERM and SIGINT handlers that set [`termination_flag`].
+pub fn install_termination_handlers() -> std::io::Result<()> {
+    for signal in [libc::SIGTERM, libc::SIGINT] {
+        // SAFETY: a zeroed sigaction with a valid handler and an empty mask; the
+        // handler only stores to an atomic.
+        unsafe {
+            let mut action: libc::sigaction = std::mem::zeroed();
+            action.sa_sigaction = on_terminate as *const () as libc::sighandler_t;
+            libc::sigemptyset(&mut action.sa_mask);
+            action.sa_flags = 0;
+            if libc::sigaction(signal, &action, std::ptr::null_mut()) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Set once SIGTERM or SIGINT arrived.
+pub fn termination_flag() -> &'static AtomicBool {
+    &TERMINATE
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn absolute_sleep_does_not_return_early() {
+        let stop = AtomicBool::new(false);
+        let t0 = monotonic_ns();
+        let target = t0 + 2_000_000;
+        sleep_until_ns(target, &stop);
+        assert!(monotonic_ns() >= target);
+        // A past deadline returns at once (no assertion on how fast: machine noise).
+        sleep_until_ns(t0, &stop);
+    }
+
+    #[test]
+    fn an_impossible_cpu_is_refused_not_fatal() {
+        let e = pin_current_thread(100_000).unwrap_err();
+        assert_eq!(e.what, "CPU affinity");
+    }
+}
