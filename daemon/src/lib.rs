@@ -4,4 +4,6 @@
 //! The controller lives here, not in the binary, so that `basepush eval` and the
 //! benchmarks run exactly the code the daemon runs.
 
+pub mod config;
 pub mod controller;
+pub mod runtime;
