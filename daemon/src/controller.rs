@@ -99,3 +99,244 @@ code_wrapper!(
     /// A [`SafeStopReason`] with a default (None).
     SafeStopReasonCode, SafeStopReason, SafeStopReason::None
 );
+
+use basepush_dynamics::{BoxParams, RobotParams};
+use thiserror::Error;
+
+use crate::mpc::{CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, State, Target};
+use crate::task::{Action, TaskConfig, TaskMachine};
+
+/// Everything the controller is built from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ControllerConfig {
+    /// The MPC.
+    pub mpc: MpcConfig,
+    /// The task state machine.
+    pub task: TaskConfig,
+    /// The box the controller expects (its model parameters).
+    pub body: BoxParams,
+    /// The base.
+    pub robot: RobotParams,
+    /// Control period, s.
+    pub dt: f64,
+}
+
+impl Default for ControllerConfig {
+    fn default() -> Self {
+        Self {
+            mpc: MpcConfig::default(),
+            task: TaskConfig::default(),
+            body: BoxParams::paper(),
+            robot: RobotParams::pmb2(),
+            dt: 0.1,
+        }
+    }
+}
+
+/// Why a controller could not be built.
+#[derive(Debug, Error)]
+pub enum ControllerError {
+    /// The MPC could not be built.
+    #[error(transparent)]
+    Mpc(#[from] MpcError),
+    /// The box geometry is invalid.
+    #[error("box footprint: {0}")]
+    Geometry(#[from] basepush_dynamics::geometry::GeometryError),
+    /// The control period is not a positive finite number.
+    #[error("control period dt = {0} s is invalid; allowed: > 0 s")]
+    BadPeriod(f64),
+}
+
+/// The control law: the task state machine and the SQP-MPC. Built once; [`Controller::cycle`]
+/// does not allocate, lock, log or block.
+#[derive(Debug)]
+pub struct Controller {
+    cfg: ControllerConfig,
+    mpc: Mpc,
+    task: TaskMachine,
+    last_v: f64,
+    last_omega: f64,
+    last_u: Input,
+    last_state: TaskState,
+    plan_seq: u64,
+    last_mpc: Option<(MpcRequest, MpcResult)>,
+}
+
+impl Controller {
+    /// Builds the MPC (both box orientations) and the state machine.
+    pub fn new(cfg: ControllerConfig) -> Result<Self, ControllerError> {
+        if !(cfg.dt.is_finite() && cfg.dt > 0.0) {
+            return Err(ControllerError::BadPeriod(cfg.dt));
+        }
+        let mpc = Mpc::new(cfg.mpc.clone(), cfg.body, cfg.robot)?;
+        let task = TaskMachine::new(cfg.task, cfg.body.depth, cfg.body.width, cfg.robot.radius)?;
+        Ok(Self {
+            cfg,
+            mpc,
+            task,
+            last_v: 0.0,
+            last_omega: 0.0,
+            last_u: Input::zeros(),
+            last_state: TaskState::Idle,
+            plan_seq: 0,
+            last_mpc: None,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &ControllerConfig {
+        &self.cfg
+    }
+
+    /// The state machine.
+    pub fn task(&self) -> &TaskMachine {
+        &self.task
+    }
+
+    /// The MPC.
+    pub fn mpc(&self) -> &Mpc {
+        &self.mpc
+    }
+
+    /// The MPC request and result of the last cycle that ran the MPC (for benchmarks
+    /// and recordings).
+    pub fn last_mpc(&self) -> Option<&(MpcRequest, MpcResult)> {
+        self.last_mpc.as_ref()
+    }
+
+    /// Velocity commands limited to the base: |v| and the wheel speeds, |ω|, and the
+    /// change per period within the acceleration limits.
+    fn limit(&self, v: f64, omega: f64) -> (f64, f64) {
+        let r = &self.cfg.robot;
+        let dt = self.cfg.dt;
+        let dv = r.a_max * dt;
+        let dw = r.alpha_max * dt;
+        let mut v = v.clamp(self.last_v - dv, self.last_v + dv).clamp(0.0, r.v_max);
+        let omega = omega
+            .clamp(self.last_omega - dw, self.last_omega + dw)
+            .clamp(-r.omega_max, r.omega_max);
+        let wheel = v.abs() + omega.abs() * r.wheel_separation / 2.0;
+        if wheel > r.v_max {
+            v = (r.v_max - omega.abs() * r.wheel_separation / 2.0).max(0.0);
+        }
+        (v, omega)
+    }
+
+    /// One control cycle; writes every field of `out`.
+    pub fn cycle(&mut self, input: &CycleInput, out: &mut CycleOutput) {
+        let action = self.task.update(input);
+        let state = self.task.state();
+        out.solve_ns = 0;
+        out.qp_iterations = 0;
+        out.cost = f64::NAN;
+        out.mpc_ok = false;
+        out.plan.len = 0;
+        match action {
+            Action::Stop => {
+                out.mode = CommandModeCode(CommandMode::Stop);
+                out.v = 0.0;
+                out.omega = 0.0;
+                // the base brakes on its own: follow what it reports
+                self.last_v = input.robot.map_or(0.0, |r| r.v.max(0.0));
+                self.last_omega = input.robot.map_or(0.0, |r| r.omega);
+                self.last_u = Input::zeros();
+            }
+            Action::Drive { v, omega } => {
+                let (v, omega) = self.limit(v, omega);
+                out.mode = CommandModeCode(CommandMode::Drive);
+                out.v = v;
+                out.omega = omega;
+                self.last_v = v;
+                self.last_omega = omega;
+                self.last_u = Input::zeros();
+            }
+            Action::Push { face } => {
+                if self.last_state != TaskState::Push {
+                    self.mpc.reset();
+                    self.last_u = Input::zeros();
+                }
+                // the task machine only answers Push with both states present
+                let (Some(r), Some(o), Some(g)) = (input.robot, input.object, input.goal) else {
+                    out.mode = CommandModeCode(CommandMode::Stop);
+                    out.v = 0.0;
+                    out.omega = 0.0;
+                    self.last_u = Input::zeros();
+                    self.finish(state, out);
+                    return;
+                };
+                let orientation = face.orientation();
+                let box_pose = [o.pose.x, o.pose.y, face.heading(o.pose.theta)];
+                let x0: State = self.mpc.contact_state(
+                    orientation,
+                    [r.pose.x, r.pose.y, r.pose.theta],
+                    self.last_v,
+                    self.last_omega,
+                    box_pose,
+                    [o.twist.vx, o.twist.vy, o.twist.omega],
+                );
+                let req = MpcRequest {
+                    orientation,
+                    x0,
+                    target: Target {
+                        x: g.pose.x,
+                        y: g.pose.y,
+                        theta: face.heading(g.pose.theta),
+                    },
+                    u_prev: self.last_u,
+                    budget_ns: input.solve_budget_ns,
+                };
+                let res = self.mpc.solve(&req);
+                let dt = self.cfg.dt;
+                let rp = &self.cfg.robot;
+                // Eq. 1: never reverse into (or away from) the box while pushing
+                let v = (x0[3] + res.input[0] * dt).clamp(0.0, rp.v_max);
+                let omega = (x0[4] + res.input[1] * dt).clamp(-rp.omega_max, rp.omega_max);
+                self.task
+                    .report_mpc(res.source != CommandSource::Braking, v);
+                out.mode = CommandModeCode(CommandMode::Drive);
+                out.v = v;
+                out.omega = omega;
+                out.solve_ns = res.solve_ns;
+                out.qp_iterations = res.qp_iterations;
+                out.cost = res.cost;
+                out.mpc_ok = res.source == CommandSource::Solved;
+                self.last_v = v;
+                self.last_omega = omega;
+                self.last_u = res.input;
+                self.fill_plan(input.now_ns, face.heading_offset(), out);
+                self.last_mpc = Some((req, res));
+            }
+        }
+        self.finish(state, out);
+    }
+
+    fn finish(&mut self, state: TaskState, out: &mut CycleOutput) {
+        out.task = TaskStateCode(state);
+        out.contact = ContactStateCode(self.task.contact());
+        out.safe_stop_reason = SafeStopReasonCode(self.task.safe_stop_reason());
+        out.distance_to_goal = self.task.distance_to_goal();
+        out.yaw_error = self.task.yaw_error();
+        out.contact_losses = self.task.contact_losses();
+        out.approach_touches = self.task.approach_touches();
+        self.last_state = state;
+    }
+
+    fn fill_plan(&mut self, now_ns: u64, heading_offset: f64, out: &mut CycleOutput) {
+        use basepush_ipc_types::{PLAN_MAX_LEN, Pose2};
+        let xs = self.mpc.predicted_states();
+        let len = xs.len().min(PLAN_MAX_LEN);
+        self.plan_seq += 1;
+        out.plan.stamp_ns = now_ns;
+        out.plan.seq = self.plan_seq;
+        out.plan.node_dt_ns = (self.cfg.dt * 1e9) as u64;
+        out.plan.len = len as u32;
+        for (i, x) in xs.iter().take(len).enumerate() {
+            out.plan.robot[i] = Pose2::new(x[0], x[1], x[2]);
+            out.plan.object[i] = Pose2::new(x[5], x[6], x[7] - heading_offset);
+        }
+        for i in len..PLAN_MAX_LEN {
+            out.plan.robot[i] = Pose2::default();
+            out.plan.object[i] = Pose2::default();
+        }
+    }
+}

@@ -6,4 +6,6 @@
 
 pub mod config;
 pub mod controller;
+pub mod mpc;
+pub mod task;
 pub mod runtime;

@@ -1,0 +1,486 @@
+//! The fixed-iteration SQP-MPC (DESIGN.md §5).
+//!
+//! Each cycle:
+//!
+//! 1. the previous accepted plan's inputs, shifted by one period (last input repeated),
+//!    are the initial guess ū (zeros on the first cycle of a push);
+//! 2. for each of `sqp_iterations` (default 2) iterations: roll the prediction model
+//!    out from the measured state x_0 under ū, linearising every period (Jacobians and
+//!    push forces on the sub-step grid with gradients), refill the fixed-pattern QP of
+//!    [`ocp`] in place, solve it with the persistent Clarabel solver, take the full step
+//!    ū ← u*. The cost Hessian is Gauss–Newton (cost residuals only), so the QP is
+//!    convex; the soft constraints make it feasible whatever the linearisation;
+//! 3. the first input u_0 is the command (the runtime integrates it into v, ω).
+//!
+//! # Budget and fallback
+//!
+//! With a wall-clock budget, an SQP iteration starts only if the time used so far plus
+//! the last iteration's time fits; inside Clarabel a termination callback stops the
+//! interior-point loop at the deadline (Clarabel's own `time_limit` counts its setup
+//! time too, so it is not used). A QP whose iterate is unusable (numerical error,
+//! infeasibility certificate, non-finite) ends the SQP loop; the last accepted iterate
+//! of this cycle is used if there is one. If none: the **fallback** is the previous
+//! plan shifted by one period (its input for this period), for at most N − 1
+//! consecutive cycles; after that a **braking** command, a = −min(a_max, v/dt),
+//! α = −clamp(ω/dt, ±α_max), which brings the base to rest within its limits.
+
+pub mod linearisation;
+pub mod ocp;
+mod pattern;
+pub mod sparse;
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use basepush_dynamics::contact::Baumgarte;
+use basepush_dynamics::geometry::Footprint;
+use basepush_dynamics::prediction::{
+    self, PredictionConfig, PredictionError, PredictionModel, Scheme,
+};
+use basepush_dynamics::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, RobotParams};
+use clarabel::solver::SolverStatus;
+use thiserror::Error;
+
+pub use linearisation::{Horizon, Input, NU, NX, State};
+pub use ocp::{Formulation, Limits, MpcConfig, Target};
+use ocp::{ix, wrap};
+use sparse::{MultipleShootingQp, QpData};
+
+/// Why the MPC could not be built or refilled.
+#[derive(Debug, Error)]
+pub enum MpcError {
+    /// The prediction model rejected its configuration.
+    #[error(transparent)]
+    Prediction(#[from] PredictionError),
+    /// The box geometry is invalid.
+    #[error("box footprint: {0}")]
+    Geometry(#[from] basepush_dynamics::geometry::GeometryError),
+    /// A configuration value is out of range.
+    #[error("mpc configuration: {name} = {value} is invalid; allowed: {allowed}")]
+    Config {
+        /// The key.
+        name: &'static str,
+        /// Its value.
+        value: f64,
+        /// What is accepted.
+        allowed: &'static str,
+    },
+    /// Clarabel refused the problem or an update.
+    #[error("QP solver: {0}")]
+    Solver(String),
+}
+
+/// What one QP solve gave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpOutcome {
+    /// The iterate is usable.
+    pub ok: bool,
+    /// Clarabel's status.
+    pub status: SolverStatus,
+    /// Interior-point iterations.
+    pub iterations: u32,
+    /// QP objective.
+    pub cost: f64,
+    /// Largest slack of the soft constraints (0: all satisfied in the linearisation).
+    pub max_slack: f64,
+}
+
+/// Where the command of a cycle came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CommandSource {
+    /// This cycle's SQP.
+    #[default]
+    Solved,
+    /// The previous plan, shifted.
+    ShiftedPlan,
+    /// The braking command (no plan left).
+    Braking,
+}
+
+/// One MPC call.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MpcRequest {
+    /// 0: the box as given (pushed on its −x face); 1: depth and width swapped (the
+    /// box re-labelled to push one of its ±y faces).
+    pub orientation: usize,
+    /// The current state, on the contact manifold (see [`Mpc::contact_state`]).
+    pub x0: State,
+    /// The goal in the same (re-labelled) frame.
+    pub target: Target,
+    /// The input applied last cycle.
+    pub u_prev: Input,
+    /// Wall-clock budget, ns; `None`: only the iteration caps bound the solve.
+    pub budget_ns: Option<u64>,
+}
+
+/// The result of one MPC call.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct MpcResult {
+    /// The input for this period.
+    pub input: Input,
+    /// Where it came from.
+    pub source: CommandSource,
+    /// SQP iterations whose QP was accepted.
+    pub sqp_accepted: usize,
+    /// Interior-point iterations, summed.
+    pub qp_iterations: u32,
+    /// Objective of the last accepted QP.
+    pub cost: f64,
+    /// Largest soft-constraint slack of the last accepted QP.
+    pub max_slack: f64,
+    /// Wall-clock time of the call, ns.
+    pub solve_ns: u64,
+    /// The budget stopped the SQP loop or a QP early.
+    pub out_of_time: bool,
+}
+
+/// The MPC, built once at start-up; [`Mpc::solve`] does not allocate.
+pub struct Mpc {
+    cfg: MpcConfig,
+    models: [PredictionModel; 2],
+    limits: [Limits; 2],
+    hz: Horizon,
+    step_lin: prediction::Linearisation,
+    qp: MultipleShootingQp,
+    u_plan: Vec<Input>,
+    u_work: Vec<Input>,
+    have_plan: bool,
+    plan_age: usize,
+    deadline: Arc<AtomicU64>,
+    epoch: Instant,
+    last_iter_ns: u64,
+}
+
+impl std::fmt::Debug for Mpc {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Mpc")
+            .field("cfg", &self.cfg)
+            .field("qp", &self.qp)
+            .finish()
+    }
+}
+
+fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), MpcError> {
+    if ok && value.is_finite() {
+        Ok(())
+    } else {
+        Err(MpcError::Config {
+            name,
+            value,
+            allowed,
+        })
+    }
+}
+
+/// The prediction model for `body` pushed on its −x face (`swap`: depth and width
+/// exchanged, i.e. one of its ±y faces re-labelled as −x).
+pub fn prediction_model(
+    cfg: &MpcConfig,
+    body: &BoxParams,
+    robot: &RobotParams,
+    swap: bool,
+) -> Result<PredictionModel, MpcError> {
+    let mut b = *body;
+    if swap {
+        std::mem::swap(&mut b.depth, &mut b.width);
+    }
+    let footprint = Footprint::rectangle(b.depth, b.width)?;
+    let default = PredictionConfig::paper_default();
+    let config = PredictionConfig {
+        body: b,
+        footprint,
+        robot_radius: robot.radius,
+        friction: FrictionParams {
+            law: FrictionLaw::Isotropic,
+            k: cfg.prediction_k.unwrap_or(default.friction.k),
+            model: FrictionModel::Corners,
+        },
+        dt: default.dt,
+        substeps: cfg.prediction_substeps.unwrap_or(default.substeps),
+        baumgarte: Baumgarte::default(),
+        scheme: Scheme::ImplicitEuler,
+    };
+    Ok(PredictionModel::new(config)?)
+}
+
+impl Mpc {
+    /// Builds the prediction models (both orientations of `body`), records the QP
+    /// pattern and sets up Clarabel on a representative push.
+    pub fn new(cfg: MpcConfig, body: BoxParams, robot: RobotParams) -> Result<Self, MpcError> {
+        check(
+            "horizon",
+            cfg.horizon as f64,
+            (2..=prediction::MAX_SUBSTEPS * 4).contains(&cfg.horizon),
+            "2..=256",
+        )?;
+        check(
+            "sqp_iterations",
+            cfg.sqp_iterations as f64,
+            cfg.sqp_iterations >= 1,
+            ">= 1",
+        )?;
+        check(
+            "phi_max",
+            cfg.phi_max,
+            cfg.phi_max > 0.0 && cfg.phi_max < std::f64::consts::FRAC_PI_2,
+            "0 < phi_max < pi/2",
+        )?;
+        check("v_min", cfg.v_min, cfg.v_min >= 0.0, ">= 0 m/s")?;
+        check("rho_l1", cfg.rho_l1, cfg.rho_l1 > 0.0, "> 0")?;
+        check(
+            "accel_friction_fraction",
+            cfg.accel_friction_fraction,
+            cfg.accel_friction_fraction > 0.0 && cfg.accel_friction_fraction < 1.0,
+            "0 < f < 1 (Eq. 1: a_max below mu g)",
+        )?;
+        if cfg.formulation != Formulation::MultipleShooting {
+            return Err(MpcError::Solver(
+                "only the multiple-shooting formulation is built".into(),
+            ));
+        }
+        let models = [
+            prediction_model(&cfg, &body, &robot, false)?,
+            prediction_model(&cfg, &body, &robot, true)?,
+        ];
+        let mu_g = body.friction_deceleration();
+        let limits = [
+            Limits::resolve(&cfg, &robot, body.width, mu_g),
+            Limits::resolve(&cfg, &robot, body.depth, mu_g),
+        ];
+        let n = cfg.horizon;
+        let n_lambda = models[0].push_force_points();
+        let mut hz = Horizon::new(n, n_lambda);
+        let mut step_lin = prediction::Linearisation::default();
+        let x0 = models[0].pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
+        let u = vec![Input::zeros(); n];
+        rollout(&models[0], &x0, &u, &mut hz, &mut step_lin);
+        let deadline = Arc::new(AtomicU64::new(u64::MAX));
+        let epoch = Instant::now();
+        let data = QpData {
+            lin: &hz,
+            target: Target {
+                x: 2.0,
+                y: 0.3,
+                theta: 0.2,
+            },
+            u_prev: Input::zeros(),
+            limits: limits[0],
+        };
+        let qp = MultipleShootingQp::new(&cfg, &data, deadline.clone(), epoch)?;
+        Ok(Self {
+            cfg,
+            models,
+            limits,
+            hz,
+            step_lin,
+            qp,
+            u_plan: vec![Input::zeros(); n],
+            u_work: vec![Input::zeros(); n],
+            have_plan: false,
+            plan_age: 0,
+            deadline,
+            epoch,
+            last_iter_ns: 0,
+        })
+    }
+
+    /// The configuration.
+    pub fn config(&self) -> &MpcConfig {
+        &self.cfg
+    }
+
+    /// The prediction model of an orientation (0 or 1).
+    pub fn model(&self, orientation: usize) -> &PredictionModel {
+        &self.models[orientation.min(1)]
+    }
+
+    /// The resolved limits of an orientation.
+    pub fn limits(&self, orientation: usize) -> &Limits {
+        &self.limits[orientation.min(1)]
+    }
+
+    /// QP size (variables, rows) and non-zeros (P upper, A).
+    pub fn qp_size(&self) -> ((usize, usize), (usize, usize)) {
+        (self.qp.size(), self.qp.nnz())
+    }
+
+    /// Forgets the plan: the next call starts from zero inputs.
+    pub fn reset(&mut self) {
+        self.have_plan = false;
+        self.plan_age = 0;
+    }
+
+    /// The states of the last linearisation (x̄_0 … x̄_N): after a successful call, the
+    /// rollout of the accepted plan's inputs of the last SQP iteration's start.
+    pub fn predicted_states(&self) -> &[State] {
+        &self.hz.x
+    }
+
+    /// The accepted plan's inputs (shifted on fallback).
+    pub fn plan_inputs(&self) -> &[Input] {
+        &self.u_plan
+    }
+
+    /// A state on the contact manifold of `orientation` from measured parts.
+    pub fn contact_state(
+        &self,
+        orientation: usize,
+        robot_pose: [f64; 3],
+        v: f64,
+        omega: f64,
+        box_pose: [f64; 3],
+        box_twist: [f64; 3],
+    ) -> State {
+        self.model(orientation)
+            .contact_state(robot_pose, v, omega, box_pose, box_twist)
+    }
+
+    fn braking(&self, x0: &State, lim: &Limits) -> Input {
+        let dt = self.models[0].config().dt;
+        let v = x0[ix::V];
+        let a = if v > 0.0 {
+            -(v / dt).min(lim.a_max)
+        } else {
+            (-v / dt).min(lim.a_max)
+        };
+        let alpha = (-x0[ix::W] / dt).clamp(-lim.alpha_max, lim.alpha_max);
+        Input::new(a, alpha)
+    }
+
+    /// One MPC cycle. Never allocates; never fails (see the module's fallback rules).
+    pub fn solve(&mut self, req: &MpcRequest) -> MpcResult {
+        let t0 = Instant::now();
+        let o = req.orientation.min(1);
+        let lim = self.limits[o];
+        let start_ns = t0.duration_since(self.epoch).as_nanos() as u64;
+        let deadline = req.budget_ns.map(|b| start_ns.saturating_add(b));
+        self.deadline
+            .store(deadline.unwrap_or(u64::MAX), Ordering::Relaxed);
+
+        if self.have_plan {
+            self.u_plan.rotate_left(1);
+            let n = self.u_plan.len();
+            self.u_plan[n - 1] = self.u_plan[n - 2];
+        }
+        for (w, p) in self.u_work.iter_mut().zip(&self.u_plan) {
+            *w = if self.have_plan { *p } else { Input::zeros() };
+            clamp_input(w, &lim);
+        }
+        let mut target = req.target;
+        target.theta = req.x0[ix::TO] + wrap(target.theta - req.x0[ix::TO]);
+        let mut result = MpcResult::default();
+        let finite = req.x0.iter().all(|v| v.is_finite());
+        for _ in 0..self.cfg.sqp_iterations {
+            if !finite {
+                break;
+            }
+            let it0 = Instant::now();
+            if let Some(budget) = req.budget_ns {
+                let used = it0.duration_since(t0).as_nanos() as u64;
+                if used + self.last_iter_ns > budget {
+                    result.out_of_time = true;
+                    break;
+                }
+            }
+            rollout(
+                &self.models[o],
+                &req.x0,
+                &self.u_work,
+                &mut self.hz,
+                &mut self.step_lin,
+            );
+            if !self.hz.x.iter().all(|x| x.iter().all(|v| v.is_finite())) {
+                break;
+            }
+            let data = QpData {
+                lin: &self.hz,
+                target,
+                u_prev: req.u_prev,
+                limits: lim,
+            };
+            let outcome = match self.qp.solve(&data, &mut self.u_work) {
+                Ok(out) => out,
+                Err(_) => break,
+            };
+            result.qp_iterations += outcome.iterations;
+            self.last_iter_ns = it0.elapsed().as_nanos() as u64;
+            if matches!(
+                outcome.status,
+                SolverStatus::CallbackTerminated | SolverStatus::MaxTime
+            ) {
+                result.out_of_time = true;
+            }
+            if !outcome.ok {
+                break;
+            }
+            for u in self.u_work.iter_mut() {
+                clamp_input(u, &lim);
+            }
+            result.sqp_accepted += 1;
+            result.cost = outcome.cost;
+            result.max_slack = outcome.max_slack;
+            self.u_plan.copy_from_slice(&self.u_work);
+            if result.out_of_time {
+                break;
+            }
+        }
+        if result.sqp_accepted > 0 {
+            self.have_plan = true;
+            self.plan_age = 0;
+            result.source = CommandSource::Solved;
+            result.input = self.u_plan[0];
+        } else if self.have_plan && self.plan_age + 1 < self.cfg.horizon {
+            self.plan_age += 1;
+            result.source = CommandSource::ShiftedPlan;
+            result.input = self.u_plan[0];
+        } else {
+            self.have_plan = false;
+            result.source = CommandSource::Braking;
+            result.input = self.braking(&req.x0, &lim);
+        }
+        self.deadline.store(u64::MAX, Ordering::Relaxed);
+        result.solve_ns = t0.elapsed().as_nanos() as u64;
+        result
+    }
+}
+
+fn clamp_input(u: &mut Input, lim: &Limits) {
+    u[ix::A] = u[ix::A].clamp(-lim.a_max, lim.a_max);
+    u[ix::ALPHA] = u[ix::ALPHA].clamp(-lim.alpha_max, lim.alpha_max);
+    if !u.iter().all(|v| v.is_finite()) {
+        *u = Input::zeros();
+    }
+}
+
+/// Rolls `model` out from `x0` under `u`, linearising every period into `hz`.
+fn rollout(
+    model: &PredictionModel,
+    x0: &State,
+    u: &[Input],
+    hz: &mut Horizon,
+    lin: &mut prediction::Linearisation,
+) {
+    hz.x[0] = *x0;
+    let nl = hz.n_lambda;
+    for k in 0..hz.n {
+        model.linearise(&hz.x[k], &u[k], lin);
+        hz.u[k] = u[k];
+        hz.f[k] = lin.x_next;
+        hz.x[k + 1] = lin.x_next;
+        hz.a[k] = lin.a;
+        hz.b[k] = lin.b;
+        for j in 0..nl {
+            let e = k * nl + j;
+            let valid = j < lin.points;
+            hz.lambda[e] = if valid { lin.lambda[j] } else { 0.0 };
+            let g = &lin.lambda_grad[j];
+            for i in 0..NX {
+                hz.lambda_dx[e][i] = if valid { g[i] } else { 0.0 };
+            }
+            for l in 0..NU {
+                hz.lambda_du[e][l] = if valid { g[NX + l] } else { 0.0 };
+            }
+        }
+    }
+}

@@ -1,0 +1,331 @@
+//! The optimal control problem the MPC solves, in one place (cost, constraints,
+//! weights, limits), so that a peer solver can be set up on exactly the same problem.
+//!
+//! # Model
+//!
+//! `dynamics::prediction::PredictionModel`: contact kept closed on the box's −x face,
+//! corner friction, state x ∈ ℝ¹¹ = [x_r, y_r, θ_r, v, ω, x_o, y_o, θ_o, ẋ_o, ẏ_o, θ̇_o],
+//! input u = [a, α] (body accelerations held over one period dt), discrete map
+//! x_{k+1} = f(x_k, u_k), push force λ(x, u) at every integrator sub-step. The box the
+//! MPC sees is always pushed on its −x face: to push another face the controller
+//! re-labels the box (heading offset, depth and width swapped) before calling it.
+//!
+//! # Cost (Gauss–Newton: every term is ½ w r² of a residual r)
+//!
+//! ```text
+//!  J = Σ_{k=1..N} ½ [ w_pos |p_o,k − g|² + w_yaw (θ_o,k − g_θ)² + w_yc y_c,k² + w_phi φ_k²
+//!                    + w_v v_k² + w_omega ω_k² ]
+//!    + ½ [ w_pos_N |p_o,N − g|² + w_yaw_N (θ_o,N − g_θ)² + w_twist_N |q̇_o,N|² ]
+//!    + Σ_{k=0..N−1} ½ [ w_a a_k² + w_alpha α_k² + w_da (a_k − a_{k−1})² + w_dalpha (α_k − α_{k−1})² ]
+//!    + Σ_{k=1..N} ( rho_l1 s_k + ½ rho_l2 s_k² )
+//! ```
+//!
+//! with y_c = −sin θ_o (x_r − x_o) + cos θ_o (y_r − y_o) (the contact point on the face,
+//! linearised), φ = θ_r − θ_o, and a_{−1}, α_{−1} the inputs applied last cycle. g_θ is
+//! unwrapped to within ±π of the box's current heading.
+//!
+//! # Constraints
+//!
+//! Hard (always satisfiable, they bound only the inputs): |a_k| ≤ a_max, |α_k| ≤ α_max,
+//! with a_max ≤ min(base limit, `accel_friction_fraction` · μ g) — Eq. 1's bound: the
+//! robot never decelerates faster than friction alone decelerates the box, so the box
+//! never runs away from it.
+//!
+//! Soft, one slack s_k ≥ 0 per node shared by all rows of the node (an exact L1
+//! penalty, `rho_l1` larger than any multiplier), so every linearised QP is feasible:
+//!
+//! | row | meaning |
+//! |---|---|
+//! | v_k ≥ v_min,k − s_k | Eq. 1, forward motion; v_min,k fades to 0 near the goal |
+//! | \|φ_k\| ≤ φ_max + s_k | Eq. 1, φ_max < 90° |
+//! | \|ω_k\| ≤ ω_max + s_k | base yaw-rate limit |
+//! | \|v_k ± ω_k b/2\| ≤ r_w ω_wheel,max + s_k | wheel-speed limits (ω_wheel,max = v_max / r_w) |
+//! | \|y_c,k\| ≤ L_o/2 − margin + s_k | contact stays on the face (linearised) |
+//! | λ_{k,j} ≥ λ_min − s_{k+1} | push force at every sub-step j of interval k (linearised) |
+//!
+//! v_min,k = v_min · clamp((d̄_k − d_stop) / d_fade, 0, 1), with d̄_k the box's distance
+//! to the goal at node k of the linearisation trajectory: far from the goal the robot
+//! must keep pushing forward (Eq. 1, v > 0), near it it may brake to rest within a_max
+//! and the box stops with it.
+
+/// Indices into the prediction model's state vector.
+pub mod ix {
+    /// Robot x, m.
+    pub const XR: usize = 0;
+    /// Robot y, m.
+    pub const YR: usize = 1;
+    /// Robot heading, rad.
+    pub const TR: usize = 2;
+    /// Robot forward velocity, m/s.
+    pub const V: usize = 3;
+    /// Robot yaw rate, rad/s.
+    pub const W: usize = 4;
+    /// Box x, m.
+    pub const XO: usize = 5;
+    /// Box y, m.
+    pub const YO: usize = 6;
+    /// Box heading, rad.
+    pub const TO: usize = 7;
+    /// Box ẋ, m/s.
+    pub const VXO: usize = 8;
+    /// Box ẏ, m/s.
+    pub const VYO: usize = 9;
+    /// Box θ̇, rad/s.
+    pub const WO: usize = 10;
+    /// Input: forward acceleration, m/s².
+    pub const A: usize = 0;
+    /// Input: yaw acceleration, rad/s².
+    pub const ALPHA: usize = 1;
+}
+
+/// Which QP the SQP iteration builds.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Formulation {
+    /// States and inputs are variables, the linearised dynamics equality rows: large
+    /// but very sparse (banded) KKT system.
+    MultipleShooting,
+    /// Inputs (and slacks) only: states eliminated through the linearised dynamics,
+    /// small but dense.
+    Condensed,
+}
+
+/// The MPC's configuration: horizon, solver caps, the OCP's weights and limits.
+/// `Default` gives the documented defaults (like Clarabel's settings structs).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MpcConfig {
+    /// Horizon N (nodes after the initial state). Default 30.
+    pub horizon: usize,
+    /// SQP iterations per cycle. Default 2.
+    pub sqp_iterations: usize,
+    /// Interior-point iteration cap per QP. Default 30.
+    pub qp_max_iter: u32,
+    /// QP formulation. Default multiple shooting.
+    pub formulation: Formulation,
+    /// Friction steepness k inside the prediction model, s/m (`None`: the prediction
+    /// model's default). The simulator keeps the stiff truth.
+    pub prediction_k: Option<f64>,
+    /// Integrator sub-steps of the prediction model (`None`: its default).
+    pub prediction_substeps: Option<usize>,
+
+    /// Weight on the box position error along the horizon, 1/m².
+    pub w_pos: f64,
+    /// Weight on the box heading error along the horizon, 1/rad².
+    pub w_yaw: f64,
+    /// Extra weight on the box position error at the horizon's end.
+    pub w_pos_terminal: f64,
+    /// Extra weight on the box heading error at the horizon's end.
+    pub w_yaw_terminal: f64,
+    /// Weight on the box twist at the horizon's end (ask it to come to rest).
+    pub w_twist_terminal: f64,
+    /// Weight on the contact coordinate y_c (contact near the middle of the face), 1/m².
+    pub w_yc: f64,
+    /// Weight on φ = θ_r − θ_o.
+    pub w_phi: f64,
+    /// Weight on the robot's forward velocity (regularisation).
+    pub w_v: f64,
+    /// Weight on the robot's yaw rate (regularisation).
+    pub w_omega: f64,
+    /// Weight on a.
+    pub w_a: f64,
+    /// Weight on α.
+    pub w_alpha: f64,
+    /// Weight on the rate of a (a_k − a_{k−1}).
+    pub w_da: f64,
+    /// Weight on the rate of α.
+    pub w_dalpha: f64,
+    /// Linear (exact) penalty on the slacks of the soft constraints.
+    pub rho_l1: f64,
+    /// Quadratic penalty on the slacks (keeps the QP strictly convex in s).
+    pub rho_l2: f64,
+
+    /// Smallest forward velocity far from the goal, m/s (Eq. 1: v > 0).
+    pub v_min: f64,
+    /// Distance to the goal below which v_min is 0, m.
+    pub d_stop: f64,
+    /// Distance over which v_min fades from v_min to 0, m.
+    pub d_fade: f64,
+    /// |φ| bound, rad (< π/2, Eq. 1).
+    pub phi_max: f64,
+    /// a_max as a fraction of the box's friction deceleration μ g (Eq. 1); the base's
+    /// own limit applies too, the smaller one wins.
+    pub accel_friction_fraction: f64,
+    /// Margin kept between the contact point and the face's ends, m.
+    pub yc_margin: f64,
+    /// Smallest push force the linearised λ ≥ λ_min rows ask for, N.
+    pub lambda_min: f64,
+}
+
+impl Default for MpcConfig {
+    fn default() -> Self {
+        Self {
+            horizon: 30,
+            sqp_iterations: 2,
+            qp_max_iter: 30,
+            formulation: Formulation::MultipleShooting,
+            prediction_k: None,
+            prediction_substeps: None,
+            w_pos: 2.0,
+            w_yaw: 1.0,
+            w_pos_terminal: 20.0,
+            w_yaw_terminal: 10.0,
+            w_twist_terminal: 2.0,
+            w_yc: 4.0,
+            w_phi: 0.5,
+            w_v: 0.05,
+            w_omega: 0.05,
+            w_a: 0.05,
+            w_alpha: 0.05,
+            w_da: 0.5,
+            w_dalpha: 0.5,
+            rho_l1: 1000.0,
+            rho_l2: 10.0,
+            v_min: 0.03,
+            d_stop: 0.02,
+            d_fade: 0.25,
+            phi_max: 70f64.to_radians(),
+            accel_friction_fraction: 0.5,
+            yc_margin: 0.05,
+            lambda_min: 0.0,
+        }
+    }
+}
+
+/// The limits the OCP uses, resolved from the configuration, the box and the base.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Limits {
+    /// |a| bound, m/s².
+    pub a_max: f64,
+    /// |α| bound, rad/s².
+    pub alpha_max: f64,
+    /// |ω| bound, rad/s.
+    pub omega_max: f64,
+    /// Wheel rim speed bound r_w ω_wheel,max, m/s.
+    pub wheel_speed: f64,
+    /// Half the wheel separation, m.
+    pub half_track: f64,
+    /// |y_c| bound, m.
+    pub yc_max: f64,
+}
+
+impl Limits {
+    /// Resolves the limits for a box of `width` (L_o of the pushed face) and friction
+    /// deceleration `mu_g` (μ g).
+    pub fn resolve(
+        config: &MpcConfig,
+        robot: &basepush_dynamics::RobotParams,
+        width: f64,
+        mu_g: f64,
+    ) -> Self {
+        Self {
+            a_max: robot.a_max.min(config.accel_friction_fraction * mu_g),
+            alpha_max: robot.alpha_max,
+            omega_max: robot.omega_max,
+            wheel_speed: robot.v_max,
+            half_track: robot.wheel_separation / 2.0,
+            yc_max: (width / 2.0 - config.yc_margin).max(0.01),
+        }
+    }
+}
+
+/// Where the box should go, in the MPC's (re-labelled) frame.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct Target {
+    /// Goal x of the box centroid, m.
+    pub x: f64,
+    /// Goal y, m.
+    pub y: f64,
+    /// Goal heading of the re-labelled box, rad (unwrapped by the MPC).
+    pub theta: f64,
+}
+
+/// y_c = the robot centre's y in the box frame, and its gradient over the state.
+pub fn contact_coordinate(x: &[f64]) -> (f64, [(usize, f64); 5]) {
+    let (s, c) = x[ix::TO].sin_cos();
+    let dx = x[ix::XR] - x[ix::XO];
+    let dy = x[ix::YR] - x[ix::YO];
+    let yc = -s * dx + c * dy;
+    let grad = [
+        (ix::XR, -s),
+        (ix::YR, c),
+        (ix::XO, s),
+        (ix::YO, -c),
+        (ix::TO, -c * dx - s * dy),
+    ];
+    (yc, grad)
+}
+
+/// v_min at a node whose box lies `distance` from the goal.
+pub fn v_min_at(config: &MpcConfig, distance: f64) -> f64 {
+    let f = ((distance - config.d_stop) / config.d_fade).clamp(0.0, 1.0);
+    config.v_min * f
+}
+
+/// Wraps an angle to (−π, π].
+pub fn wrap(a: f64) -> f64 {
+    let two_pi = std::f64::consts::TAU;
+    let mut r = a % two_pi;
+    if r <= -std::f64::consts::PI {
+        r += two_pi;
+    } else if r > std::f64::consts::PI {
+        r -= two_pi;
+    }
+    r
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn contact_coordinate_gradient_matches_finite_differences() {
+        let x = [0.3, -0.2, 0.4, 0.2, 0.1, 0.9, 0.1, 0.7, 0.0, 0.0, 0.0];
+        let (y0, g) = contact_coordinate(&x);
+        for (i, gi) in g {
+            let mut xp = x;
+            let mut xm = x;
+            xp[i] += 1e-6;
+            xm[i] -= 1e-6;
+            let fd = (contact_coordinate(&xp).0 - contact_coordinate(&xm).0) / 2e-6;
+            assert!((fd - gi).abs() < 1e-8, "{i}: {fd} vs {gi}");
+        }
+        // a robot straight behind the box's −x face has y_c = 0
+        let th: f64 = 0.7;
+        let x2 = [
+            1.0 - 0.5 * th.cos(),
+            2.0 - 0.5 * th.sin(),
+            th,
+            0.0,
+            0.0,
+            1.0,
+            2.0,
+            th,
+            0.0,
+            0.0,
+            0.0,
+        ];
+        assert!(contact_coordinate(&x2).0.abs() < 1e-12);
+        assert!(y0.is_finite());
+    }
+
+    #[test]
+    fn v_min_fades_to_zero_near_the_goal() {
+        let c = MpcConfig::default();
+        assert_eq!(v_min_at(&c, 10.0), c.v_min);
+        assert_eq!(v_min_at(&c, c.d_stop), 0.0);
+        assert_eq!(v_min_at(&c, 0.0), 0.0);
+        let mid = v_min_at(&c, c.d_stop + c.d_fade / 2.0);
+        assert!((mid - c.v_min / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn wrap_stays_in_range() {
+        for k in -20..20 {
+            let a = k as f64 * 0.7;
+            let w = wrap(a);
+            assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
+            assert!(((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9
+                || (1.0 - ((a - w) / std::f64::consts::TAU).fract().abs()) < 1e-9);
+        }
+        assert_eq!(wrap(-std::f64::consts::PI), std::f64::consts::PI);
+    }
+}

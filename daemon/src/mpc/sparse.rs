@@ -1,0 +1,495 @@
+//! The sparse multiple-shooting QP of one SQP iteration (see [`super::ocp`] for the
+//! problem).
+//!
+//! Variables w = [x_1 … x_N, u_0 … u_{N−1}, s_1 … s_N] (x_0 is the measured state and
+//! not a variable). Rows: N·NX linearised dynamics equalities
+//! x_{k+1} − A_k x_k − B_k u_k = f̄_k − A_k x̄_k − B_k ū_k, then per node the soft
+//! inequalities of the OCP, then the hard input bounds. The pattern is recorded once
+//! (see [`super::pattern`]); each iteration refills P, q, A, b in place and Clarabel
+//! solves without allocating.
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use clarabel::solver::{
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
+    SupportedConeT,
+};
+use nalgebra::SMatrix;
+
+use super::linearisation::{Input, Horizon, NU, NX, State};
+use super::ocp::{Limits, MpcConfig, Target, contact_coordinate, ix, v_min_at};
+use super::pattern::{Filler, Recorder, Sink};
+use super::{MpcError, QpOutcome};
+
+/// Soft rows per node besides the push-force samples.
+const SOFT_ROWS: usize = 12;
+/// Hard input rows per interval.
+const INPUT_ROWS: usize = 4;
+
+/// Variable and row layout.
+#[derive(Debug, Clone, Copy)]
+struct Layout {
+    n: usize,
+    n_lambda: usize,
+}
+
+impl Layout {
+    fn x(&self, k: usize) -> usize {
+        debug_assert!(k >= 1 && k <= self.n);
+        (k - 1) * NX
+    }
+    fn u(&self, k: usize) -> usize {
+        self.n * NX + k * NU
+    }
+    fn s(&self, k: usize) -> usize {
+        self.n * NX + self.n * NU + k - 1
+    }
+    fn vars(&self) -> usize {
+        self.n * (NX + NU + 1)
+    }
+    fn eq_rows(&self) -> usize {
+        self.n * NX
+    }
+    fn node_rows(&self) -> usize {
+        SOFT_ROWS + self.n_lambda
+    }
+    fn node_row(&self, k: usize) -> usize {
+        self.eq_rows() + (k - 1) * self.node_rows()
+    }
+    fn input_row(&self, k: usize) -> usize {
+        self.eq_rows() + self.n * self.node_rows() + k * INPUT_ROWS
+    }
+    fn rows(&self) -> usize {
+        self.input_row(self.n)
+    }
+}
+
+/// State indices whose cost couples through y_c (the dense block of each node).
+const YC_BLOCK: [usize; 5] = [ix::XR, ix::YR, ix::XO, ix::YO, ix::TO];
+
+/// The node cost Hessian Q_k (symmetric), for the given y_c gradient.
+fn node_hessian(cfg: &MpcConfig, terminal: bool, g: &[(usize, f64); 5]) -> SMatrix<f64, NX, NX> {
+    let mut q = SMatrix::<f64, NX, NX>::zeros();
+    let (wp, wy) = if terminal {
+        (cfg.w_pos + cfg.w_pos_terminal, cfg.w_yaw + cfg.w_yaw_terminal)
+    } else {
+        (cfg.w_pos, cfg.w_yaw)
+    };
+    q[(ix::XO, ix::XO)] += wp;
+    q[(ix::YO, ix::YO)] += wp;
+    q[(ix::TO, ix::TO)] += wy;
+    q[(ix::V, ix::V)] += cfg.w_v;
+    q[(ix::W, ix::W)] += cfg.w_omega;
+    if terminal {
+        for i in [ix::VXO, ix::VYO, ix::WO] {
+            q[(i, i)] += cfg.w_twist_terminal;
+        }
+    }
+    for &(i, gi) in g {
+        for &(j, gj) in g {
+            q[(i, j)] += cfg.w_yc * gi * gj;
+        }
+    }
+    q[(ix::TR, ix::TR)] += cfg.w_phi;
+    q[(ix::TO, ix::TO)] += cfg.w_phi;
+    q[(ix::TR, ix::TO)] -= cfg.w_phi;
+    q[(ix::TO, ix::TR)] -= cfg.w_phi;
+    q
+}
+
+/// Emits the upper triangle of P in its fixed order.
+fn assemble_p(s: &mut impl Sink, lay: &Layout, cfg: &MpcConfig, lin: &Horizon) {
+    for k in 1..=lay.n {
+        let (_, g) = contact_coordinate(lin.x[k].as_slice());
+        let q = node_hessian(cfg, k == lay.n, &g);
+        let o = lay.x(k);
+        for i in 0..NX {
+            s.put(o + i, o + i, q[(i, i)]);
+        }
+        for (a, &i) in YC_BLOCK.iter().enumerate() {
+            for &j in &YC_BLOCK[a + 1..] {
+                s.put(o + i, o + j, q[(i, j)]);
+            }
+        }
+        s.put(o + ix::TR, o + ix::TO, q[(ix::TR, ix::TO)]);
+    }
+    for k in 0..lay.n {
+        let o = lay.u(k);
+        // a_{k} appears in the rate terms (k−1, k) and (k, k+1)
+        let rates = if k + 1 < lay.n { 2.0 } else { 1.0 };
+        s.put(o, o, cfg.w_a + rates * cfg.w_da);
+        s.put(o + 1, o + 1, cfg.w_alpha + rates * cfg.w_dalpha);
+        if k >= 1 {
+            let p = lay.u(k - 1);
+            s.put(p, o, -cfg.w_da);
+            s.put(p + 1, o + 1, -cfg.w_dalpha);
+        }
+    }
+    for k in 1..=lay.n {
+        s.put(lay.s(k), lay.s(k), cfg.rho_l2);
+    }
+}
+
+/// Which state columns row `i` of the dynamics Jacobian can depend on: the robot's
+/// rows only on the robot (the box does not push it back).
+fn a_cols(i: usize) -> std::ops::Range<usize> {
+    if i < 5 { 0..5 } else { 0..NX }
+}
+
+/// Emits A in its fixed order.
+fn assemble_a(s: &mut impl Sink, lay: &Layout, lim: &Limits, lin: &Horizon) {
+    for k in 0..lay.n {
+        for i in 0..NX {
+            let row = k * NX + i;
+            s.put(row, lay.x(k + 1) + i, 1.0);
+            if k >= 1 {
+                for j in a_cols(i) {
+                    s.put(row, lay.x(k) + j, -lin.a[k][(i, j)]);
+                }
+            }
+            for l in 0..NU {
+                s.put(row, lay.u(k) + l, -lin.b[k][(i, l)]);
+            }
+        }
+    }
+    let h = lim.half_track;
+    for k in 1..=lay.n {
+        let r = lay.node_row(k);
+        let (o, sk) = (lay.x(k), lay.s(k));
+        // v ≥ v_min − s
+        s.put(r, o + ix::V, -1.0);
+        s.put(r, sk, -1.0);
+        // ±φ ≤ φ_max + s
+        for (d, sign) in [(1, 1.0), (2, -1.0)] {
+            s.put(r + d, o + ix::TR, sign);
+            s.put(r + d, o + ix::TO, -sign);
+            s.put(r + d, sk, -1.0);
+        }
+        // ±ω ≤ ω_max + s
+        for (d, sign) in [(3, 1.0), (4, -1.0)] {
+            s.put(r + d, o + ix::W, sign);
+            s.put(r + d, sk, -1.0);
+        }
+        // ±(v ± ω b/2) ≤ wheel speed + s
+        for (d, sv, sw) in [(5, 1.0, h), (6, -1.0, -h), (7, 1.0, -h), (8, -1.0, h)] {
+            s.put(r + d, o + ix::V, sv);
+            s.put(r + d, o + ix::W, sw);
+            s.put(r + d, sk, -1.0);
+        }
+        // ±y_c ≤ y_max + s (linearised)
+        let (_, g) = contact_coordinate(lin.x[k].as_slice());
+        for (d, sign) in [(9, 1.0), (10, -1.0)] {
+            for &(i, gi) in &g {
+                s.put(r + d, o + i, sign * gi);
+            }
+            s.put(r + d, sk, -1.0);
+        }
+        // s ≥ 0
+        s.put(r + 11, sk, -1.0);
+        // λ_j ≥ λ_min − s (linearised) for the samples of interval k − 1
+        for j in 0..lay.n_lambda {
+            let e = (k - 1) * lay.n_lambda + j;
+            let row = r + SOFT_ROWS + j;
+            if k >= 2 {
+                let ox = lay.x(k - 1);
+                for (i, d) in lin.lambda_dx[e].iter().enumerate() {
+                    s.put(row, ox + i, -d);
+                }
+            }
+            for (l, d) in lin.lambda_du[e].iter().enumerate() {
+                s.put(row, lay.u(k - 1) + l, -d);
+            }
+            s.put(row, sk, -1.0);
+        }
+    }
+    for k in 0..lay.n {
+        let r = lay.input_row(k);
+        let o = lay.u(k);
+        s.put(r, o, 1.0);
+        s.put(r + 1, o, -1.0);
+        s.put(r + 2, o + 1, 1.0);
+        s.put(r + 3, o + 1, -1.0);
+    }
+}
+
+/// What the QP needs besides the linearisation.
+#[derive(Debug, Clone, Copy)]
+pub struct QpData<'a> {
+    /// The linearisation.
+    pub lin: &'a Horizon,
+    /// The goal (heading already unwrapped).
+    pub target: Target,
+    /// The input applied last cycle (for the rate cost of u_0).
+    pub u_prev: Input,
+    /// The resolved limits.
+    pub limits: Limits,
+}
+
+fn fill_q(q: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
+    q.fill(0.0);
+    for k in 1..=lay.n {
+        let o = lay.x(k);
+        let terminal = k == lay.n;
+        let (wp, wy) = if terminal {
+            (cfg.w_pos + cfg.w_pos_terminal, cfg.w_yaw + cfg.w_yaw_terminal)
+        } else {
+            (cfg.w_pos, cfg.w_yaw)
+        };
+        q[o + ix::XO] -= wp * d.target.x;
+        q[o + ix::YO] -= wp * d.target.y;
+        q[o + ix::TO] -= wy * d.target.theta;
+        // y_c ≈ ȳ_c + g·(x − x̄) = g·x + c0
+        let xb = &d.lin.x[k];
+        let (yc, g) = contact_coordinate(xb.as_slice());
+        let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>();
+        for &(i, gi) in &g {
+            q[o + i] += cfg.w_yc * c0 * gi;
+        }
+    }
+    let u0 = lay.u(0);
+    q[u0] -= cfg.w_da * d.u_prev[ix::A];
+    q[u0 + 1] -= cfg.w_dalpha * d.u_prev[ix::ALPHA];
+    for k in 1..=lay.n {
+        q[lay.s(k)] = cfg.rho_l1;
+    }
+}
+
+fn fill_b(b: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
+    let lin = d.lin;
+    let lim = &d.limits;
+    for k in 0..lay.n {
+        // f̄ − A x̄ − B ū, with x_0 fixed: its A term stays on the right-hand side
+        let mut rhs: State = lin.f[k] - lin.b[k] * lin.u[k];
+        if k >= 1 {
+            for i in 0..NX {
+                let mut acc = 0.0;
+                for j in a_cols(i) {
+                    acc += lin.a[k][(i, j)] * lin.x[k][j];
+                }
+                rhs[i] -= acc;
+            }
+        }
+        b[k * NX..(k + 1) * NX].copy_from_slice(rhs.as_slice());
+    }
+    for k in 1..=lay.n {
+        let r = lay.node_row(k);
+        let xb = &lin.x[k];
+        let dist = (xb[ix::XO] - d.target.x).hypot(xb[ix::YO] - d.target.y);
+        b[r] = -v_min_at(cfg, dist);
+        b[r + 1] = cfg.phi_max;
+        b[r + 2] = cfg.phi_max;
+        b[r + 3] = lim.omega_max;
+        b[r + 4] = lim.omega_max;
+        for dd in 5..9 {
+            b[r + dd] = lim.wheel_speed;
+        }
+        let (yc, g) = contact_coordinate(xb.as_slice());
+        let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>();
+        b[r + 9] = lim.yc_max - c0;
+        b[r + 10] = lim.yc_max + c0;
+        b[r + 11] = 0.0;
+        for j in 0..lay.n_lambda {
+            let e = (k - 1) * lay.n_lambda + j;
+            let mut lin_part = 0.0;
+            if k >= 2 {
+                for (i, dx) in lin.lambda_dx[e].iter().enumerate() {
+                    lin_part += dx * lin.x[k - 1][i];
+                }
+            }
+            for (l, du) in lin.lambda_du[e].iter().enumerate() {
+                lin_part += du * lin.u[k - 1][l];
+            }
+            // x_0 is fixed: its part of the linearisation is a constant
+            b[r + SOFT_ROWS + j] = lin.lambda[e] - lin_part - cfg.lambda_min;
+        }
+    }
+    for k in 0..lay.n {
+        let r = lay.input_row(k);
+        b[r] = lim.a_max;
+        b[r + 1] = lim.a_max;
+        b[r + 2] = lim.alpha_max;
+        b[r + 3] = lim.alpha_max;
+    }
+}
+
+/// The multiple-shooting QP with its persistent Clarabel solver.
+pub struct MultipleShootingQp {
+    lay: Layout,
+    cfg: MpcConfig,
+    p_slots: Vec<usize>,
+    a_slots: Vec<usize>,
+    p_vals: Vec<f64>,
+    a_vals: Vec<f64>,
+    q: Vec<f64>,
+    b: Vec<f64>,
+    solver: DefaultSolver<f64>,
+    deadline: Arc<AtomicU64>,
+    epoch: Instant,
+}
+
+impl std::fmt::Debug for MultipleShootingQp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("MultipleShootingQp")
+            .field("vars", &self.lay.vars())
+            .field("rows", &self.lay.rows())
+            .field("p_nnz", &self.p_vals.len())
+            .field("a_nnz", &self.a_vals.len())
+            .finish()
+    }
+}
+
+/// Clarabel settings for a persistent solver that accepts in-place updates.
+pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError> {
+    DefaultSettingsBuilder::default()
+        .verbose(false)
+        .presolve_enable(false)
+        .input_sparse_dropzeros(false)
+        .max_iter(cfg.qp_max_iter)
+        .tol_gap_abs(1e-6)
+        .tol_gap_rel(1e-6)
+        .tol_feas(1e-6)
+        .build()
+        .map_err(|e| MpcError::Solver(format!("settings: {e}")))
+}
+
+/// A termination callback that stops the solver at the deadline stored in `deadline`
+/// (ns since `epoch`; `u64::MAX`: none).
+pub(crate) fn deadline_callback(
+    deadline: Arc<AtomicU64>,
+    epoch: Instant,
+) -> impl FnMut(&clarabel::solver::DefaultInfo<f64>) -> bool + Send + Sync + 'static {
+    move |_| {
+        let d = deadline.load(Ordering::Relaxed);
+        d != u64::MAX && epoch.elapsed().as_nanos() as u64 >= d
+    }
+}
+
+/// Interprets a Clarabel status: can its iterate be used?
+pub(crate) fn usable(status: SolverStatus) -> bool {
+    matches!(
+        status,
+        SolverStatus::Solved
+            | SolverStatus::AlmostSolved
+            | SolverStatus::MaxIterations
+            | SolverStatus::MaxTime
+            | SolverStatus::CallbackTerminated
+            | SolverStatus::InsufficientProgress
+    )
+}
+
+impl MultipleShootingQp {
+    /// Records the pattern and builds the solver from a representative problem `d`
+    /// (Clarabel equilibrates once, on these values).
+    pub fn new(
+        cfg: &MpcConfig,
+        d: &QpData<'_>,
+        deadline: Arc<AtomicU64>,
+        epoch: Instant,
+    ) -> Result<Self, MpcError> {
+        let lay = Layout {
+            n: d.lin.n,
+            n_lambda: d.lin.n_lambda,
+        };
+        let mut rp = Recorder::new(true);
+        assemble_p(&mut rp, &lay, cfg, d.lin);
+        let (p, p_slots) = rp.finish(lay.vars(), lay.vars());
+        let mut ra = Recorder::new(false);
+        assemble_a(&mut ra, &lay, &d.limits, d.lin);
+        let (a, a_slots) = ra.finish(lay.rows(), lay.vars());
+        let mut q = vec![0.0; lay.vars()];
+        let mut b = vec![0.0; lay.rows()];
+        fill_q(&mut q, &lay, cfg, d);
+        fill_b(&mut b, &lay, cfg, d);
+        let cones = [
+            SupportedConeT::ZeroConeT(lay.eq_rows()),
+            SupportedConeT::NonnegativeConeT(lay.rows() - lay.eq_rows()),
+        ];
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(cfg)?)
+            .map_err(|e| MpcError::Solver(format!("setup: {e}")))?;
+        solver.set_termination_callback(deadline_callback(deadline.clone(), epoch));
+        let p_vals = p.nzval.clone();
+        let a_vals = a.nzval.clone();
+        Ok(Self {
+            lay,
+            cfg: cfg.clone(),
+            p_slots,
+            a_slots,
+            p_vals,
+            a_vals,
+            q,
+            b,
+            solver,
+            deadline,
+            epoch,
+        })
+    }
+
+    /// Number of variables and rows.
+    pub fn size(&self) -> (usize, usize) {
+        (self.lay.vars(), self.lay.rows())
+    }
+
+    /// Non-zeros of P (upper) and A.
+    pub fn nnz(&self) -> (usize, usize) {
+        (self.p_vals.len(), self.a_vals.len())
+    }
+
+    /// Refills the QP for `d` and solves it; the inputs land in `u_out`.
+    pub fn solve(&mut self, d: &QpData<'_>, u_out: &mut [Input]) -> Result<QpOutcome, MpcError> {
+        let lay = self.lay;
+        let mut fp = Filler::new(&self.p_slots, &mut self.p_vals);
+        assemble_p(&mut fp, &lay, &self.cfg, d.lin);
+        let mut fa = Filler::new(&self.a_slots, &mut self.a_vals);
+        assemble_a(&mut fa, &lay, &d.limits, d.lin);
+        fill_q(&mut self.q, &lay, &self.cfg, d);
+        fill_b(&mut self.b, &lay, &self.cfg, d);
+        let err = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
+        self.solver.update_P(&self.p_vals).map_err(err)?;
+        self.solver.update_A(&self.a_vals).map_err(err)?;
+        self.solver.update_q(&self.q).map_err(err)?;
+        self.solver.update_b(&self.b).map_err(err)?;
+        let _ = (&self.deadline, &self.epoch);
+        self.solver.solve();
+        let sol = &self.solver.solution;
+        let ok = usable(sol.status) && sol.x.iter().all(|v| v.is_finite());
+        if ok {
+            for (k, u) in u_out.iter_mut().enumerate().take(lay.n) {
+                let o = lay.u(k);
+                *u = Input::new(sol.x[o], sol.x[o + 1]);
+            }
+        }
+        let mut slack = 0.0f64;
+        if ok {
+            for k in 1..=lay.n {
+                slack = slack.max(sol.x[lay.s(k)]);
+            }
+        }
+        Ok(QpOutcome {
+            ok,
+            status: sol.status,
+            iterations: sol.iterations,
+            cost: sol.obj_val,
+            max_slack: slack,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn layout_rows_and_columns_are_contiguous() {
+        let lay = Layout { n: 3, n_lambda: 2 };
+        assert_eq!(lay.x(1), 0);
+        assert_eq!(lay.x(3), 22);
+        assert_eq!(lay.u(0), 33);
+        assert_eq!(lay.s(1), 39);
+        assert_eq!(lay.vars(), 42);
+        assert_eq!(lay.node_row(1), 33);
+        assert_eq!(lay.input_row(0), 33 + 3 * 14);
+        assert_eq!(lay.rows(), 33 + 3 * 14 + 12);
+    }
+}

@@ -1,0 +1,425 @@
+//! The task state machine (DESIGN.md §5):
+//!
+//! ```text
+//!  idle ──goal──▶ approach ──at pre-push pose──▶ engage ──contact seen──▶ push ──in tolerance──▶ done
+//!                    ▲                                                    │
+//!                    └──────────── contact lost (counted) / stalled ──────┘
+//!  any ──stale / bad input / HAL fault / solver failure / shutdown──▶ safe-stop ──inputs healthy──▶ idle
+//! ```
+//!
+//! * **approach** drives without contact to the pre-push pose behind the face chosen by
+//!   [`face::choose_face`] ([`approach`]); a touch seen here is counted
+//!   (`approach_touches`);
+//! * **engage** creeps forward until contact is seen: the measured gap is at most
+//!   `contact_gap`, or the box moves faster than `moving_speed`;
+//! * **push** hands the cycle to the MPC; contact is lost when the gap exceeds
+//!   `lost_gap` for `lost_cycles` cycles in a row (counted, back to approach); a push
+//!   whose commanded speed stays below `stall_speed` for `stall_cycles` without
+//!   reaching the goal goes back to approach (re-choosing the face);
+//! * **done** holds zero velocity while the box stays within the goal's tolerances
+//!   (a new goal id restarts);
+//! * **safe-stop** commands a stop; once no input is stale, rejected or faulted (and
+//!   no shutdown is pending) the machine returns to idle, which restarts the goal.
+//!
+//! The machine is pure logic over the validated inputs, so its transitions are tested
+//! without a simulator; the controller runs the MPC when it answers [`Action::Push`].
+
+pub mod approach;
+pub mod face;
+
+use basepush_dynamics::geometry::{Footprint, disk_contact, to_frame};
+use basepush_ipc_types::{ContactState, SafeStopReason, TaskState};
+
+use crate::controller::CycleInput;
+use crate::mpc::ocp::wrap;
+use approach::{ApproachConfig, BoxView};
+pub use face::{Face, choose_face};
+
+/// Thresholds of the state machine.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TaskConfig {
+    /// Approach and engage settings.
+    pub approach: ApproachConfig,
+    /// Gap at or below which contact is seen, m (covers the sensor noise).
+    pub contact_gap: f64,
+    /// Box speed above which contact is seen, m/s.
+    pub moving_speed: f64,
+    /// Gap above which contact counts as lost, m.
+    pub lost_gap: f64,
+    /// Cycles the gap must stay above `lost_gap`.
+    pub lost_cycles: u32,
+    /// Engage gives up (back to approach) after this many cycles.
+    pub engage_cycles: u32,
+    /// Commanded speed below which a push counts as stalled, m/s.
+    pub stall_speed: f64,
+    /// Stalled cycles before re-approaching.
+    pub stall_cycles: u32,
+    /// Consecutive MPC failures (no plan left) before safe-stop.
+    pub solver_failures: u32,
+}
+
+impl Default for TaskConfig {
+    fn default() -> Self {
+        Self {
+            approach: ApproachConfig::default(),
+            contact_gap: 0.012,
+            moving_speed: 0.04,
+            lost_gap: 0.05,
+            lost_cycles: 3,
+            engage_cycles: 150,
+            stall_speed: 0.01,
+            stall_cycles: 40,
+            solver_failures: 5,
+        }
+    }
+}
+
+/// What the controller should do this cycle.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Action {
+    /// Command a stop (mode Stop).
+    Stop,
+    /// Drive at (v, ω).
+    Drive {
+        /// m/s.
+        v: f64,
+        /// rad/s.
+        omega: f64,
+    },
+    /// Run the MPC on the box re-labelled for `face`.
+    Push {
+        /// The pushed face.
+        face: Face,
+    },
+}
+
+/// The task state machine.
+#[derive(Debug, Clone)]
+pub struct TaskMachine {
+    cfg: TaskConfig,
+    footprint: Footprint,
+    depth: f64,
+    width: f64,
+    radius: f64,
+    state: TaskState,
+    reason: SafeStopReason,
+    face: Face,
+    goal_id: Option<u64>,
+    lost_count: u32,
+    stall_count: u32,
+    engage_count: u32,
+    solver_failures: u32,
+    touching: bool,
+    contact: ContactState,
+    gap: f64,
+    contact_losses: u64,
+    approach_touches: u64,
+    distance: f64,
+    yaw_error: f64,
+}
+
+impl TaskMachine {
+    /// A machine for a box of `depth` × `width` and a robot of `radius`.
+    pub fn new(
+        cfg: TaskConfig,
+        depth: f64,
+        width: f64,
+        radius: f64,
+    ) -> Result<Self, basepush_dynamics::geometry::GeometryError> {
+        Ok(Self {
+            cfg,
+            footprint: Footprint::rectangle(depth, width)?,
+            depth,
+            width,
+            radius,
+            state: TaskState::Idle,
+            reason: SafeStopReason::None,
+            face: Face::PAPER,
+            goal_id: None,
+            lost_count: 0,
+            stall_count: 0,
+            engage_count: 0,
+            solver_failures: 0,
+            touching: false,
+            contact: ContactState::Unknown,
+            gap: f64::NAN,
+            contact_losses: 0,
+            approach_touches: 0,
+            distance: f64::NAN,
+            yaw_error: f64::NAN,
+        })
+    }
+
+    /// The current state.
+    pub fn state(&self) -> TaskState {
+        self.state
+    }
+
+    /// Why the machine is in safe stop.
+    pub fn safe_stop_reason(&self) -> SafeStopReason {
+        self.reason
+    }
+
+    /// The face being approached or pushed.
+    pub fn face(&self) -> Face {
+        self.face
+    }
+
+    /// Contact as last seen.
+    pub fn contact(&self) -> ContactState {
+        self.contact
+    }
+
+    /// Last measured gap between robot and box, m (NaN without states).
+    pub fn gap(&self) -> f64 {
+        self.gap
+    }
+
+    /// Contact losses during push, since start.
+    pub fn contact_losses(&self) -> u64 {
+        self.contact_losses
+    }
+
+    /// Touches seen outside engage/push/done, since start.
+    pub fn approach_touches(&self) -> u64 {
+        self.approach_touches
+    }
+
+    /// Box distance to the goal, m (NaN when unknown).
+    pub fn distance_to_goal(&self) -> f64 {
+        self.distance
+    }
+
+    /// Box heading error to the goal, rad (NaN when unknown).
+    pub fn yaw_error(&self) -> f64 {
+        self.yaw_error
+    }
+
+    /// The box re-labelled for `face`.
+    pub fn box_view(&self, pose: [f64; 3], face: Face) -> BoxView {
+        let (depth, width) = face.dims(self.depth, self.width);
+        BoxView {
+            pose: [pose[0], pose[1], face.heading(pose[2])],
+            depth,
+            width,
+        }
+    }
+
+    /// Tells the machine how the MPC did this cycle: `usable` false means it fell back
+    /// to braking (no plan left).
+    pub fn report_mpc(&mut self, usable: bool, commanded_v: f64) {
+        if usable {
+            self.solver_failures = 0;
+        } else {
+            self.solver_failures += 1;
+        }
+        if commanded_v.abs() < self.cfg.stall_speed {
+            self.stall_count += 1;
+        } else {
+            self.stall_count = 0;
+        }
+    }
+
+    fn enter(&mut self, s: TaskState) {
+        if s != self.state {
+            self.lost_count = 0;
+            self.stall_count = 0;
+            self.engage_count = 0;
+            self.solver_failures = 0;
+        }
+        self.state = s;
+        if s != TaskState::SafeStop {
+            self.reason = SafeStopReason::None;
+        }
+    }
+
+    fn safe_stop(&mut self, reason: SafeStopReason) -> Action {
+        self.enter(TaskState::SafeStop);
+        self.reason = reason;
+        Action::Stop
+    }
+
+    /// One cycle: transitions on the validated inputs, and what to do.
+    pub fn update(&mut self, input: &CycleInput) -> Action {
+        // the measurement-derived quantities first (also reported in safe stop)
+        let (robot, object) = match (input.robot, input.object) {
+            (Some(r), Some(o)) => (Some(r), Some(o)),
+            (r, o) => (r, o),
+        };
+        let geometry = match (robot, object) {
+            (Some(r), Some(o)) if o.valid == 1 => {
+                let rp = [r.pose.x, r.pose.y, r.pose.theta];
+                let op = [o.pose.x, o.pose.y, o.pose.theta];
+                let c = disk_contact(&self.footprint, op, [rp[0], rp[1]], self.radius);
+                self.gap = c.gap;
+                self.contact = if c.gap <= self.cfg.contact_gap {
+                    ContactState::Closed
+                } else {
+                    ContactState::Open
+                };
+                Some((rp, op, o.twist))
+            }
+            _ => {
+                self.gap = f64::NAN;
+                self.contact = ContactState::Unknown;
+                None
+            }
+        };
+        if let (Some(g), Some((_, op, _))) = (input.goal, geometry) {
+            self.distance = (g.pose.x - op[0]).hypot(g.pose.y - op[1]);
+            self.yaw_error = wrap(g.pose.theta - op[2]);
+        } else {
+            self.distance = f64::NAN;
+            self.yaw_error = f64::NAN;
+        }
+
+        // safe stop on anything unhealthy
+        let unhealthy = if input.shutdown {
+            Some(SafeStopReason::Shutdown)
+        } else if input.hal_fault {
+            Some(SafeStopReason::HalFault)
+        } else if input.rejected_input {
+            Some(SafeStopReason::BadInput)
+        } else if input.robot_stale || (robot.is_none() && self.state != TaskState::Idle) {
+            Some(SafeStopReason::StaleRobotState)
+        } else if input.object_stale
+            || (self.state != TaskState::Idle && object.is_none_or(|o| o.valid != 1))
+        {
+            Some(SafeStopReason::StaleObjectState)
+        } else if self.state == TaskState::Push && self.solver_failures >= self.cfg.solver_failures
+        {
+            Some(SafeStopReason::SolverFailure)
+        } else {
+            None
+        };
+        if let Some(reason) = unhealthy {
+            // a solver failure stays latched until the next healthy cycle
+            return self.safe_stop(reason);
+        }
+        if self.state == TaskState::SafeStop {
+            self.enter(TaskState::Idle);
+            return Action::Stop;
+        }
+
+        // a new goal restarts the task
+        if let Some(g) = input.goal {
+            if self.goal_id != Some(g.id) {
+                self.goal_id = Some(g.id);
+                self.enter(TaskState::Idle);
+            }
+        } else {
+            self.goal_id = None;
+            self.enter(TaskState::Idle);
+            return Action::Drive {
+                v: 0.0,
+                omega: 0.0,
+            };
+        }
+        let (Some(goal), Some((rp, op, twist))) = (input.goal, geometry) else {
+            self.enter(TaskState::Idle);
+            return Action::Drive {
+                v: 0.0,
+                omega: 0.0,
+            };
+        };
+        let within = self.distance <= goal.pos_tolerance && self.yaw_error.abs() <= goal.yaw_tolerance;
+
+        // touches outside engage/push/done are violations (edge-counted)
+        let touching = self.gap <= 0.0;
+        if touching
+            && !self.touching
+            && matches!(self.state, TaskState::Approach | TaskState::Idle)
+        {
+            self.approach_touches += 1;
+        }
+        self.touching = touching;
+
+        let gp = [goal.pose.x, goal.pose.y, goal.pose.theta];
+        // a few transitions may chain within one cycle; the bound only guards the logic
+        for _ in 0..6 {
+            match self.state {
+                TaskState::Idle => {
+                    if within {
+                        self.enter(TaskState::Done);
+                        continue;
+                    }
+                    self.face = choose_face(op, gp);
+                    self.enter(TaskState::Approach);
+                    continue;
+                }
+                TaskState::Approach => {
+                    if within {
+                        self.enter(TaskState::Done);
+                        continue;
+                    }
+                    let b = self.box_view(op, self.face);
+                    let cfg = &self.cfg.approach;
+                    let pp = approach::pre_push_pose(cfg, &b, self.radius);
+                    let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
+                    if d <= cfg.pos_tol {
+                        if wrap(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
+                            self.enter(TaskState::Engage);
+                            continue;
+                        }
+                        let (v, omega) = approach::align(cfg, rp, pp[2]);
+                        return Action::Drive { v, omega };
+                    }
+                    let (t, direct) = approach::waypoint(cfg, &b, rp, self.radius);
+                    let (v, omega) = approach::go_to(cfg, rp, t, direct);
+                    return Action::Drive { v, omega };
+                }
+                TaskState::Engage => {
+                    let speed = twist.vx.hypot(twist.vy);
+                    if self.gap <= self.cfg.contact_gap || speed > self.cfg.moving_speed {
+                        self.enter(TaskState::Push);
+                        return Action::Push { face: self.face };
+                    }
+                    self.engage_count += 1;
+                    let b = self.box_view(op, self.face);
+                    let rb = to_frame(b.pose, [rp[0], rp[1]]);
+                    let off_line = rb[1].abs() > b.width / 2.0 - 0.05;
+                    if self.engage_count > self.cfg.engage_cycles || off_line {
+                        self.enter(TaskState::Approach);
+                        continue;
+                    }
+                    let (v, omega) = approach::engage(&self.cfg.approach, &b, rp);
+                    return Action::Drive { v, omega };
+                }
+                TaskState::Push => {
+                    if within {
+                        self.enter(TaskState::Done);
+                        continue;
+                    }
+                    if self.gap > self.cfg.lost_gap {
+                        self.lost_count += 1;
+                    } else {
+                        self.lost_count = 0;
+                    }
+                    if self.lost_count >= self.cfg.lost_cycles {
+                        self.contact_losses += 1;
+                        self.face = choose_face(op, gp);
+                        self.enter(TaskState::Approach);
+                        continue;
+                    }
+                    if self.stall_count >= self.cfg.stall_cycles {
+                        self.face = choose_face(op, gp);
+                        self.enter(TaskState::Approach);
+                        continue;
+                    }
+                    return Action::Push { face: self.face };
+                }
+                TaskState::Done => {
+                    return Action::Drive {
+                        v: 0.0,
+                        omega: 0.0,
+                    };
+                }
+                TaskState::SafeStop => return Action::Stop,
+            }
+        }
+        Action::Stop
+    }
+}
+
+#[cfg(test)]
+mod tests;
