@@ -254,8 +254,9 @@ fn lane_sum(a: [f64; LANES]) -> f64 {
 #[inline(always)]
 pub fn expm1_neg(y: f64) -> f64 {
     const MAGIC: f64 = 6755399441055744.0; // 1.5 × 2⁵²: adding it rounds to an integer
-    const LN2_HI: f64 = 6.931_471_803_691_238_2e-1;
-    const LN2_LO: f64 = 1.908_214_929_270_587_7e-10;
+    // ln 2 = LN2_HI + LN2_LO, LN2_HI with 32 significant bits so n LN2_HI is exact
+    const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
+    const LN2_LO: f64 = f64::from_bits(0x3DEA_39EF_3579_3C76);
     let y = y.max(-700.0);
     let kf = y * std::f64::consts::LOG2_E + MAGIC;
     let n = kf - MAGIC;
@@ -513,6 +514,35 @@ mod tests {
                             "{law:?} {model:?} {twist:?}: {a:?} {b:?}"
                         );
                     }
+                }
+            }
+        }
+    }
+
+    /// The AVX2 and the baseline builds of the lanes give bit-identical wrenches: the
+    /// results do not depend on the machine the simulator runs on.
+    #[test]
+    fn simd_width_does_not_change_a_bit() {
+        for law in [FrictionLaw::Isotropic, FrictionLaw::Componentwise] {
+            for model in [
+                FrictionModel::Corners,
+                FrictionModel::Patch { resolution: 16 },
+                FrictionModel::Patch { resolution: 5 },
+            ] {
+                let mut p = setup(law, model, 50.0);
+                if !p.avx2 {
+                    return; // nothing to compare on this CPU
+                }
+                for twist in [[0.3, 0.1, 0.8], [1e-4, 0.0, -0.2], [-0.7, 0.4, 0.0]] {
+                    p.avx2 = true;
+                    let a = p.wrench_f64(0.4, twist);
+                    p.avx2 = false;
+                    let b = p.wrench_f64(0.4, twist);
+                    assert_eq!(
+                        a.map(f64::to_bits),
+                        b.map(f64::to_bits),
+                        "{law:?} {model:?}"
+                    );
                 }
             }
         }

@@ -163,14 +163,13 @@ fn mirrored_scenarios_give_mirrored_trajectories() {
         assert!(a.iter().any(|s| s.in_contact) && a.iter().any(|s| s.push_force > 0.5));
         for (x, y) in a.iter().zip(&b) {
             assert_eq!(x.in_contact, y.in_contact, "{x:?} {y:?}");
-            let sign = [1.0, -1.0, -1.0];
-            for i in 0..3 {
+            for (i, sign) in [1.0, -1.0, -1.0].into_iter().enumerate() {
                 assert!(
-                    (x.object[i] - sign[i] * y.object[i]).abs() < 1e-9,
+                    (x.object[i] - sign * y.object[i]).abs() < 1e-9,
                     "{x:?} {y:?}"
                 );
-                assert!((x.robot[i] - sign[i] * y.robot[i]).abs() < 1e-12);
-                assert!((x.object_twist[i] - sign[i] * y.object_twist[i]).abs() < 1e-8);
+                assert!((x.robot[i] - sign * y.robot[i]).abs() < 1e-12);
+                assert!((x.object_twist[i] - sign * y.object_twist[i]).abs() < 1e-8);
             }
             assert!((x.push_force - y.push_force).abs() < 1e-7);
         }

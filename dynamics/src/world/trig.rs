@@ -6,6 +6,9 @@
 //! fdlibm's minimax kernels on |r| ≤ π/4, and the quadrant swap. Accurate to about
 //! one ulp; |x| ≥ 10⁵ (never a heading in practice) and non-finite x go to libm.
 
+// fdlibm's literals digit for digit; each rounds to fdlibm's hexadecimal constant.
+#![allow(clippy::excessive_precision)]
+
 const MAGIC: f64 = 6755399441055744.0; // 1.5 × 2⁵²: adding it rounds to an integer
 const TWO_OVER_PI: f64 = std::f64::consts::FRAC_2_PI;
 // π/2 = P1 + P2 + P3 + P3T, P1..P3 with 33 significant bits (fdlibm's pio2_1..3)
@@ -48,7 +51,7 @@ fn kernel_cos(x: f64) -> f64 {
 /// (sin x, cos x).
 #[inline]
 pub fn sin_cos(x: f64) -> (f64, f64) {
-    if !(x.abs() < 1e5) {
+    if x.is_nan() || x.abs() >= 1e5 {
         return x.sin_cos();
     }
     let kf = x * TWO_OVER_PI + MAGIC;
@@ -82,9 +85,9 @@ mod tests {
         for x in [
             1e-300,
             1e-9,
-            0.785398,
-            1.5707963267948966,
-            3.141592653589793,
+            std::f64::consts::FRAC_PI_4,
+            std::f64::consts::FRAC_PI_2,
+            std::f64::consts::PI,
             99999.0,
         ] {
             check(x);
