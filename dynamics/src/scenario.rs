@@ -204,7 +204,7 @@ impl Scenario {
     /// error messages name as the file.
     pub fn from_str(text: &str, origin: &str) -> Result<Self, ScenarioError> {
         let doc = Doc { origin, text };
-        let raw: RawScenario = toml::from_str(text).map_err(|e| doc.from_toml(e))?;
+        let raw: RawScenario = toml::from_str(text).map_err(|e| doc.toml_error(e))?;
         Self::check(&doc, &raw)
     }
 

@@ -98,7 +98,7 @@ impl Doc<'_> {
     /// `toml` keeps the key path private but prints it as a trailing "in `a.b`" line
     /// when the error carries no input text; the message itself names the key for
     /// unknown and missing fields, which sit one level below that path.
-    pub(crate) fn from_toml(&self, err: toml::de::Error) -> ScenarioError {
+    pub(crate) fn toml_error(&self, err: toml::de::Error) -> ScenarioError {
         let line = err.span().map_or(1, |s| line_of(self.text, s.start));
         let message = err.message().trim().to_owned();
         let mut bare = err;

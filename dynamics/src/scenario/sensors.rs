@@ -171,14 +171,16 @@ pub(crate) struct RawSensors {
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawStream {
-    rate: Option<Spanned<f64>>,
-    latency: Option<Spanned<f64>>,
-    position_noise: Option<Spanned<f64>>,
-    heading_noise: Option<Spanned<f64>>,
-    velocity_noise: Option<Spanned<f64>>,
-    yaw_rate_noise: Option<Spanned<f64>>,
-    dropout: Option<Spanned<f64>>,
+    rate: Option<Num>,
+    latency: Option<Num>,
+    position_noise: Option<Num>,
+    heading_noise: Option<Num>,
+    velocity_noise: Option<Num>,
+    yaw_rate_noise: Option<Num>,
+    dropout: Option<Num>,
 }
+
+type Num = Spanned<f64>;
 
 /// What a value must satisfy.
 #[derive(Clone, Copy)]
@@ -224,56 +226,48 @@ fn resolve_stream(
     };
     let mut s = default;
     let key = |k: &str| format!("sensors.{name}.{k}");
-    let fields: [(&str, &str, Rule, &Option<Spanned<f64>>, &mut f64); 7] = [
-        ("rate", " Hz", Rule::Positive, &raw.rate, &mut s.rate),
-        (
-            "latency",
-            " s",
-            Rule::NonNegative,
-            &raw.latency,
-            &mut s.latency,
-        ),
-        (
-            "position_noise",
-            " m",
-            Rule::NonNegative,
-            &raw.position_noise,
-            &mut s.position_noise,
-        ),
-        (
-            "heading_noise",
-            " rad",
-            Rule::NonNegative,
-            &raw.heading_noise,
-            &mut s.heading_noise,
-        ),
-        (
-            "velocity_noise",
-            " m/s",
-            Rule::NonNegative,
-            &raw.velocity_noise,
-            &mut s.velocity_noise,
-        ),
-        (
-            "yaw_rate_noise",
-            " rad/s",
-            Rule::NonNegative,
-            &raw.yaw_rate_noise,
-            &mut s.yaw_rate_noise,
-        ),
-        (
-            "dropout",
-            "",
-            Rule::Probability,
-            &raw.dropout,
-            &mut s.dropout,
-        ),
-    ];
-    for (k, unit, rule, value, slot) in fields {
+    let set = |slot: &mut f64, k: &str, unit: &str, rule: Rule, value: &Option<Num>| {
         if let Some(v) = value {
             *slot = check(doc, &key(k), unit, rule, v)?;
         }
-    }
+        Ok::<(), ScenarioError>(())
+    };
+    use Rule::{NonNegative, Positive, Probability};
+    set(&mut s.rate, "rate", " Hz", Positive, &raw.rate)?;
+    set(&mut s.latency, "latency", " s", NonNegative, &raw.latency)?;
+    let p = &raw.position_noise;
+    set(
+        &mut s.position_noise,
+        "position_noise",
+        " m",
+        NonNegative,
+        p,
+    )?;
+    let h = &raw.heading_noise;
+    set(
+        &mut s.heading_noise,
+        "heading_noise",
+        " rad",
+        NonNegative,
+        h,
+    )?;
+    let v = &raw.velocity_noise;
+    set(
+        &mut s.velocity_noise,
+        "velocity_noise",
+        " m/s",
+        NonNegative,
+        v,
+    )?;
+    let w = &raw.yaw_rate_noise;
+    set(
+        &mut s.yaw_rate_noise,
+        "yaw_rate_noise",
+        " rad/s",
+        NonNegative,
+        w,
+    )?;
+    set(&mut s.dropout, "dropout", "", Probability, &raw.dropout)?;
     if let Some(r) = &raw.rate
         && s.rate > max_rate
     {
