@@ -70,6 +70,9 @@ impl FrictionPoints {
             }
             lanes.push(lane);
         }
+        // A single lane group is latency bound: inlined, it overlaps with the caller's
+        // work, which beats the wider registers of the out-of-line AVX2 call.
+        let avx2 = has_avx2() && lanes.len() > 1;
         Self {
             points,
             loads,
@@ -77,7 +80,7 @@ impl FrictionPoints {
             k: friction.k,
             mu: body.mu,
             lanes,
-            avx2: has_avx2(),
+            avx2,
         }
     }
 
@@ -531,7 +534,7 @@ mod tests {
             ] {
                 let mut p = setup(law, model, 50.0);
                 if !p.avx2 {
-                    return; // nothing to compare on this CPU
+                    continue; // one lane group, or no AVX2 on this CPU
                 }
                 for twist in [[0.3, 0.1, 0.8], [1e-4, 0.0, -0.2], [-0.7, 0.4, 0.0]] {
                     p.avx2 = true;
