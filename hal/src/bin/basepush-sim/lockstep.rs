@@ -1,0 +1,98 @@
+//! Lockstep mode: simulated time advances only when the controller has answered the
+//! current tick, so a closed-loop run is the same however loaded the machine is.
+//!
+//! Each tick: publish the tick's sensor samples and truth, then `LockstepTick { seq }`;
+//! feed every command that arrives to the simulator (rejections are counted there);
+//! the tick is answered by the first command whose `seq` is at least the tick's (a
+//! controller that runs ahead must not dead-lock the run); then step.
+
+use std::time::{Duration, Instant};
+
+use anyhow::bail;
+use basepush_hal::ipc;
+use basepush_hal::sim::SimCore;
+use basepush_ipc_types::LockstepTick;
+
+use crate::Config;
+use crate::ports::Ports;
+use crate::report::{self, TruthFile};
+
+/// Polls before the waiting loop starts to sleep between polls.
+const SPIN_POLLS: u32 = 200;
+/// Sleep between polls once spinning is over.
+const POLL_SLEEP: Duration = Duration::from_micros(20);
+
+pub(crate) fn run(
+    config: &Config,
+    mut core: SimCore,
+    ports: &Ports,
+    mut truth: Option<TruthFile>,
+) -> anyhow::Result<()> {
+    let mut publisher = None;
+    let end = loop {
+        let k = core.tick_index();
+        let out = core.output();
+        ports.publish(out, |t| t, true)?;
+        report::write_truth(&mut truth, out)?;
+        let last = config.ticks == Some(k);
+        let tick = LockstepTick {
+            stamp_ns: out.stamp_ns,
+            seq: k,
+            period_ns: core.period_ns(),
+            last: u32::from(last),
+            reserved: 0,
+        };
+        ipc::send(&ports.tick, tick).map_err(|e| anyhow::anyhow!("publishing sim/tick: {e:?}"))?;
+        if last {
+            break "duration";
+        }
+        let started = Instant::now();
+        let mut polls = 0u32;
+        let mut answered = false;
+        while !answered {
+            ports.drain_commands(|cmd, origin| {
+                if publisher.is_some_and(|p| p != origin) {
+                    core.reset_command_sequence();
+                }
+                publisher = Some(origin);
+                let verdict = core.submit(&cmd);
+                report::log_verdict(&verdict, &cmd, k, core.counters().commands.rejected);
+                answered |= cmd.seq >= k;
+            })?;
+            if answered {
+                break;
+            }
+            polls = polls.wrapping_add(1);
+            if polls % 256 == 0 {
+                if ipc::termination_requested(&ports.node) {
+                    break;
+                }
+                ports.refresh();
+                if started.elapsed() > config.lockstep_timeout {
+                    report::print_summary(&core, "timeout");
+                    bail!(
+                        "lockstep: no command with seq ≥ {k} arrived on `{}` within {:?} \
+                         (is the controller running with prefix `{}`?)",
+                        ports.command_service,
+                        config.lockstep_timeout,
+                        config.prefix
+                    );
+                }
+            }
+            if polls < SPIN_POLLS {
+                std::thread::yield_now();
+            } else {
+                std::thread::sleep(POLL_SLEEP);
+            }
+        }
+        if !answered {
+            break "signal";
+        }
+        core.step();
+    };
+    if let Some(t) = truth {
+        t.finish()?;
+    }
+    report::print_summary(&core, end);
+    Ok(())
+}

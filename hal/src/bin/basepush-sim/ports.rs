@@ -1,0 +1,134 @@
+//! The simulator's iceoryx2 node, services and ports.
+
+use basepush_hal::ipc::{
+    self, IpcError, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind,
+};
+use basepush_hal::sim::TickOutput;
+use basepush_ipc_types::{
+    LockstepTick, ObjectState, RobotState, ServiceNames, SimTruth, WheelCommand,
+};
+use iceoryx2::identifiers::UniquePublisherId;
+use iceoryx2::port::update_connections::UpdateConnections;
+
+/// Publishers and the command subscriber. Fields drop in declaration order: ports,
+/// then their services, then the node, which removes the node's resources.
+pub(crate) struct Ports {
+    pub mocap: IpcPublisher<RobotState>,
+    pub odometry: IpcPublisher<RobotState>,
+    pub object: IpcPublisher<ObjectState>,
+    pub truth: IpcPublisher<SimTruth>,
+    pub tick: IpcPublisher<LockstepTick>,
+    pub commands: IpcSubscriber<WheelCommand>,
+    _services: Services,
+    pub node: IpcNode,
+    pub command_service: String,
+}
+
+struct Services {
+    _mocap: IpcPubSub<RobotState>,
+    _odometry: IpcPubSub<RobotState>,
+    _object: IpcPubSub<ObjectState>,
+    _truth: IpcPubSub<SimTruth>,
+    _tick: IpcPubSub<LockstepTick>,
+    _commands: IpcPubSub<WheelCommand>,
+}
+
+impl Ports {
+    /// Creates the node (with SIGINT/SIGTERM handling) and every service under `prefix`.
+    pub(crate) fn open(prefix: &str) -> Result<Self, IpcError> {
+        let names = ServiceNames::new(prefix);
+        let node = ipc::create_node(&format!("basepush-sim-{prefix}"), true)?;
+        let n = |s: String| s;
+        let (mocap_n, odo_n, obj_n, truth_n, tick_n, cmd_n) = (
+            n(names.robot_state()),
+            n(names.robot_odometry()),
+            n(names.object_state()),
+            n(names.sim_truth()),
+            n(names.sim_tick()),
+            n(names.sim_wheel_command()),
+        );
+        let mocap_s = ipc::open_service::<RobotState>(&node, &mocap_n, StreamKind::Samples)?;
+        let odo_s = ipc::open_service::<RobotState>(&node, &odo_n, StreamKind::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &obj_n, StreamKind::Samples)?;
+        let truth_s = ipc::open_service::<SimTruth>(&node, &truth_n, StreamKind::Samples)?;
+        let tick_s = ipc::open_service::<LockstepTick>(&node, &tick_n, StreamKind::Ticks)?;
+        let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_n, StreamKind::Commands)?;
+        Ok(Self {
+            mocap: ipc::publisher(&mocap_s, &mocap_n)?,
+            odometry: ipc::publisher(&odo_s, &odo_n)?,
+            object: ipc::publisher(&obj_s, &obj_n)?,
+            truth: ipc::publisher(&truth_s, &truth_n)?,
+            tick: ipc::publisher(&tick_s, &tick_n)?,
+            commands: ipc::subscriber(&cmd_s, &cmd_n)?,
+            _services: Services {
+                _mocap: mocap_s,
+                _odometry: odo_s,
+                _object: obj_s,
+                _truth: truth_s,
+                _tick: tick_s,
+                _commands: cmd_s,
+            },
+            node,
+            command_service: cmd_n,
+        })
+    }
+
+    /// Publishes a tick's sensor samples, their stamps mapped by `stamp` (identity in
+    /// lockstep, simulated → monotonic time in realtime), and the truth if `truth`.
+    pub(crate) fn publish(
+        &self,
+        out: &TickOutput,
+        stamp: impl Fn(u64) -> u64,
+        truth: bool,
+    ) -> anyhow::Result<()> {
+        for s in &out.robot_mocap {
+            let mut s = *s;
+            s.stamp_ns = stamp(s.stamp_ns);
+            ipc::send(&self.mocap, s)
+                .map_err(|e| anyhow::anyhow!("publishing robot_state: {e:?}"))?;
+        }
+        for s in &out.odometry {
+            let mut s = *s;
+            s.stamp_ns = stamp(s.stamp_ns);
+            ipc::send(&self.odometry, s)
+                .map_err(|e| anyhow::anyhow!("publishing robot_odometry: {e:?}"))?;
+        }
+        for s in &out.object_mocap {
+            let mut s = *s;
+            s.stamp_ns = stamp(s.stamp_ns);
+            ipc::send(&self.object, s)
+                .map_err(|e| anyhow::anyhow!("publishing object_state: {e:?}"))?;
+        }
+        if truth {
+            ipc::send(&self.truth, out.truth)
+                .map_err(|e| anyhow::anyhow!("publishing sim/truth: {e:?}"))?;
+        }
+        Ok(())
+    }
+
+    /// Lets subscribers that joined since the last send receive the history (the
+    /// newest tick and samples) while the simulator waits.
+    pub(crate) fn refresh(&self) {
+        // A failed refresh only delays a late joiner; the next send retries.
+        let _ = self.tick.update_connections();
+        let _ = self.mocap.update_connections();
+        let _ = self.odometry.update_connections();
+        let _ = self.object.update_connections();
+        let _ = self.truth.update_connections();
+    }
+
+    /// Every pending command with the id of its publisher.
+    pub(crate) fn drain_commands(
+        &self,
+        mut f: impl FnMut(WheelCommand, UniquePublisherId),
+    ) -> anyhow::Result<()> {
+        while let Some(sample) = self
+            .commands
+            .receive()
+            .map_err(|e| anyhow::anyhow!("receiving from {}: {e:?}", self.command_service))?
+        {
+            f(*sample.payload(), sample.origin());
+        }
+        Ok(())
+    }
+}
