@@ -332,3 +332,35 @@ fn integrators_converge_to_each_other() {
     }
     assert!(diffs[3] < 1e-3, "{diffs:?}");
 }
+
+/// Same inputs, same bits: two runs of a push with contact events agree exactly.
+#[test]
+fn runs_are_bit_identical() {
+    let traj = || {
+        let mut c = config(FrictionModel::Patch { resolution: 16 }, 50.0);
+        c.robot.a_max = 20.0;
+        let mut w = World::new(c, [TOUCH_X - 0.02, 0.07, 0.1], [0.0; 3]).unwrap();
+        let mut out = Vec::new();
+        w.set_body_command(0.4, 0.3);
+        run(&mut w, 1.0, |s| out.push(*s));
+        w.set_body_command(-0.1, 0.0);
+        run(&mut w, 0.5, |s| out.push(*s));
+        out
+    };
+    let bits = |s: &WorldState| {
+        let mut v: Vec<u64> = [s.t, s.v, s.omega, s.push_force]
+            .iter()
+            .chain(&s.robot)
+            .chain(&s.object)
+            .chain(&s.object_twist)
+            .map(|x| x.to_bits())
+            .collect();
+        v.push(s.in_contact as u64);
+        v
+    };
+    let (a, b) = (traj(), traj());
+    assert!(a.iter().any(|s| s.in_contact) && a.iter().any(|s| !s.in_contact));
+    for (x, y) in a.iter().zip(&b) {
+        assert_eq!(bits(x), bits(y));
+    }
+}
