@@ -1,12 +1,13 @@
 #!/usr/bin/env bash
 # Installs Debian's ROS 1 packages the Tiago bridge and its end-to-end tests need, only
-# when missing (idempotent). Debian bookworm packages ros_comm 1.15 (Noetic era):
+# when missing (idempotent). The python3-*-msgs packages are for the tests' rospy base.
 # roscore comes with python3-roslaunch; the bridge's message generation reads the
 # .msg files that ros-*-msgs install under /usr/share (ROSRUST_MSG_PATH=/usr/share).
 # A lock serialises concurrent callers (the tests call this in parallel).
 set -euo pipefail
 pkgs=(python3-rosmaster python3-rospy python3-rostopic python3-roslaunch
-      ros-geometry-msgs ros-std-msgs ros-nav-msgs)
+      ros-geometry-msgs ros-std-msgs ros-nav-msgs
+      python3-geometry-msgs python3-nav-msgs python3-std-msgs)
 need=()
 for pkg in "${pkgs[@]}"; do
   dpkg -s "$pkg" >/dev/null 2>&1 || need+=("$pkg")

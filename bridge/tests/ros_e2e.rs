@@ -1,0 +1,360 @@
+//! End-to-end tests of the bridge against a real ROS 1 master (Debian's roscore) and a
+//! rospy stand-in for the Tiago base. They install the ROS packages when missing.
+//!
+//! Run: `cargo test -p basepush-tiago-bridge --test ros_e2e -- --nocapture`
+//! (the latency figures are printed).
+
+mod common;
+
+use basepush_ipc_types::{CommandMode, RobotSource, WheelCommand};
+use basepush_tiago_bridge::config::BaseConfig;
+use basepush_tiago_bridge::kinematics::{BodyTwist, body_to_wheels, wheels_to_body};
+use basepush_tiago_bridge::monotonic_ns;
+use common::*;
+use std::time::Duration;
+
+const CMD: &str = "/nav_vel";
+const LONG: Duration = Duration::from_secs(30);
+
+struct Rig {
+    env: RosEnv,
+    core: Roscore,
+    base: FakeBase,
+    bridge: Bridge,
+    daemon: Daemon,
+}
+
+fn rig(name: &str, slot: u16, extra: &[&str]) -> Rig {
+    ensure_ros();
+    let env = RosEnv {
+        port: free_port(slot),
+        home: scratch(name),
+    };
+    let prefix = format!("bridgetest{}_{name}", std::process::id());
+    let core = Roscore::start(&env);
+    let base = FakeBase::start(&env, CMD);
+    let daemon = Daemon::new(&prefix);
+    let bridge = Bridge::start(&env, &prefix, extra);
+    let mut r = Rig {
+        env,
+        core,
+        base,
+        bridge,
+        daemon,
+    };
+    let log = r.bridge.log.clone();
+    r.daemon
+        .wait_heartbeat("the bridge's ROS link", LONG, |h| h.ros_link_up == 1);
+    // The base's subscription connects to the bridge's publisher a moment after the
+    // bridge registers: drive zero until the base hears it.
+    wait_for(
+        &format!("the base to hear the bridge (log {})", log.display()),
+        LONG,
+        || {
+            r.daemon.drive(0.0, 0.0);
+            std::thread::sleep(Duration::from_millis(20));
+            !r.base.twists().is_empty()
+        },
+    );
+    // Let the stale stop of that probe pass, so each test starts quiet.
+    std::thread::sleep(Duration::from_millis(500));
+    r
+}
+
+/// Drives constant wheel speeds at 100 Hz for `secs`; returns the last stamp.
+fn drive_for(d: &mut Daemon, left: f64, right: f64, secs: f64) -> u64 {
+    let t0 = monotonic_ns();
+    let n = (secs * 100.0) as u64;
+    let mut last = 0;
+    for k in 0..n {
+        sleep_until(t0 + k * 10_000_000);
+        last = d.drive(left, right);
+    }
+    last
+}
+
+fn twists_after(base: &FakeBase, t_ns: u64) -> Vec<(u64, f64, f64)> {
+    base.twists().into_iter().filter(|t| t.0 > t_ns).collect()
+}
+
+#[test]
+fn wheel_commands_become_twists_within_limits_and_odometry_becomes_robot_state() {
+    let _g = serial();
+    let mut r = rig("values", 0, &[]);
+    let b = BaseConfig::default();
+
+    // 1. Inside the limits: the Twist converges to r(ωR+ωL)/2, r(ωR−ωL)/b, ramping
+    //    no faster than the acceleration limits.
+    let (left, right) = (2.0, 3.0);
+    let want = wheels_to_body(&b, left, right);
+    let t_start = monotonic_ns();
+    drive_for(&mut r.daemon, left, right, 1.5);
+    std::thread::sleep(Duration::from_millis(50));
+    let tw = twists_after(&r.base, t_start);
+    assert!(tw.len() > 100, "too few Twists: {}", tw.len());
+    let (_, v, w) = *tw.last().unwrap();
+    assert!((v - want.v).abs() < 1e-12, "v = {v}, want {}", want.v);
+    assert!(
+        (w - want.omega).abs() < 1e-12,
+        "ω = {w}, want {}",
+        want.omega
+    );
+    assert!((want.v - 0.0985 * 2.5).abs() < 1e-15);
+    assert!((want.omega - 0.0985 / 0.4044).abs() < 1e-15);
+    // The bridge's dt per step is at most one publish period (20 ms).
+    for pair in tw.windows(2) {
+        let dv = (pair[1].1 - pair[0].1).abs();
+        let dw = (pair[1].2 - pair[0].2).abs();
+        assert!(dv <= 0.5 * 0.02 + 1e-12, "Δv {dv} exceeds a_max·dt");
+        assert!(dw <= 1.05 * 0.02 + 1e-12, "Δω {dw} exceeds α_max·dt");
+    }
+    let first = tw.first().unwrap();
+    assert!(
+        first.1 > 0.0 && first.1 <= 0.5 * 0.02 + 1e-12,
+        "ramp starts at {}",
+        first.1
+    );
+
+    // 2. Outside the limits: spinning the wheels at ±20 rad/s asks ω = 9.7 rad/s; the
+    //    bridge holds |ω| at 1.05 (keeping the curvature: v stays 0).
+    let t_spin = monotonic_ns();
+    drive_for(&mut r.daemon, -20.0, 20.0, 1.5);
+    std::thread::sleep(Duration::from_millis(50));
+    let tw = twists_after(&r.base, t_spin);
+    let (_, v, w) = *tw.last().unwrap();
+    assert!(
+        v.abs() < 1e-12 && (w - 1.05).abs() < 1e-12,
+        "clamped twist ({v}, {w})"
+    );
+    assert!(
+        tw.iter()
+            .all(|t| t.2 <= 1.05 + 1e-12 && t.1 <= 1.0 && t.1 >= -0.2)
+    );
+    let hb = r.daemon.heartbeat().unwrap();
+    assert!(
+        hb.commands_clamped >= 100,
+        "clamps counted: {}",
+        hb.commands_clamped
+    );
+
+    // 3. Odometry → RobotState: source odometry, 50 Hz, the base's velocity, stamps
+    //    mapped to our monotonic clock (never after receipt, close to it on one host).
+    let _ = r.daemon.odometry();
+    let t_odo = monotonic_ns();
+    let odom_before = r.base.odom_count();
+    // The daemon's subscriber keeps only the newest samples (iceoryx2's default
+    // buffer): read them every tick, as the daemon's loop does.
+    let mut got = Vec::new();
+    for k in 0..100u64 {
+        sleep_until(t_odo + k * 10_000_000);
+        r.daemon.drive(4.0, 4.0);
+        got.extend(r.daemon.odometry());
+    }
+    let sent = r.base.odom_count() - odom_before;
+    assert!(
+        got.len() >= 40 && got.len() + 3 >= sent,
+        "RobotStates {} of {sent}",
+        got.len()
+    );
+    for pair in got.windows(2) {
+        assert!(pair[1].1.seq > pair[0].1.seq);
+        assert!(pair[1].1.stamp_ns > pair[0].1.stamp_ns);
+    }
+    for (rx, s) in &got {
+        assert_eq!(s.source, RobotSource::Odometry.code());
+        assert!(
+            s.stamp_ns >= t_odo - 50_000_000 && s.stamp_ns <= *rx,
+            "stamp {} rx {rx}",
+            s.stamp_ns
+        );
+        assert!(
+            *rx - s.stamp_ns < 50_000_000,
+            "stamp {} ms old",
+            (*rx - s.stamp_ns) / 1_000_000
+        );
+        let back = wheels_to_body(&b, s.wheel_left, s.wheel_right);
+        assert!((back.v - s.v).abs() < 1e-9 && (back.omega - s.omega).abs() < 1e-9);
+    }
+    // At the end the base runs straight at 4 rad/s·r after the ramp.
+    let (_, last) = got.last().unwrap();
+    assert!(
+        (last.v - 4.0 * 0.0985).abs() < 1e-9,
+        "odometry v {}",
+        last.v
+    );
+    assert!(last.pose.x.is_finite() && last.pose.theta.is_finite());
+    let mut delays: Vec<u64> = got.iter().map(|(rx, s)| rx - s.stamp_ns).collect();
+    delays.sort_unstable();
+    println!(
+        "odometry ROS stamp -> RobotState receipt: p50 {:.3} ms, p99 {:.3} ms over {} samples",
+        percentile(&delays, 50.0) as f64 * 1e-6,
+        percentile(&delays, 99.0) as f64 * 1e-6,
+        delays.len()
+    );
+
+    // 4. Bad commands are rejected and counted, never forwarded.
+    let before = r.daemon.heartbeat().unwrap().commands_rejected;
+    let stamp = monotonic_ns();
+    r.daemon.send_raw(WheelCommand {
+        stamp_ns: stamp,
+        seq: u64::MAX - 1,
+        left: f64::NAN,
+        right: 1.0,
+        mode: CommandMode::Drive.code(),
+        reserved: 0,
+    });
+    r.daemon.send_raw(WheelCommand {
+        stamp_ns: stamp,
+        seq: u64::MAX,
+        left: 1.0,
+        right: 1.0,
+        mode: 99,
+        reserved: 0,
+    });
+    r.daemon.wait_heartbeat("two rejections", LONG, |h| {
+        h.commands_rejected >= before + 2
+    });
+    assert!(r.bridge.terminate().success());
+}
+
+#[test]
+fn latency_from_wheel_command_to_rospy_receipt() {
+    let _g = serial();
+    let mut r = rig("latency", 1, &[]);
+    let b = BaseConfig::default();
+    // A slow ramp (0.1 m/s², inside a_max): every command's Twist is exactly its own
+    // value, so each receipt is matched to its command by value.
+    let n = 600u64;
+    let t0 = monotonic_ns() + 10_000_000;
+    let mut sent = Vec::with_capacity(n as usize);
+    for k in 1..=n {
+        sleep_until(t0 + k * 10_000_000);
+        let v = 0.001 * k as f64;
+        let (l, rr) = body_to_wheels(&b, BodyTwist { v, omega: 0.0 });
+        let stamp = r.daemon.drive(l, rr);
+        sent.push((stamp, wheels_to_body(&b, l, rr).v));
+    }
+    std::thread::sleep(Duration::from_millis(100));
+    let tw = twists_after(&r.base, t0);
+    let mut lat = Vec::new();
+    let mut j = 0;
+    for (stamp, v) in &sent {
+        while j < tw.len() && tw[j].0 < *stamp {
+            j += 1;
+        }
+        if let Some(t) = tw[j..].iter().find(|t| t.1 == *v) {
+            lat.push(t.0 - stamp);
+        }
+    }
+    assert!(
+        lat.len() as u64 >= n * 9 / 10,
+        "matched {} of {n}",
+        lat.len()
+    );
+    lat.sort_unstable();
+    println!(
+        "WheelCommand publish -> rospy Twist receipt: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms over {} commands (poll 0.5 ms)",
+        percentile(&lat, 50.0) as f64 * 1e-6,
+        percentile(&lat, 99.0) as f64 * 1e-6,
+        *lat.last().unwrap() as f64 * 1e-6,
+        lat.len()
+    );
+    assert!(r.bridge.terminate().success());
+}
+
+#[test]
+fn stale_commands_stop_the_base_then_quiet_and_sigterm_sends_zero() {
+    let _g = serial();
+    let mut r = rig("stale", 2, &[]);
+    // Commands, then silence: zero Twists within 0.25 s of the last command (the base
+    // controller's own timeout), exactly stop_repeats of them, then nothing.
+    let last = drive_for(&mut r.daemon, 3.0, 3.0, 0.6);
+    std::thread::sleep(Duration::from_millis(800));
+    let tw = twists_after(&r.base, last);
+    let zeros: Vec<_> = tw.iter().filter(|t| t.1 == 0.0 && t.2 == 0.0).collect();
+    assert!(
+        !zeros.is_empty(),
+        "no zero Twist after the commands stopped: {tw:?}"
+    );
+    let first_zero = zeros[0].0 - last;
+    println!(
+        "last command -> first zero Twist: {:.1} ms",
+        first_zero as f64 * 1e-6
+    );
+    assert!(
+        first_zero <= 250_000_000,
+        "zero Twist {} ms after the last command",
+        first_zero / 1_000_000
+    );
+    assert!(
+        first_zero >= 150_000_000,
+        "stopped too early: {} ms",
+        first_zero / 1_000_000
+    );
+    assert_eq!(zeros.len(), 3, "stop_repeats zero Twists: {tw:?}");
+    let after_stop = twists_after(&r.base, zeros[2].0);
+    assert!(
+        after_stop.is_empty(),
+        "the bridge did not go quiet: {after_stop:?}"
+    );
+    let hb = r.daemon.heartbeat().unwrap();
+    assert!(hb.stale_stops >= 1 && hb.commanding == 0);
+
+    // Commands again (the sequence guard was reset), then SIGTERM while driving: the
+    // last Twists the base hears are zero, and the bridge exits 0.
+    drive_for(&mut r.daemon, 3.0, 3.0, 0.5);
+    let t_term = monotonic_ns();
+    let status = r.bridge.terminate();
+    assert!(
+        status.success(),
+        "exit {status}; log:\n{}",
+        r.bridge.log_text()
+    );
+    std::thread::sleep(Duration::from_millis(100));
+    let tw = twists_after(&r.base, t_term);
+    assert!(!tw.is_empty(), "no Twist after SIGTERM");
+    let (_, v, w) = *tw.last().unwrap();
+    assert!(v == 0.0 && w == 0.0, "last Twist after SIGTERM ({v}, {w})");
+    let zeros = tw.iter().filter(|t| t.1 == 0.0 && t.2 == 0.0).count();
+    assert!(zeros >= 1, "{tw:?}");
+}
+
+#[test]
+fn the_link_comes_back_after_a_roscore_restart() {
+    let _g = serial();
+    let mut r = rig("restart", 3, &[]);
+    let h = r.daemon.heartbeat().unwrap();
+    assert_eq!(h.ros_connects, 1);
+
+    // Master gone: the bridge reports the link down and keeps running.
+    r.base.stop();
+    r.core.stop();
+    r.daemon
+        .wait_heartbeat("link down", LONG, |h| h.ros_link_up == 0);
+    drive_for(&mut r.daemon, 1.0, 1.0, 0.3);
+    assert!(
+        r.bridge.child.try_wait().unwrap().is_none(),
+        "the bridge exited"
+    );
+
+    // Master back (with a fresh base, as after a robot restart): the link comes back
+    // and both directions flow again.
+    r.core = Roscore::start(&r.env);
+    r.base = FakeBase::start(&r.env, CMD);
+    let h = r
+        .daemon
+        .wait_heartbeat("link up again", LONG, |h| h.ros_link_up == 1);
+    assert_eq!(h.ros_connects, 2);
+    let _ = r.daemon.odometry();
+    wait_for("Twists at the new base", LONG, || {
+        r.daemon.drive(2.0, 2.0);
+        std::thread::sleep(Duration::from_millis(10));
+        !r.base.twists().is_empty()
+    });
+    wait_for("RobotState from the new base", LONG, || {
+        r.daemon.drive(2.0, 2.0);
+        std::thread::sleep(Duration::from_millis(10));
+        !r.daemon.odometry().is_empty()
+    });
+    assert!(r.bridge.terminate().success());
+}
