@@ -57,6 +57,48 @@ fn centred_push_settles_at_mu_m_g() {
     }
 }
 
+/// With a large k the law is Coulomb's: λ → μ m g, whatever the push speed.
+#[test]
+fn centred_push_with_large_k_is_coulomb() {
+    for v in [0.05, 0.3, 0.8] {
+        let c = config(FrictionModel::Patch { resolution: 8 }, 1000.0);
+        let mut w = World::new(c.clone(), [TOUCH_X, 0.0, 0.0], [0.0; 3]).unwrap();
+        w.set_body_command(v, 0.0);
+        run(&mut w, 3.0, |_| {});
+        let mu_m_g = c.body.mu * c.body.mass * GRAVITY;
+        let s = w.state();
+        assert!(
+            (s.push_force - mu_m_g).abs() < 1e-9 * mu_m_g,
+            "v = {v}: {s:?}"
+        );
+    }
+}
+
+/// While the base ramps up at a_max the push force is m a_max plus the friction at
+/// the current speed: Newton's second law through the contact.
+#[test]
+fn accelerating_push_adds_m_a() {
+    let c = config(FrictionModel::Patch { resolution: 16 }, 50.0);
+    let mut w = World::new(c.clone(), [TOUCH_X, 0.0, 0.0], [0.0; 3]).unwrap();
+    w.set_body_command(1.0, 0.0);
+    run(&mut w, 0.4, |_| {});
+    let s = w.state();
+    assert!((s.v - 0.2).abs() < 1e-12, "{s:?}");
+    let b = &c.body;
+    // push_force is the mean over the last step: friction at the mid-step speed
+    let v_mid = 0.2 - 0.5 * c.robot.a_max * c.dt;
+    let expect = b.mass * c.robot.a_max + b.mu * b.mass * GRAVITY * (50.0 * v_mid / 2.0).tanh();
+    assert!(
+        (s.push_force - expect).abs() < 1e-6 * expect,
+        "{} vs {expect}",
+        s.push_force
+    );
+    // RK4's intermediate stages see the constraint violated by O(a dt²) and the
+    // Baumgarte terms react to it: a bias of ~1e-9 m/s, 1e-11 m of penetration
+    assert!((s.object_twist[0] - 0.2).abs() < 1e-8, "{s:?}");
+    assert!(w.contact().gap.abs() < 1e-10, "{:?}", w.contact());
+}
+
 /// Pushing above the centroid (y_c > 0) turns the box clockwise (θ_o < 0): away
 /// from the contact side; below it, counter-clockwise.
 #[test]
