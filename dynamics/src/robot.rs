@@ -59,13 +59,20 @@ impl RobotStep {
     /// The centre's position, velocity and acceleration at time `tau` into the step.
     #[inline]
     pub fn motion(&self, tau: f64) -> RobotMotion<f64> {
+        self.motion_and_state(tau).0
+    }
+
+    /// [`RobotStep::motion`] and [`RobotStep::at`] from one evaluation.
+    #[inline]
+    pub fn motion_and_state(&self, tau: f64) -> (RobotMotion<f64>, RobotKinematics) {
         let (k, st, ct) = self.eval(tau);
         let vw = k.v * k.omega;
-        RobotMotion {
+        let m = RobotMotion {
             pos: [k.pose[0], k.pose[1]],
             vel: [k.v * ct, k.v * st],
             acc: [self.a * ct - vw * st, self.a * st + vw * ct],
-        }
+        };
+        (m, k)
     }
 
     /// The state at `tau` with sin θ(τ), cos θ(τ). One sin_cos for the usual small
@@ -165,6 +172,13 @@ impl Robot {
     #[inline]
     pub fn finish(&mut self, step: &RobotStep) {
         self.state = step.at(self.dt);
+    }
+
+    /// Moves to `end`, which must be `step.at(dt)` of the planned step (saves
+    /// re-evaluating it when the caller has it already).
+    #[inline]
+    pub fn finish_at(&mut self, end: RobotKinematics) {
+        self.state = end;
     }
 
     /// The kinematic state.

@@ -351,39 +351,48 @@ impl World {
         let closed = self.closed;
         let dt = self.config.dt;
         // The integrators evaluate at τ = 0, dt/2 and dt only: the robot's motion at
-        // those times is computed once per step.
+        // those times is computed once per step (dt/2 only for RK4).
         let half = 0.5 * dt;
-        let motions = [rs.motion(0.0), rs.motion(half), rs.motion(dt)];
+        let (m_end, robot_end) = rs.motion_and_state(dt);
+        let m_start = rs.motion(0.0);
+        let m_half = match self.config.integrator {
+            Integrator::Rk4 => rs.motion(half),
+            Integrator::SemiImplicitEuler => m_start,
+        };
         let ((q, mut qd), lambda) =
             self.config
                 .integrator
                 .step(dt, self.q, self.qd, |tau, q, qd| {
                     let m = if tau == 0.0 {
-                        motions[0]
+                        m_start
                     } else if tau == half {
-                        motions[1]
+                        m_half
                     } else if tau == dt {
-                        motions[2]
+                        m_end
                     } else {
                         rs.motion(tau)
                     };
                     self.rhs(&m, closed, q, qd)
                 });
-        self.robot.finish(&rs);
-        let terms = self.terms(trig::sin_cos(q[2]), q, qd, &motions[2]);
+        self.robot.finish_at(robot_end);
         if closed {
-            if lambda <= 0.0 && terms.rate < 0.0 {
+            // A positive mean force means some stage pushed: the contact holds, and
+            // the end-of-step terms are not needed.
+            if lambda <= 0.0 && self.terms(trig::sin_cos(q[2]), q, qd, &m_end).rate < 0.0 {
                 self.closed = false;
             }
-        } else if terms.depth >= 0.0 && terms.rate > 0.0 {
-            let j = terms.jac;
-            let m = &self.mass;
-            let schur = j[0] * j[0] / m[0] + j[1] * j[1] / m[1] + j[2] * j[2] / m[2];
-            let p = terms.rate / schur;
-            for i in 0..3 {
-                qd[i] -= j[i] * p / m[i];
+        } else {
+            let terms = self.terms(trig::sin_cos(q[2]), q, qd, &m_end);
+            if terms.depth >= 0.0 && terms.rate > 0.0 {
+                let j = terms.jac;
+                let m = &self.mass;
+                let schur = j[0] * j[0] / m[0] + j[1] * j[1] / m[1] + j[2] * j[2] / m[2];
+                let p = terms.rate / schur;
+                for i in 0..3 {
+                    qd[i] -= j[i] * p / m[i];
+                }
+                self.closed = true;
             }
-            self.closed = true;
         }
         self.q = q;
         self.qd = qd;
