@@ -2,9 +2,11 @@
 //! pushes a dynamic box over the ground, with unilateral frictionless contact.
 //!
 //! The box obeys M q̈_o = w_g(θ_o, q̇_o) − Cᵀ λ with M = diag(m, m, I), the ground
-//! friction wrench w_g of [`FrictionPoints`] and the contact of the robot's disk with
-//! the closest face or corner of the footprint ([`disk_contact`], re-found at every
-//! integrator stage). While contact is closed λ comes from [`solve_unilateral`]
+//! friction wrench w_g of [`FrictionPoints`] (its fast f64 path
+//! [`FrictionPoints::wrench_f64`]) and the contact of the robot's disk with the
+//! closest face or corner of the footprint (the feature [`disk_contact`] finds,
+//! re-found at every integrator stage, with [`face_terms`] or [`corner_terms`]).
+//! While contact is closed λ comes from [`solve_unilateral`]
 //! (λ = max(0, λ_kkt), the exact complementarity solution for one frictionless
 //! contact), with Baumgarte terms against drift. At the end of a step:
 //!
@@ -16,6 +18,10 @@
 //!   then remove the residual penetration (at most one step's approach, v dt).
 //!
 //! The robot is not pushed back (it is velocity controlled, see [`crate::robot`]).
+//! The reported push force is the step's mean, the impulse over the step divided by
+//! dt, weighted as the integrator weights its stages. `step` does not allocate (a
+//! counting-allocator test checks it); sines and cosines on its path come from
+//! [`trig::sin_cos`].
 
 use thiserror::Error;
 
