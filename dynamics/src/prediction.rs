@@ -39,6 +39,7 @@
 //! FIGURES_PLACEHOLDER
 
 mod explicit;
+mod ground;
 mod implicit;
 mod manifold;
 mod model;
@@ -106,8 +107,12 @@ pub mod idx {
 /// How one sub-step is integrated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Scheme {
-    /// Robot exact/quadrature, box implicit Euler solved by Newton (L-stable; default).
+    /// Robot exact/quadrature, box implicit Euler solved by Newton (L-stable, first
+    /// order; one Newton solve per sub-step).
     ImplicitEuler,
+    /// Robot exact/quadrature, box by the 2-stage SDIRK of Alexander (γ = 1 − 1/√2;
+    /// L-stable, stiffly accurate, second order; two Newton solves per sub-step).
+    Sdirk2,
     /// Classical explicit RK4 on the whole state (stable only for small sub-steps at
     /// k = 50: about dt/11 or less).
     Rk4,
@@ -136,7 +141,7 @@ pub struct PredictionConfig {
 
 impl PredictionConfig {
     /// The paper's box and the PMB2 base; corners friction with the simulator truth's
-    /// isotropic law and k = 50 s/m; dt = 0.1 s; implicit Euler with 2 sub-steps.
+    /// isotropic law and k = 50 s/m; dt = 0.1 s; one SDIRK2 sub-step.
     pub fn paper_default() -> Self {
         let body = BoxParams::paper();
         // The paper's dimensions are positive constants, so the rectangle always exists;
@@ -155,9 +160,9 @@ impl PredictionConfig {
                 model: FrictionModel::Corners,
             },
             dt: 0.1,
-            substeps: 2,
+            substeps: 1,
             baumgarte: Baumgarte::default(),
-            scheme: Scheme::ImplicitEuler,
+            scheme: Scheme::Sdirk2,
         }
     }
 }
@@ -177,7 +182,12 @@ pub enum PredictionError {
     },
 }
 
-fn check(name: &'static str, value: f64, ok: bool, allowed: &'static str) -> Result<(), PredictionError> {
+fn check(
+    name: &'static str,
+    value: f64,
+    ok: bool,
+    allowed: &'static str,
+) -> Result<(), PredictionError> {
     if ok && value.is_finite() {
         Ok(())
     } else {
@@ -262,7 +272,12 @@ impl PredictionModel {
             config.robot_radius > 0.0,
             "> 0 m",
         )?;
-        check("friction.k", config.friction.k, config.friction.k > 0.0, "> 0 s/m")?;
+        check(
+            "friction.k",
+            config.friction.k,
+            config.friction.k > 0.0,
+            "> 0 s/m",
+        )?;
         check("dt", config.dt, config.dt > 0.0, "> 0 s")?;
         let s = config.substeps;
         check(
@@ -285,7 +300,12 @@ impl PredictionModel {
         let friction = FrictionPoints::new(&config.footprint, &config.body, &config.friction);
         let core = Core {
             mass: crate::contact::mass_diag(b.mass, b.inertia),
-            friction,
+            ground: ground::Ground {
+                points: friction,
+                law: config.friction.law,
+                half_k: 0.5 * config.friction.k,
+                mu: b.mu,
+            },
             normal_o: normal,
             offset: config.footprint.offset(face),
             radius: config.robot_radius,
@@ -324,10 +344,7 @@ impl PredictionModel {
         let mut xs = to_arr(x);
         let uu = [u[0], u[1]];
         for _ in 0..self.config.substeps {
-            xs = match self.config.scheme {
-                Scheme::ImplicitEuler => implicit::substep(&self.core, &xs, &uu, self.h).0,
-                Scheme::Rk4 => explicit::rk4(&self.core, &xs, &uu, self.h),
-            };
+            xs = self.advance(&xs, &uu);
         }
         State::from(xs)
     }
@@ -353,23 +370,34 @@ impl PredictionModel {
         let n = out.len().min(self.push_force_points());
         for (j, slot) in out.iter_mut().take(n).enumerate() {
             if j > 0 {
-                xs = match self.config.scheme {
-                    Scheme::ImplicitEuler => implicit::substep(&self.core, &xs, &uu, self.h).0,
-                    Scheme::Rk4 => explicit::rk4(&self.core, &xs, &uu, self.h),
-                };
+                xs = self.advance(&xs, &uu);
             }
             *slot = self.core.derivative(&xs, &uu).1;
         }
     }
 
+    fn advance(&self, x: &[f64; NX], u: &[f64; NU]) -> [f64; NX] {
+        match self.config.scheme {
+            Scheme::Rk4 => explicit::rk4(&self.core, x, u, self.h),
+            s => implicit::substep(&self.core, x, u, self.h, s).0,
+        }
+    }
+
     fn propagate(&self, x: &State, u: &Input, out: &mut Linearisation, lambdas: bool) {
         match self.config.scheme {
-            Scheme::ImplicitEuler => {
-                implicit::propagate(&self.core, x, u, self.h, self.config.substeps, out, lambdas)
-            }
             Scheme::Rk4 => {
                 explicit::propagate(&self.core, x, u, self.h, self.config.substeps, out, lambdas)
             }
+            s => implicit::propagate(
+                &self.core,
+                x,
+                u,
+                self.h,
+                self.config.substeps,
+                s,
+                out,
+                lambdas,
+            ),
         }
     }
 }

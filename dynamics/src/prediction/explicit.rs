@@ -3,14 +3,13 @@
 
 use num_dual::DualSVec64;
 
-use crate::real::Real;
-
+use super::ground::Smooth;
 use super::model::{Core, grad, seed};
 use super::{Input, Linearisation, NU, NX, State};
 
 type D13 = DualSVec64<13>;
 
-fn axpy<T: Real>(x: &[T; NX], k: &[T; NX], h: f64) -> [T; NX] {
+fn axpy<T: Smooth>(x: &[T; NX], k: &[T; NX], h: f64) -> [T; NX] {
     let mut out = *x;
     for i in 0..NX {
         out[i] += k[i] * h;
@@ -20,7 +19,7 @@ fn axpy<T: Real>(x: &[T; NX], k: &[T; NX], h: f64) -> [T; NX] {
 
 /// One RK4 step of length `h`; also returns λ of the first stage (at `x`).
 #[inline]
-pub(super) fn rk4_with_lambda<T: Real>(
+pub(super) fn rk4_with_lambda<T: Smooth>(
     core: &Core,
     x: &[T; NX],
     u: &[T; NU],
@@ -39,7 +38,7 @@ pub(super) fn rk4_with_lambda<T: Real>(
 
 /// One RK4 step of length `h`.
 #[inline]
-pub(super) fn rk4<T: Real>(core: &Core, x: &[T; NX], u: &[T; NU], h: f64) -> [T; NX] {
+pub(super) fn rk4<T: Smooth>(core: &Core, x: &[T; NX], u: &[T; NU], h: f64) -> [T; NX] {
     rk4_with_lambda(core, x, u, h).0
 }
 

@@ -17,7 +17,7 @@ use num_dual::DualSVec64;
 use crate::contact::RobotMotion;
 
 use super::model::{Core, grad, konst, robot_flow, seed};
-use super::{Input, Linearisation, NP, NU, NX, State, to_arr};
+use super::{Input, Linearisation, NP, NU, NX, Scheme, State, to_arr};
 
 type D3 = DualSVec64<3>;
 type D13 = DualSVec64<13>;
@@ -52,14 +52,11 @@ fn eval3(
     w: [f64; 3],
     x: &[f64; NX],
     robot: &RobotMotion<D3>,
-    h: f64,
+    eta: f64,
 ) -> ([f64; 3], Matrix3<f64>) {
+    let h = eta;
     let wd: [D3; 3] = [seed(w[0], 0), seed(w[1], 1), seed(w[2], 2)];
-    let q: [D3; 3] = [
-        wd[0] * h + x[5],
-        wd[1] * h + x[6],
-        wd[2] * h + x[7],
-    ];
+    let q: [D3; 3] = [wd[0] * h + x[5], wd[1] * h + x[6], wd[2] * h + x[7]];
     let (acc, _) = core.box_accel(robot, q, wd);
     let mut g = [0.0; 3];
     let mut jac = Matrix3::zeros();
@@ -71,9 +68,12 @@ fn eval3(
     (g, jac)
 }
 
-/// Solves one sub-step from `x` under `u`.
-pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Solve {
-    let robot = robot_flow([x[0], x[1], x[2], x[3], x[4]], *u, h);
+/// Solves one implicit stage from the pseudo-state `x` (robot start, box pose and twist
+/// offsets c_q, c_w) under `u`: the robot flows for `tau`, and the stage twist solves
+/// W = c_w + η A(c_q + η W, W, robot(τ)). Implicit Euler is τ = η = h.
+pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], tau: f64, eta: f64) -> Solve {
+    let h = eta;
+    let robot = robot_flow([x[0], x[1], x[2], x[3], x[4]], *u, tau);
     let motion = RobotMotion::unicycle(
         konst::<3>(robot[0]),
         konst(robot[1]),
@@ -99,12 +99,24 @@ pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Solve 
             break;
         };
         iterations += 1;
+        let scale = 1.0 + w[0].abs().max(w[1].abs()).max(w[2].abs());
+        if delta.amax() <= STEP_TOL * scale {
+            // At the rounding floor |G| need not decrease any more: take the last
+            // (tiny) full step without a line search.
+            w = [w[0] + delta[0], w[1] + delta[1], w[2] + delta[2]];
+            converged = true;
+            break;
+        }
         // Backtracking on |G|: plain Newton cycles between the two saturated branches
         // of tanh when a fast box comes to rest within the step.
         let mut t = 1.0;
         let mut halvings = 0;
         let (trial, gt, jt) = loop {
-            let trial = [w[0] + t * delta[0], w[1] + t * delta[1], w[2] + t * delta[2]];
+            let trial = [
+                w[0] + t * delta[0],
+                w[1] + t * delta[1],
+                w[2] + t * delta[2],
+            ];
             let (gt, jt) = eval3(core, trial, x, &motion, h);
             if norm(&gt) <= (1.0 - 1e-4 * t) * gn || halvings >= MAX_HALVINGS {
                 break (trial, gt, jt);
@@ -112,15 +124,9 @@ pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Solve 
             t *= 0.5;
             halvings += 1;
         };
-        let scale = 1.0 + w[0].abs().max(w[1].abs()).max(w[2].abs());
-        let step = t * delta.amax();
         w = trial;
         g = gt;
         jac = jt;
-        if t == 1.0 && step <= STEP_TOL * scale {
-            converged = true;
-            break;
-        }
     }
     Solve {
         robot,
@@ -131,9 +137,47 @@ pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Solve 
 }
 
 /// The state after one sub-step and the solve's diagnostics.
-pub(super) fn substep(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> ([f64; NX], Solve) {
-    let s = solve(core, x, u, h);
-    (assemble(x, &s, h), s)
+pub(super) fn substep(
+    core: &Core,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    h: f64,
+    scheme: Scheme,
+) -> ([f64; NX], usize, bool) {
+    match scheme {
+        Scheme::Sdirk2 => {
+            let s1 = solve(core, x, u, GAMMA * h, GAMMA * h);
+            let y2 = sdirk_second_start(x, &s1.twist, h);
+            let s2 = solve(core, &y2, u, h, GAMMA * h);
+            (
+                assemble(&y2, &s2, GAMMA * h),
+                s1.iterations + s2.iterations,
+                s1.converged && s2.converged,
+            )
+        }
+        _ => {
+            let s = solve(core, x, u, h, h);
+            (assemble(x, &s, h), s.iterations, s.converged)
+        }
+    }
+}
+
+/// SDIRK2's diagonal coefficient γ = 1 − 1/√2 (L-stable, second order, stiffly
+/// accurate: the second stage is the step's result).
+pub(super) const GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
+/// (1 − γ)/γ: stage 1's acceleration A₁ = (W₁ − q̇)/(γh) enters stage 2 with weight
+/// (1 − γ)h, i.e. as (1 − γ)/γ · (W₁ − q̇).
+const SECOND_W: f64 = (1.0 - GAMMA) / GAMMA;
+
+/// The pseudo-state of SDIRK2's second stage: robot start, c_q = q + (1 − γ)h W₁,
+/// c_w = q̇ + (1 − γ)/γ (W₁ − q̇).
+fn sdirk_second_start(x: &[f64; NX], w1: &[f64; 3], h: f64) -> [f64; NX] {
+    let mut y = *x;
+    for i in 0..3 {
+        y[5 + i] = x[5 + i] + (1.0 - GAMMA) * h * w1[i];
+        y[8 + i] = x[8 + i] + SECOND_W * (w1[i] - x[8 + i]);
+    }
+    y
 }
 
 fn assemble(x: &[f64; NX], s: &Solve, h: f64) -> [f64; NX] {
@@ -182,8 +226,15 @@ struct SubstepLinearisation {
     solve: Solve,
 }
 
-fn linearise_substep(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> SubstepLinearisation {
-    let s = solve(core, x, u, h);
+fn linearise_stage(
+    core: &Core,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    tau: f64,
+    eta: f64,
+) -> SubstepLinearisation {
+    let s = solve(core, x, u, tau, eta);
+    let h = eta;
     let w = s.twist;
     let wd: [D13; 3] = [seed(w[0], W0), seed(w[1], W0 + 1), seed(w[2], W0 + 2)];
     let r: [D13; 5] = [
@@ -194,7 +245,7 @@ fn linearise_substep(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Subst
         seed(x[4], R0 + 4),
     ];
     let ud: [D13; 2] = [seed(u[0], U0), seed(u[1], U0 + 1)];
-    let rn = robot_flow(r, ud, h);
+    let rn = robot_flow(r, ud, tau);
     let motion = RobotMotion::unicycle(rn[0], rn[1], rn[2], rn[3], rn[4], ud[0]);
     let q: [D13; 3] = [
         wd[0] * h + seed::<13>(x[5], Q0),
@@ -292,6 +343,7 @@ pub(super) fn propagate(
     u: &Input,
     h: f64,
     substeps: usize,
+    scheme: Scheme,
     out: &mut Linearisation,
     lambdas: bool,
 ) {
@@ -308,7 +360,10 @@ pub(super) fn propagate(
         out.lambda_grad[0] = g;
     }
     for j in 0..substeps {
-        let s = linearise_substep(core, &xs, &uu, h);
+        let s = match scheme {
+            Scheme::Sdirk2 => linearise_sdirk2(core, &xs, &uu, h),
+            _ => linearise_stage(core, &xs, &uu, h, h),
+        };
         if lambdas {
             let gx = s.lambda_x * out.a;
             let gu = s.lambda_x * out.b + s.lambda_u;
@@ -328,4 +383,43 @@ pub(super) fn propagate(
         xs = s.x_next;
     }
     out.x_next = State::from(xs);
+}
+
+/// One SDIRK2 sub-step: two implicit stages, the second started from a pseudo-state
+/// affine in the first stage's twist, Jacobians chained through it.
+fn linearise_sdirk2(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> SubstepLinearisation {
+    let s1 = linearise_stage(core, x, u, GAMMA * h, GAMMA * h);
+    let w1 = s1.solve.twist;
+    let y2 = sdirk_second_start(x, &w1, h);
+    let s2 = linearise_stage(core, &y2, u, h, GAMMA * h);
+    // ∂y₂/∂(x, u): identity on the robot, affine in W₁ = rows 8..11 of stage 1.
+    let mut yx = SMatrix::<f64, NX, NX>::identity();
+    let mut yu = SMatrix::<f64, NX, NU>::zeros();
+    for i in 0..3 {
+        for j in 0..NX {
+            yx[(5 + i, j)] += (1.0 - GAMMA) * h * s1.jx[(8 + i, j)];
+            yx[(8 + i, j)] = SECOND_W * s1.jx[(8 + i, j)];
+        }
+        yx[(8 + i, 8 + i)] += 1.0 - SECOND_W;
+        for k in 0..NU {
+            yu[(5 + i, k)] = (1.0 - GAMMA) * h * s1.ju[(8 + i, k)];
+            yu[(8 + i, k)] = SECOND_W * s1.ju[(8 + i, k)];
+        }
+    }
+    let jx = s2.jx * yx;
+    let ju = s2.jx * yu + s2.ju;
+    let lambda_x = s2.lambda_x * yx;
+    let lambda_u = s2.lambda_x * yu + s2.lambda_u;
+    let mut solve = s2.solve;
+    solve.iterations += s1.solve.iterations;
+    solve.converged &= s1.solve.converged;
+    SubstepLinearisation {
+        x_next: s2.x_next,
+        jx,
+        ju,
+        lambda: s2.lambda,
+        lambda_x,
+        lambda_u,
+        solve,
+    }
 }

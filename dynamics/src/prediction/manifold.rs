@@ -55,8 +55,14 @@ impl PredictionModel {
     }
 
     fn terms(&self, x: &State) -> crate::contact::ContactTerms<f64> {
-        let robot =
-            RobotMotion::unicycle(x[idx::XR], x[idx::YR], x[idx::THR], x[idx::V], x[idx::W], 0.0);
+        let robot = RobotMotion::unicycle(
+            x[idx::XR],
+            x[idx::YR],
+            x[idx::THR],
+            x[idx::V],
+            x[idx::W],
+            0.0,
+        );
         face_terms(
             self.core.normal_o,
             self.core.offset,
@@ -75,9 +81,9 @@ impl PredictionModel {
     pub fn project(&self, x: &State) -> State {
         let mut out = *x;
         let t = self.terms(x);
-        // h = offset + r − n·(p_r − p_o): moving p_o by h·n cancels it (|n| = 1).
-        out[idx::XO] += t.depth * t.normal[0];
-        out[idx::YO] += t.depth * t.normal[1];
+        // h = offset + r − n·(p_r − p_o): moving p_o by −h·n cancels it (|n| = 1).
+        out[idx::XO] -= t.depth * t.normal[0];
+        out[idx::YO] -= t.depth * t.normal[1];
         let t = self.terms(&out);
         let m = self.core.mass;
         let cm = [t.jac[0] / m[0], t.jac[1] / m[1], t.jac[2] / m[2]];
@@ -118,7 +124,14 @@ impl PredictionModel {
     /// The state of a box riding rigidly on the robot: robot pose, v, ω, relative
     /// heading φ = θ_r − θ_o and contact coordinate y_c. The box twist is the robot's
     /// rigid-body motion at the box, so the state is on the manifold exactly.
-    pub fn pushing_state(&self, robot_pose: [f64; 3], v: f64, omega: f64, phi: f64, y_c: f64) -> State {
+    pub fn pushing_state(
+        &self,
+        robot_pose: [f64; 3],
+        v: f64,
+        omega: f64,
+        phi: f64,
+        y_c: f64,
+    ) -> State {
         let th_o = robot_pose[2] - phi;
         let n = self.core.normal_o;
         // the robot centre in the object frame: on the face line offset by the radius

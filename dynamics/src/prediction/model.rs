@@ -5,17 +5,17 @@ use nalgebra::{Const, SVector, U1};
 use num_dual::DualSVec64;
 
 use crate::contact::{Baumgarte, RobotMotion, face_terms, solve_kkt};
-use crate::friction::FrictionPoints;
 use crate::geometry::Vec2;
 use crate::real::{Real, c};
 
+use super::ground::{Ground, Smooth};
 use super::{NU, NX};
 
 /// The parts of the model every scheme evaluates.
 #[derive(Debug, Clone)]
 pub(crate) struct Core {
     pub mass: [f64; 3],
-    pub friction: FrictionPoints,
+    pub ground: Ground,
     /// Object-frame outward normal of the pushed face.
     pub normal_o: Vec2,
     /// The pushed face lies on normal_o · p = offset.
@@ -28,8 +28,13 @@ impl Core {
     /// Box accelerations and push force for the box at pose `q`, twist `qd`, the robot
     /// moving as `robot` (bilateral KKT solve on the pushed face).
     #[inline]
-    pub fn box_accel<T: Real>(&self, robot: &RobotMotion<T>, q: [T; 3], qd: [T; 3]) -> ([T; 3], T) {
-        let w = self.friction.wrench(q[2], qd);
+    pub fn box_accel<T: Smooth>(
+        &self,
+        robot: &RobotMotion<T>,
+        q: [T; 3],
+        qd: [T; 3],
+    ) -> ([T; 3], T) {
+        let w = self.ground.wrench(q[2], qd);
         let terms = face_terms(self.normal_o, self.offset, self.radius, q, qd, robot);
         let sol = solve_kkt(self.mass, w, &terms, self.stab);
         (sol.qdd, sol.lambda)
@@ -37,7 +42,7 @@ impl Core {
 
     /// ẋ and λ.
     #[inline]
-    pub fn derivative<T: Real>(&self, x: &[T; NX], u: &[T; NU]) -> ([T; NX], T) {
+    pub fn derivative<T: Smooth>(&self, x: &[T; NX], u: &[T; NU]) -> ([T; NX], T) {
         let robot = RobotMotion::unicycle(x[0], x[1], x[2], x[3], x[4], u[0]);
         let q = [x[5], x[6], x[7]];
         let qd = [x[8], x[9], x[10]];

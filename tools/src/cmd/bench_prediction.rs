@@ -1,12 +1,182 @@
-//! (in progress: being written by its owner)
+//! `basepush bench prediction`: the cost of the MPC prediction model's `step`,
+//! `step_with_jacobians` and `linearise` (Jacobians plus push forces on the sub-step
+//! grid with their gradients), per scheme, sub-step count and k, and what 30 nodes ×
+//! 2 SQP iterations of it cost.
+//!
+//! Figures are printed, never asserted: the machine is shared and noisy.
 
+use std::hint::black_box;
 use std::process::ExitCode;
+use std::time::Instant;
 
-/// Arguments (in progress).
+use anyhow::{Context, bail};
+use basepush_dynamics::prediction::{
+    Input, Linearisation, PredictionConfig, PredictionModel, Scheme, State, idx,
+};
+
+/// Arguments of `bench prediction`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Configurations to measure, `scheme:substeps[:k]` with scheme `ie` (implicit
+    /// Euler, the default model) or `rk4`; k defaults to 50 s/m.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "sdirk:1,sdirk:2,sdirk:4,sdirk:1:10,sdirk:1:200,ie:1,ie:2,rk4:11,rk4:16,rk4:4:10"
+    )]
+    pub configs: Vec<String>,
+    /// Wall time spent timing each call kind of each row, ms.
+    #[arg(long, default_value_t = 300)]
+    pub millis: u64,
+    /// Horizon nodes the MPC linearises per SQP iteration.
+    #[arg(long, default_value_t = 30)]
+    pub nodes: usize,
+    /// SQP iterations per MPC step.
+    #[arg(long, default_value_t = 2)]
+    pub sqp: usize,
+}
+
+struct Row {
+    scheme: Scheme,
+    substeps: usize,
+    k: f64,
+}
+
+fn parse(s: &str) -> anyhow::Result<Row> {
+    let parts: Vec<&str> = s.split(':').collect();
+    if !(2..=3).contains(&parts.len()) {
+        bail!("--configs entry {s:?}: expected scheme:substeps[:k], e.g. ie:2 or rk4:11:50");
+    }
+    let scheme = match parts[0] {
+        "ie" => Scheme::ImplicitEuler,
+        "sdirk" => Scheme::Sdirk2,
+        "rk4" => Scheme::Rk4,
+        other => bail!("--configs entry {s:?}: scheme {other:?} is not ie or rk4"),
+    };
+    let substeps = parts[1]
+        .parse()
+        .with_context(|| format!("--configs entry {s:?}: substeps {:?}", parts[1]))?;
+    let k = match parts.get(2) {
+        Some(k) => k
+            .parse()
+            .with_context(|| format!("--configs entry {s:?}: k {k:?}"))?,
+        None => 50.0,
+    };
+    Ok(Row {
+        scheme,
+        substeps,
+        k,
+    })
+}
+
+/// The states an MPC linearises at: rest, slow and fast pushes, turning, off-centre,
+/// and a box sliding relative to the robot.
+fn states(m: &PredictionModel) -> Vec<(State, Input)> {
+    let mut sliding = m.pushing_state([0.0; 3], 0.2, 0.0, 0.0, 0.0);
+    sliding[idx::VYO] = 0.1;
+    sliding[idx::WO] = -0.3;
+    vec![
+        (
+            m.pushing_state([0.0; 3], 0.0, 0.0, 0.0, 0.0),
+            Input::zeros(),
+        ),
+        (
+            m.pushing_state([0.0; 3], 0.04, 0.0, 0.0, 0.0),
+            Input::new(0.1, 0.0),
+        ),
+        (
+            m.pushing_state([1.0, 2.0, 0.3], 0.3, 0.2, 0.1, 0.05),
+            Input::new(0.2, 0.3),
+        ),
+        (
+            m.pushing_state([1.0, 2.0, -0.7], 0.6, -0.3, -0.2, -0.1),
+            Input::new(-0.2, -0.4),
+        ),
+        (
+            m.pushing_state([0.0; 3], 1.0, 0.0, 0.0, 0.0),
+            Input::zeros(),
+        ),
+        (sliding, Input::zeros()),
+    ]
+}
+
+/// Mean ns per call of `f` over the states, cycling through them for `millis`.
+fn time_calls(millis: u64, states: &[(State, Input)], mut f: impl FnMut(&State, &Input)) -> f64 {
+    let budget = std::time::Duration::from_millis(millis);
+    let start = Instant::now();
+    let mut calls = 0u64;
+    while start.elapsed() < budget {
+        for (x, u) in states {
+            for _ in 0..16 {
+                f(black_box(x), black_box(u));
+            }
+            calls += 16;
+        }
+    }
+    start.elapsed().as_nanos() as f64 / calls as f64
+}
 
 /// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("this subcommand is not built yet")
+pub fn run(args: Args) -> anyhow::Result<ExitCode> {
+    let rows: Vec<Row> = args
+        .configs
+        .iter()
+        .map(|s| parse(s))
+        .collect::<anyhow::Result<_>>()?;
+    let per_mpc = (args.nodes * args.sqp) as f64;
+    println!(
+        "prediction model, paper box, corners friction, isotropic law, dt 0.1 s; \
+         mean over {} representative states",
+        states(&PredictionModel::new(PredictionConfig::paper_default())?).len()
+    );
+    println!(
+        "{:<6} {:>4} {:>6} {:>10} {:>12} {:>12} {:>9} {:>14}",
+        "scheme", "sub", "k", "step ns", "jac ns", "lin ns", "newton", "lin ×N×SQP µs"
+    );
+    for row in rows {
+        let mut c = PredictionConfig::paper_default();
+        c.scheme = row.scheme;
+        c.substeps = row.substeps;
+        c.friction.k = row.k;
+        let m = PredictionModel::new(c).context("building the prediction model")?;
+        let st = states(&m);
+        let step = time_calls(args.millis, &st, |x, u| {
+            black_box(m.step(x, u));
+        });
+        let jac = time_calls(args.millis, &st, |x, u| {
+            black_box(m.step_with_jacobians(x, u));
+        });
+        let mut lin = Linearisation::default();
+        let mut newton = 0usize;
+        for (x, u) in &st {
+            m.linearise(x, u, &mut lin);
+            newton += lin.newton_iterations;
+        }
+        let lin_ns = time_calls(args.millis, &st, |x, u| {
+            m.linearise(x, u, &mut lin);
+            black_box(&lin);
+        });
+        let name = match row.scheme {
+            Scheme::ImplicitEuler => "ie",
+            Scheme::Sdirk2 => "sdirk",
+            Scheme::Rk4 => "rk4",
+        };
+        println!(
+            "{:<6} {:>4} {:>6} {:>10.0} {:>12.0} {:>12.0} {:>9.1} {:>14.1}",
+            name,
+            row.substeps,
+            row.k,
+            step,
+            jac,
+            lin_ns,
+            newton as f64 / st.len() as f64,
+            lin_ns * per_mpc / 1e3
+        );
+    }
+    println!(
+        "newton: mean Newton iterations per period; last column: {} nodes × {} SQP \
+         iterations of `linearise`",
+        args.nodes, args.sqp
+    );
+    Ok(ExitCode::SUCCESS)
 }
