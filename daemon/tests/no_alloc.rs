@@ -1,0 +1,295 @@
+//! The zero-allocation proof (issue 5 item 2): ≥ 10,000 cycles of the real loop
+//! body — the monotonic clock's absolute-time wake-up, iceoryx2 input subscriptions,
+//! validation, the control law, the simulator HAL's command write over iceoryx2,
+//! the deadline histograms and the telemetry push — after warm-up, under a global
+//! allocator that counts every allocation the control thread makes.
+//!
+//! Finding: iceoryx2 0.10 allocates one 48-byte `Rc` per published sample inside
+//! `Publisher::loan_uninit` and frees it on send; no public API avoids it. The test
+//! counts that apart: everything else must allocate nothing, and iceoryx2's share
+//! must stay at most one balanced allocation per command.
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::cell::Cell;
+use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+
+use basepush_daemon::config::Config;
+use basepush_daemon::controller::{CycleInput, CycleOutput};
+use basepush_daemon::runtime::clock::{Clock, MonotonicClock, Wait};
+use basepush_daemon::runtime::ports::{HalSink, IoxInputs};
+use basepush_daemon::runtime::{
+    CommandSink, ControlLaw, CoreSettings, LoopCore, SinkError, Telemetry,
+};
+use basepush_hal::BaseCommand;
+use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::{
+    CommandMode, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames,
+    TaskState, Twist2,
+};
+use ringbuf::HeapRb;
+use ringbuf::traits::{Consumer, Split};
+
+struct Counting;
+
+/// Allocations of the loop body outside iceoryx2's publish call.
+static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+/// Allocations (and frees) inside the HAL's iceoryx2 publish call: iceoryx2 0.10's
+/// `Publisher::loan_uninit` boxes an `Rc` of 48 bytes per sample
+/// (`ChunkMutSharedState::new`) and frees it when the sample is sent.
+static PUBLISH_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
+static PUBLISH_FREES: AtomicU64 = AtomicU64::new(0);
+
+thread_local! {
+    static COUNTING: Cell<bool> = const { Cell::new(false) };
+    static IN_PUBLISH: Cell<bool> = const { Cell::new(false) };
+}
+
+fn counting() -> bool {
+    COUNTING.try_with(Cell::get).unwrap_or(false)
+}
+
+fn in_publish() -> bool {
+    IN_PUBLISH.try_with(Cell::get).unwrap_or(false)
+}
+
+fn count_alloc() {
+    if counting() {
+        if in_publish() {
+            PUBLISH_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        } else {
+            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
+        }
+    }
+}
+
+/// The real HAL, with its publish call marked so that iceoryx2's per-sample
+/// allocation is counted apart from everything else.
+struct MarkedHal {
+    inner: HalSink,
+    sends: u64,
+}
+
+impl CommandSink for MarkedHal {
+    fn send(&mut self, cmd: &BaseCommand) -> Result<(), SinkError> {
+        if counting() {
+            self.sends += 1;
+        }
+        IN_PUBLISH.with(|c| c.set(true));
+        let r = self.inner.send(cmd);
+        IN_PUBLISH.with(|c| c.set(false));
+        r
+    }
+    fn healthy(&mut self, now_ns: u64) -> bool {
+        self.inner.healthy(now_ns)
+    }
+}
+
+// SAFETY: forwards to the system allocator; only counts.
+unsafe impl GlobalAlloc for Counting {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        count_alloc();
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
+        count_alloc();
+        unsafe { System.alloc_zeroed(layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        count_alloc();
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        if counting() && in_publish() {
+            PUBLISH_FREES.fetch_add(1, Ordering::Relaxed);
+        }
+        unsafe { System.dealloc(ptr, layout) }
+    }
+}
+
+#[global_allocator]
+static GLOBAL: Counting = Counting;
+
+/// A proportional go-to-goal law: enough arithmetic and branching to exercise the
+/// output path. Replace by `Controller` once it implements `ControlLaw`.
+struct GoToGoal;
+
+impl ControlLaw for GoToGoal {
+    fn cycle(&mut self, input: &CycleInput, out: &mut CycleOutput) {
+        match (input.robot, input.goal) {
+            (Some(r), Some(g)) => {
+                let (dx, dy) = (g.pose.x - r.pose.x, g.pose.y - r.pose.y);
+                let heading = dy.atan2(dx) - r.pose.theta;
+                out.v = (0.5 * dx.hypot(dy)).min(0.3);
+                out.omega = heading.sin().clamp(-1.0, 1.0);
+                out.mode.0 = CommandMode::Drive;
+                out.task.0 = TaskState::Approach;
+                out.distance_to_goal = dx.hypot(dy);
+                out.plan.len = 2;
+                out.plan.robot[1] = Pose2::new(r.pose.x + 0.1, r.pose.y, r.pose.theta);
+                out.solve_ns = 1_000 + input.now_ns % 1_000;
+            }
+            _ => {
+                out.v = 0.0;
+                out.omega = 0.0;
+                out.mode.0 = CommandMode::Stop;
+                out.task.0 = TaskState::Idle;
+            }
+        }
+    }
+}
+
+#[test]
+fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
+    const WARM_UP: u64 = 300;
+    const CYCLES: u64 = 10_000;
+    let prefix = format!("noalloc{}", std::process::id());
+    let names = ServiceNames::new(prefix.clone());
+
+    let mut config = Config::default();
+    config.runtime.service_prefix = prefix;
+    // The shortest allowed period, so that 10,000 cycles take 10 s; misses are expected on
+    // this machine and exercise the skip-ahead and fallback paths too.
+    config.runtime.period_s = 0.001;
+    config.runtime.compute_margin_s = 0.0001;
+    config.runtime.status_rate_hz = 500.0;
+    config.validate().unwrap();
+
+    // The far side of the pipes: a sensor publisher and a telemetry consumer.
+    let peer = ipc::create_node("noalloc-peer", false).unwrap();
+    let pub_of = |name: String| {
+        let s = ipc::open_service::<RobotState>(&peer, &name, StreamKind::Samples).unwrap();
+        (ipc::publisher(&s, &name).unwrap(), s)
+    };
+    let (robot_pub, _rs) = pub_of(names.robot_state());
+    let (odo_pub, _os) = pub_of(names.robot_odometry());
+    let object_service =
+        ipc::open_service::<ObjectState>(&peer, &names.object_state(), StreamKind::Samples)
+            .unwrap();
+    let object_pub = ipc::publisher(&object_service, &names.object_state()).unwrap();
+    let goal_service =
+        ipc::open_service::<PushGoal>(&peer, &names.push_goal(), StreamKind::Samples).unwrap();
+    let goal_pub = ipc::publisher(&goal_service, &names.push_goal()).unwrap();
+
+    let node = ipc::create_node("noalloc-rt", false).unwrap();
+    let mut inputs = IoxInputs::open(&node, &names).unwrap();
+    let mut sink = MarkedHal {
+        inner: HalSink::open(&config).unwrap(),
+        sends: 0,
+    };
+    let mut core = LoopCore::new(CoreSettings::from_config(&config), GoToGoal);
+    let mut clock = MonotonicClock::new(config.period_ns());
+    let (mut tx, mut rx) = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity).split();
+    let stop = AtomicBool::new(false);
+
+    let mut seq = 0u64;
+    let mut publish = |now_ns: u64, bad: bool| {
+        seq += 1;
+        let robot = RobotState {
+            stamp_ns: now_ns,
+            seq,
+            pose: Pose2::new(0.001 * seq as f64, 0.0, 0.0),
+            v: if bad { f64::NAN } else { 0.1 },
+            source: RobotSource::MotionCapture.code(),
+            ..Default::default()
+        };
+        robot_pub.send_copy(robot).unwrap();
+        odo_pub
+            .send_copy(RobotState {
+                source: RobotSource::Odometry.code(),
+                ..robot
+            })
+            .unwrap();
+        object_pub
+            .send_copy(ObjectState {
+                stamp_ns: now_ns,
+                seq,
+                pose: Pose2::new(1.0, 0.0, 0.0),
+                twist: Twist2::default(),
+                valid: 1,
+                source: ObjectSource::MotionCapture.code(),
+            })
+            .unwrap();
+        if seq % 1000 == 1 {
+            goal_pub
+                .send_copy(PushGoal {
+                    stamp_ns: now_ns,
+                    seq,
+                    id: seq,
+                    pose: Pose2::new(3.0, 1.0, 0.0),
+                    pos_tolerance: 0.05,
+                    yaw_tolerance: 0.05,
+                })
+                .unwrap();
+        }
+    };
+
+    let mut counted_cycles = 0u64;
+    let mut drained = 0u64;
+    for i in 0..WARM_UP + CYCLES {
+        // The peer's side (not the control thread's work) runs uncounted.
+        publish(basepush_daemon::runtime::os::monotonic_ns(), i % 97 == 5);
+        while rx.try_pop().is_some() {
+            drained += 1;
+        }
+        let measure = i >= WARM_UP;
+        COUNTING.with(|c| c.set(measure));
+        let tick = match clock.next_tick(&stop) {
+            Wait::Tick(t) => t,
+            Wait::Stopped => unreachable!("a periodic clock always ticks"),
+        };
+        core.cycle(
+            &tick,
+            &mut inputs,
+            &mut sink,
+            &mut tx,
+            i % 2000 == 1999,
+            true,
+        );
+        COUNTING.with(|c| c.set(false));
+        if measure {
+            counted_cycles += 1;
+        }
+    }
+    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
+    let publish_allocations = PUBLISH_ALLOCATIONS.load(Ordering::Relaxed);
+    let publish_frees = PUBLISH_FREES.load(Ordering::Relaxed);
+    let c = *core.counters();
+    let d = core.monitor().counters;
+    let s = core.monitor().stats();
+    println!(
+        "no_alloc: {counted_cycles} counted cycles, {allocations} allocations outside \
+         iceoryx2's publish; inside it {publish_allocations} allocations and \
+         {publish_frees} frees for {} commands sent; \
+         rejected {} samples, {} HAL errors, {} telemetry records drained, \
+         deadline misses {} (skipped periods {}, overruns {}, fallbacks {}); \
+         compute p50 {} ns p99 {} ns max {} ns",
+        sink.sends,
+        c.rejected_inputs,
+        c.hal_errors,
+        drained,
+        d.deadline_misses(),
+        d.missed_cycles,
+        d.overruns,
+        d.fallbacks,
+        s.compute.p50_ns,
+        s.compute.p99_ns,
+        s.compute.max_ns
+    );
+    assert!(counted_cycles >= 10_000);
+    // The paths the proof must cover were really taken.
+    assert!(
+        c.rejected_inputs > 50,
+        "bad samples must have been rejected"
+    );
+    assert!(drained > 0);
+    assert_eq!(allocations, 0, "the loop body allocated");
+    // iceoryx2's own: one short-lived block per command, freed at once; never more.
+    assert!(
+        publish_allocations <= sink.sends,
+        "iceoryx2's publish allocated more"
+    );
+    assert_eq!(
+        publish_allocations, publish_frees,
+        "iceoryx2's publish leaked"
+    );
+}
