@@ -24,12 +24,12 @@ use crate::link::RosLink;
 use crate::monotonic_ns;
 use crate::odometry::{OdomSample, to_robot_state};
 use anyhow::{Context, Result};
+use basepush_hal::ipc::{self, IpcPublisher, StreamKind};
 use basepush_ipc_types::{
     BridgeHeartbeat, CommandMode, Limits, RobotState, SeqGuard, ServiceNames, StampCheck, Validate,
     WheelCommand,
 };
 use iceoryx2::node::NodeWaitFailure;
-use iceoryx2::prelude::*;
 use std::sync::mpsc::{Receiver, TryRecvError, sync_channel};
 use std::time::Duration;
 
@@ -55,40 +55,18 @@ struct Commands {
 /// Runs the bridge until SIGINT/SIGTERM. Returns after the base was sent zero Twists.
 pub fn run(cfg: &BridgeConfig) -> Result<()> {
     let names = ServiceNames::new(cfg.ipc.prefix.clone());
-    let node_name = NodeName::new("basepush-tiago-bridge").context("iceoryx2 node name")?;
-    let node = NodeBuilder::new()
-        .name(&node_name)
-        .create::<ipc::Service>()
-        .context("cannot create the iceoryx2 node")?;
-    let open =
-        |name: String| ServiceName::new(&name).with_context(|| format!("service name {name}"));
-    let cmd_service = node
-        .service_builder(&open(names.tiago_wheel_command())?)
-        .publish_subscribe::<WheelCommand>()
-        .open_or_create()
-        .with_context(|| format!("cannot open service {}", names.tiago_wheel_command()))?;
-    let commands = cmd_service
-        .subscriber_builder()
-        .create()
-        .context("cannot create the command subscriber")?;
-    let odom_service = node
-        .service_builder(&open(names.robot_odometry())?)
-        .publish_subscribe::<RobotState>()
-        .open_or_create()
-        .with_context(|| format!("cannot open service {}", names.robot_odometry()))?;
-    let odom_pub = odom_service
-        .publisher_builder()
-        .create()
-        .context("cannot create the odometry publisher")?;
-    let hb_service = node
-        .service_builder(&open(names.tiago_heartbeat())?)
-        .publish_subscribe::<BridgeHeartbeat>()
-        .open_or_create()
-        .with_context(|| format!("cannot open service {}", names.tiago_heartbeat()))?;
-    let hb_pub = hb_service
-        .publisher_builder()
-        .create()
-        .context("cannot create the heartbeat publisher")?;
+    // The HAL's helpers give every service the same quality of service in every
+    // process, whichever of them creates it first.
+    let node = ipc::create_node("basepush-tiago-bridge", true)?;
+    let cmd_name = names.tiago_wheel_command();
+    let cmd_service = ipc::open_service::<WheelCommand>(&node, &cmd_name, StreamKind::Commands)?;
+    let commands = ipc::subscriber(&cmd_service, &cmd_name)?;
+    let odom_name = names.robot_odometry();
+    let odom_service = ipc::open_service::<RobotState>(&node, &odom_name, StreamKind::Samples)?;
+    let odom_pub = ipc::publisher(&odom_service, &odom_name)?;
+    let hb_name = names.tiago_heartbeat();
+    let hb_service = ipc::open_service::<BridgeHeartbeat>(&node, &hb_name, StreamKind::Samples)?;
+    let hb_pub = ipc::publisher(&hb_service, &hb_name)?;
 
     let (odom_tx, odom_rx) = sync_channel::<OdomSample>(ODOM_QUEUE);
     let link = RosLink::start(&cfg.ros, odom_tx).context("cannot start the ROS link")?;
@@ -273,7 +251,7 @@ fn drain_odometry(
     clock: &mut ClockMap,
     seq: &mut u64,
     hb: &mut BridgeHeartbeat,
-    publisher: &iceoryx2::port::publisher::Publisher<ipc::Service, RobotState, ()>,
+    publisher: &IpcPublisher<RobotState>,
 ) {
     loop {
         let s = match rx.try_recv() {

@@ -5,11 +5,9 @@
 
 #![allow(dead_code)]
 
+use basepush_hal::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{BridgeHeartbeat, CommandMode, RobotState, ServiceNames, WheelCommand};
 use basepush_tiago_bridge::monotonic_ns;
-use iceoryx2::port::publisher::Publisher;
-use iceoryx2::port::subscriber::Subscriber;
-use iceoryx2::prelude::*;
 use std::io::{BufRead, BufReader};
 use std::net::{TcpListener, TcpStream};
 use std::os::unix::process::CommandExt;
@@ -307,10 +305,11 @@ impl Drop for Bridge {
 
 /// The daemon's side of the iceoryx2 services.
 pub struct Daemon {
-    _node: Node<ipc::Service>,
-    commands: Publisher<ipc::Service, WheelCommand, ()>,
-    odometry: Subscriber<ipc::Service, RobotState, ()>,
-    heartbeat: Subscriber<ipc::Service, BridgeHeartbeat, ()>,
+    // Ports first: fields drop in order, ports before the node.
+    commands: IpcPublisher<WheelCommand>,
+    odometry: IpcSubscriber<RobotState>,
+    heartbeat: IpcSubscriber<BridgeHeartbeat>,
+    _node: IpcNode,
     seq: u64,
     pub last_heartbeat: Option<BridgeHeartbeat>,
 }
@@ -318,40 +317,25 @@ pub struct Daemon {
 impl Daemon {
     pub fn new(prefix: &str) -> Self {
         let names = ServiceNames::new(prefix);
-        let node = NodeBuilder::new()
-            .signal_handling_mode(SignalHandlingMode::Disabled)
-            .create::<ipc::Service>()
-            .expect("iceoryx2 node");
-        let sn = |n: String| ServiceName::new(&n).expect("service name");
-        let commands = node
-            .service_builder(&sn(names.tiago_wheel_command()))
-            .publish_subscribe::<WheelCommand>()
-            .open_or_create()
-            .expect("command service")
-            .publisher_builder()
-            .create()
-            .expect("command publisher");
-        let odometry = node
-            .service_builder(&sn(names.robot_odometry()))
-            .publish_subscribe::<RobotState>()
-            .open_or_create()
-            .expect("odometry service")
-            .subscriber_builder()
-            .create()
-            .expect("odometry subscriber");
-        let heartbeat = node
-            .service_builder(&sn(names.tiago_heartbeat()))
-            .publish_subscribe::<BridgeHeartbeat>()
-            .open_or_create()
-            .expect("heartbeat service")
-            .subscriber_builder()
-            .create()
-            .expect("heartbeat subscriber");
+        let node = ipc::create_node("bridge-test-daemon", false).expect("iceoryx2 node");
+        let (c, o, h) = (
+            names.tiago_wheel_command(),
+            names.robot_odometry(),
+            names.tiago_heartbeat(),
+        );
+        let cs =
+            ipc::open_service::<WheelCommand>(&node, &c, StreamKind::Commands).expect("service");
+        let os = ipc::open_service::<RobotState>(&node, &o, StreamKind::Samples).expect("service");
+        let hs =
+            ipc::open_service::<BridgeHeartbeat>(&node, &h, StreamKind::Samples).expect("service");
+        let commands = ipc::publisher(&cs, &c).expect("command publisher");
+        let odometry = ipc::subscriber(&os, &o).expect("odometry subscriber");
+        let heartbeat = ipc::subscriber(&hs, &h).expect("heartbeat subscriber");
         Self {
-            _node: node,
             commands,
             odometry,
             heartbeat,
+            _node: node,
             seq: 0,
             last_heartbeat: None,
         }
