@@ -20,12 +20,12 @@ pub const TRAJECTORY_HEADER: &str =
     "t,x_r,y_r,theta_r,v_r,omega_r,x_o,y_o,theta_o,vx_o,vy_o,omega_o,push_force,in_contact";
 
 /// Writes [`TRAJECTORY_HEADER`] and a line end.
-pub fn write_trajectory_header<W: Write>(w: &mut W) -> io::Result<()> {
+pub fn write_trajectory_header<W: Write + ?Sized>(w: &mut W) -> io::Result<()> {
     writeln!(w, "{TRAJECTORY_HEADER}")
 }
 
 /// Writes the row of state `s`, its time taken from `s.t`, and a line end.
-pub fn write_trajectory_row<W: Write>(w: &mut W, s: &WorldState) -> io::Result<()> {
+pub fn write_trajectory_row<W: Write + ?Sized>(w: &mut W, s: &WorldState) -> io::Result<()> {
     let [xr, yr, thr] = s.robot;
     let [xo, yo, tho] = s.object;
     let [vxo, vyo, wo] = s.object_twist;
