@@ -12,6 +12,12 @@
 //! area). The isotropic law's tanh(k s / 2) / s is evaluated by its series near s = 0,
 //! so it stays smooth at rest and dual numbers get finite derivatives there.
 //!
+//! [`FrictionPoints::wrench`] is generic over [`Real`] (the MPC's dual numbers run
+//! it); the simulator uses [`FrictionPoints::wrench_f64`], the same sums over fixed
+//! lanes of [`LANES`] points with the branch-free [`tanh_fast`] so that they
+//! vectorise (AVX2 when the CPU has it, with bit-identical results either way). Tests
+//! hold the two paths together to 1e-13.
+//!
 //! ## Convergence of the patch quadrature
 //!
 //! Paper box (1.5 kg, 0.565 × 0.755 m, μ 0.4), isotropic law, k = 50 s/m, twist
