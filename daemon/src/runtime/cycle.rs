@@ -122,9 +122,10 @@ impl<T: Validate + Copy> Stream<T> {
     }
 }
 
-/// Moves `x` towards 0 by at most `step`.
+/// Moves `x` towards 0 by at most `step`; within rounding of `step` it snaps to 0
+/// so that a ramp of whole steps ends exactly at rest.
 fn toward_zero(x: f64, step: f64) -> f64 {
-    if !x.is_finite() {
+    if !x.is_finite() || x.abs() <= step * (1.0 + 1e-9) {
         0.0
     } else if x > step {
         x - step
@@ -181,6 +182,11 @@ impl<L: ControlLaw> LoopCore<L> {
     /// The control law.
     pub fn law(&self) -> &L {
         &self.law
+    }
+
+    /// The control law, mutably (between cycles).
+    pub fn law_mut(&mut self) -> &mut L {
+        &mut self.law
     }
 
     /// The counters since start.
