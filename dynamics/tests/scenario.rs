@@ -177,6 +177,12 @@ fn a_missing_key_or_table_is_named() {
     let text = EXAMPLE.replace("[sim]", "[simulation]");
     let e = parse_err(&text);
     assert_eq!(e.field(), Some("simulation"), "{e}");
+    assert!(e.to_string().contains("unknown key"), "{e}");
+
+    let at = EXAMPLE.find("[sim]").unwrap();
+    let e = parse_err(&EXAMPLE[..at]);
+    assert_eq!(e.field(), Some("sim"), "{e}");
+    assert!(e.to_string().contains("missing table"), "{e}");
 }
 
 #[test]
@@ -192,6 +198,10 @@ fn a_wrong_type_is_named() {
         let (text, line) = edit(key, bad);
         let e = parse_err(&text);
         assert_field(&e, field, line);
+        assert!(
+            !e.to_string().contains("f64"),
+            "TOML types, not Rust's: {e}"
+        );
     }
 }
 
@@ -328,7 +338,11 @@ fn sensors_default_override_and_switch_off() {
             "sensors.odometry.heading_noise",
             "got NaN",
         ),
-        ("latency = true", "sensors.odometry.latency", "expected f64"),
+        (
+            "latency = true",
+            "sensors.odometry.latency",
+            "expected a number",
+        ),
     ] {
         let text = format!("{EXAMPLE}\n[sensors.odometry]\n{bad}\n");
         let e = parse_err(&text);

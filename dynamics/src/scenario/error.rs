@@ -114,6 +114,7 @@ impl Doc<'_> {
             .find_map(|p| message.strip_prefix(p))
             .and_then(|rest| rest.split('`').next())
             .map(str::to_owned);
+        let top_level = path.is_none();
         let field = match (path, named) {
             (Some(p), Some(n)) => Some(format!("{p}.{n}")),
             (None, Some(n)) => Some(n),
@@ -129,9 +130,13 @@ impl Doc<'_> {
                         None => "unknown key".to_owned(),
                     }
                 } else if message.starts_with("missing field") {
-                    "missing key (required)".to_owned()
+                    if top_level {
+                        "missing table (required)".to_owned()
+                    } else {
+                        "missing key (required)".to_owned()
+                    }
                 } else {
-                    message
+                    plain_types(&message)
                 };
                 ScenarioError::Field {
                     origin: self.origin.to_owned(),
@@ -147,4 +152,13 @@ impl Doc<'_> {
             },
         }
     }
+}
+
+/// serde names Rust types ("expected f64"); a scenario's author thinks in TOML ones.
+fn plain_types(message: &str) -> String {
+    message
+        .replace("expected f64", "expected a number")
+        .replace("expected i64", "expected an integer")
+        .replace("expected a boolean", "expected true or false")
+        .replace("expected bool", "expected true or false")
 }
