@@ -10,7 +10,7 @@
 //!   speeds), its stamp is at most `command_timeout_s` old and at most
 //!   `max_command_future_s` ahead, and its `seq` increased (the sequence guard is reset
 //!   whenever the stream went stale, so a restarted daemon is accepted);
-//! - wheel speeds become (v, ω), scaled into the velocity limits by one common factor
+//! - wheel speeds become (v, ω), clamped into the velocity limits per axis
 //!   ([`clamp_velocity`]) and ramped within the acceleration limits ([`AccelLimiter`]);
 //!   a `Stop` command ramps to rest;
 //! - no fresh command for `command_timeout_s` → `stop_repeats` zero Twists one

@@ -31,31 +31,16 @@ pub fn body_to_wheels(base: &BaseConfig, t: BodyTwist) -> (f64, f64) {
     )
 }
 
-/// Scales `t` by one common factor s ∈ (0, 1] so that v ∈ [v_min, v_max] and
-/// |ω| ≤ ω_max. A common factor keeps the path's curvature ω/v, which matters more
-/// while pushing than either speed alone. Returns the result and whether it clamped.
+/// Clamps v into [v_min, v_max] and ω into [−ω_max, ω_max], each on its own axis as
+/// PAL's `diff_drive_controller` (and the daemon's HAL limiter) do, so a clamped
+/// command keeps its other component exactly. Returns the result and whether it
+/// clamped.
 pub fn clamp_velocity(base: &BaseConfig, t: BodyTwist) -> (BodyTwist, bool) {
-    let mut s: f64 = 1.0;
-    if t.v > base.v_max {
-        s = s.min(base.v_max / t.v);
-    }
-    if t.v < base.v_min {
-        s = s.min(base.v_min / t.v);
-    }
-    if t.omega.abs() > base.omega_max {
-        s = s.min(base.omega_max / t.omega.abs());
-    }
-    if s < 1.0 {
-        (
-            BodyTwist {
-                v: t.v * s,
-                omega: t.omega * s,
-            },
-            true,
-        )
-    } else {
-        (t, false)
-    }
+    let out = BodyTwist {
+        v: t.v.clamp(base.v_min, base.v_max),
+        omega: t.omega.clamp(-base.omega_max, base.omega_max),
+    };
+    (out, out != t)
 }
 
 /// Limits the change of the published twist to the base's accelerations
@@ -130,11 +115,10 @@ mod tests {
     }
 
     #[test]
-    fn clamping_keeps_curvature() {
+    fn clamping_works_per_axis() {
         let b = base();
         let (t, c) = clamp_velocity(&b, BodyTwist { v: 2.0, omega: 1.0 });
-        assert!(c);
-        assert!((t.v - 1.0).abs() < 1e-12 && (t.omega - 0.5).abs() < 1e-12);
+        assert!(c && t == BodyTwist { v: 1.0, omega: 1.0 });
         let (t, c) = clamp_velocity(
             &b,
             BodyTwist {
@@ -142,7 +126,13 @@ mod tests {
                 omega: 0.1,
             },
         );
-        assert!(c && (t.v + 0.2).abs() < 1e-12 && (t.omega - 0.05).abs() < 1e-12);
+        assert!(
+            c && t
+                == BodyTwist {
+                    v: -0.2,
+                    omega: 0.1
+                }
+        );
         let (t, c) = clamp_velocity(
             &b,
             BodyTwist {
@@ -150,7 +140,13 @@ mod tests {
                 omega: -2.1,
             },
         );
-        assert!(c && (t.omega + 1.05).abs() < 1e-12 && (t.v - 0.05).abs() < 1e-12);
+        assert!(
+            c && t
+                == BodyTwist {
+                    v: 0.1,
+                    omega: -1.05
+                }
+        );
         let inside = BodyTwist { v: 0.5, omega: 1.0 };
         assert_eq!(clamp_velocity(&b, inside), (inside, false));
     }

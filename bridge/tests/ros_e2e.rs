@@ -116,7 +116,7 @@ fn wheel_commands_become_twists_within_limits_and_odometry_becomes_robot_state()
     );
 
     // 2. Outside the limits: spinning the wheels at ±20 rad/s asks ω = 9.7 rad/s; the
-    //    bridge holds |ω| at 1.05 (keeping the curvature: v stays 0).
+    //    bridge holds |ω| at 1.05 (per axis: v stays 0).
     let t_spin = monotonic_ns();
     drive_for(&mut r.daemon, -20.0, 20.0, 1.5);
     std::thread::sleep(Duration::from_millis(50));
@@ -186,7 +186,7 @@ fn wheel_commands_become_twists_within_limits_and_odometry_becomes_robot_state()
     let mut delays: Vec<u64> = got.iter().map(|(rx, s)| rx - s.stamp_ns).collect();
     delays.sort_unstable();
     println!(
-        "odometry ROS stamp -> RobotState receipt: p50 {:.3} ms, p99 {:.3} ms over {} samples",
+        "odometry ROS stamp -> RobotState read by the test (which polls every 10 ms): p50 {:.3} ms, p99 {:.3} ms over {} samples",
         percentile(&delays, 50.0) as f64 * 1e-6,
         percentile(&delays, 99.0) as f64 * 1e-6,
         delays.len()
