@@ -388,16 +388,14 @@ impl PredictionModel {
             Scheme::Rk4 => {
                 explicit::propagate(&self.core, x, u, self.h, self.config.substeps, out, lambdas)
             }
-            s => implicit::propagate(
-                &self.core,
-                x,
-                u,
-                self.h,
-                self.config.substeps,
-                s,
-                out,
-                lambdas,
-            ),
+            scheme => {
+                let grid = implicit::Grid {
+                    h: self.h,
+                    substeps: self.config.substeps,
+                    scheme,
+                };
+                implicit::propagate(&self.core, x, u, grid, out, lambdas)
+            }
         }
     }
 }

@@ -147,8 +147,8 @@ fn push_force_gradients_match_central_differences() {
                     fd[j][p] = (lp[j] - lm[j]) / (2.0 * e);
                 }
             }
-            for j in 0..n {
-                let err = (lin.lambda_grad[j] - fd[j]).norm() / fd[j].norm().max(1e-3);
+            for (j, fdj) in fd.iter().enumerate() {
+                let err = (lin.lambda_grad[j] - fdj).norm() / fdj.norm().max(1e-3);
                 assert!(err < 1e-6, "{scheme:?} {name}, point {j}: {err:e}");
             }
         }

@@ -67,9 +67,9 @@ pub(super) fn propagate(
         out.lambda[substeps] = lam.re;
         out.lambda_grad[substeps] = grad(&lam);
     }
-    for i in 0..NX {
-        out.x_next[i] = xd[i].re;
-        let g = grad(&xd[i]);
+    for (i, xi) in xd.iter().enumerate() {
+        out.x_next[i] = xi.re;
+        let g = grad(xi);
         for j in 0..NX {
             out.a[(i, j)] = g[j];
         }

@@ -26,9 +26,9 @@ type D13 = DualSVec64<13>;
 /// 3–8 iterations over the whole state range the tests sweep; the cap only bounds the
 /// worst case (a bad linearisation point) in the real-time loop.
 const MAX_NEWTON: usize = 30;
-/// A full Newton step this small (relative) means the iterate is at machine precision:
-/// convergence is quadratic there, so the error after it is about its square.
-const STEP_TOL: f64 = 1e-10;
+/// A full Newton step this small (relative) is taken as the last: convergence is
+/// quadratic there, so the error after it is about its square, below rounding.
+const STEP_TOL: f64 = 1e-8;
 /// Halvings of the line search before a step is taken whatever its merit.
 const MAX_HALVINGS: usize = 12;
 
@@ -71,7 +71,14 @@ fn eval3(
 /// Solves one implicit stage from the pseudo-state `x` (robot start, box pose and twist
 /// offsets c_q, c_w) under `u`: the robot flows for `tau`, and the stage twist solves
 /// W = c_w + η A(c_q + η W, W, robot(τ)). Implicit Euler is τ = η = h.
-pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], tau: f64, eta: f64) -> Solve {
+pub(super) fn solve(
+    core: &Core,
+    x: &[f64; NX],
+    u: &[f64; NU],
+    tau: f64,
+    eta: f64,
+    guess: [f64; 3],
+) -> Solve {
     let h = eta;
     let robot = robot_flow([x[0], x[1], x[2], x[3], x[4]], *u, tau);
     let motion = RobotMotion::unicycle(
@@ -82,7 +89,7 @@ pub(super) fn solve(core: &Core, x: &[f64; NX], u: &[f64; NU], tau: f64, eta: f6
         konst(robot[4]),
         konst(u[0]),
     );
-    let mut w = [x[8], x[9], x[10]];
+    let mut w = guess;
     let (mut g, mut jac) = eval3(core, w, x, &motion, h);
     let mut iterations = 0;
     let mut converged = false;
@@ -146,9 +153,9 @@ pub(super) fn substep(
 ) -> ([f64; NX], usize, bool) {
     match scheme {
         Scheme::Sdirk2 => {
-            let s1 = solve(core, x, u, GAMMA * h, GAMMA * h);
+            let s1 = solve(core, x, u, GAMMA * h, GAMMA * h, [x[8], x[9], x[10]]);
             let y2 = sdirk_second_start(x, &s1.twist, h);
-            let s2 = solve(core, &y2, u, h, GAMMA * h);
+            let s2 = solve(core, &y2, u, h, GAMMA * h, second_guess(x, &s1.twist));
             (
                 assemble(&y2, &s2, GAMMA * h),
                 s1.iterations + s2.iterations,
@@ -156,7 +163,7 @@ pub(super) fn substep(
             )
         }
         _ => {
-            let s = solve(core, x, u, h, h);
+            let s = solve(core, x, u, h, h, [x[8], x[9], x[10]]);
             (assemble(x, &s, h), s.iterations, s.converged)
         }
     }
@@ -168,6 +175,12 @@ pub(super) const GAMMA: f64 = 1.0 - std::f64::consts::FRAC_1_SQRT_2;
 /// (1 − γ)/γ: stage 1's acceleration A₁ = (W₁ − q̇)/(γh) enters stage 2 with weight
 /// (1 − γ)h, i.e. as (1 − γ)/γ · (W₁ − q̇).
 const SECOND_W: f64 = (1.0 - GAMMA) / GAMMA;
+
+/// Newton's starting point for SDIRK2's second stage: the first stage's twist (a
+/// linear extrapolation to the end of the step measured no better).
+fn second_guess(_x: &[f64; NX], w1: &[f64; 3]) -> [f64; 3] {
+    *w1
+}
 
 /// The pseudo-state of SDIRK2's second stage: robot start, c_q = q + (1 − γ)h W₁,
 /// c_w = q̇ + (1 − γ)/γ (W₁ − q̇).
@@ -232,8 +245,9 @@ fn linearise_stage(
     u: &[f64; NU],
     tau: f64,
     eta: f64,
+    guess: [f64; 3],
 ) -> SubstepLinearisation {
-    let s = solve(core, x, u, tau, eta);
+    let s = solve(core, x, u, tau, eta, guess);
     let h = eta;
     let w = s.twist;
     let wd: [D13; 3] = [seed(w[0], W0), seed(w[1], W0 + 1), seed(w[2], W0 + 2)];
@@ -335,18 +349,30 @@ pub(super) fn start_lambda(core: &Core, x: &[f64; NX], u: &[f64; NU]) -> (f64, s
     (lam.re, grad(&lam))
 }
 
+/// The sub-step grid of a control period.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct Grid {
+    /// Sub-step length, s.
+    pub h: f64,
+    pub substeps: usize,
+    pub scheme: Scheme,
+}
+
 /// The whole control period: `substeps` sub-steps, Jacobians chained, push forces
 /// and their gradients on the grid when `lambdas`.
 pub(super) fn propagate(
     core: &Core,
     x: &State,
     u: &Input,
-    h: f64,
-    substeps: usize,
-    scheme: Scheme,
+    grid: Grid,
     out: &mut Linearisation,
     lambdas: bool,
 ) {
+    let Grid {
+        h,
+        substeps,
+        scheme,
+    } = grid;
     let uu = [u[0], u[1]];
     let mut xs = to_arr(x);
     out.a = SMatrix::identity();
@@ -362,7 +388,7 @@ pub(super) fn propagate(
     for j in 0..substeps {
         let s = match scheme {
             Scheme::Sdirk2 => linearise_sdirk2(core, &xs, &uu, h),
-            _ => linearise_stage(core, &xs, &uu, h, h),
+            _ => linearise_stage(core, &xs, &uu, h, h, [xs[8], xs[9], xs[10]]),
         };
         if lambdas {
             let gx = s.lambda_x * out.a;
@@ -376,8 +402,14 @@ pub(super) fn propagate(
             }
             out.lambda[j + 1] = s.lambda;
         }
-        out.a = s.jx * out.a;
-        out.b = s.jx * out.b + s.ju;
+        if j == 0 {
+            // (A, B) = (I, 0) so far: skip the 11 × 11 products
+            out.a = s.jx;
+            out.b = s.ju;
+        } else {
+            out.a = s.jx * out.a;
+            out.b = s.jx * out.b + s.ju;
+        }
         out.newton_iterations += s.solve.iterations;
         out.converged &= s.solve.converged;
         xs = s.x_next;
@@ -388,10 +420,10 @@ pub(super) fn propagate(
 /// One SDIRK2 sub-step: two implicit stages, the second started from a pseudo-state
 /// affine in the first stage's twist, Jacobians chained through it.
 fn linearise_sdirk2(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> SubstepLinearisation {
-    let s1 = linearise_stage(core, x, u, GAMMA * h, GAMMA * h);
+    let s1 = linearise_stage(core, x, u, GAMMA * h, GAMMA * h, [x[8], x[9], x[10]]);
     let w1 = s1.solve.twist;
     let y2 = sdirk_second_start(x, &w1, h);
-    let s2 = linearise_stage(core, &y2, u, h, GAMMA * h);
+    let s2 = linearise_stage(core, &y2, u, h, GAMMA * h, second_guess(x, &w1));
     // ∂y₂/∂(x, u): identity on the robot, affine in W₁ = rows 8..11 of stage 1.
     let mut yx = SMatrix::<f64, NX, NX>::identity();
     let mut yu = SMatrix::<f64, NX, NU>::zeros();
@@ -406,8 +438,12 @@ fn linearise_sdirk2(core: &Core, x: &[f64; NX], u: &[f64; NU], h: f64) -> Subste
             yu[(8 + i, k)] = SECOND_W * s1.ju[(8 + i, k)];
         }
     }
-    let jx = s2.jx * yx;
-    let ju = s2.jx * yu + s2.ju;
+    // ∂y₂/∂x differs from the identity only in the box rows 5..11
+    let tail = s2.jx.fixed_columns::<6>(5);
+    let mut jx = s2.jx;
+    jx.fixed_columns_mut::<6>(5).fill(0.0);
+    jx += tail * yx.fixed_rows::<6>(5);
+    let ju = tail * yu.fixed_rows::<6>(5) + s2.ju;
     let lambda_x = s2.lambda_x * yx;
     let lambda_u = s2.lambda_x * yu + s2.lambda_u;
     let mut solve = s2.solve;

@@ -111,5 +111,5 @@ pub(crate) fn konst<const N: usize>(re: f64) -> DualSVec64<N> {
 /// The derivative part of a dual number (zero if it has none).
 #[inline]
 pub(crate) fn grad<const N: usize>(d: &DualSVec64<N>) -> SVector<f64, N> {
-    d.eps.clone().unwrap_generic(Const::<N>, U1)
+    d.eps.unwrap_generic(Const::<N>, U1)
 }
