@@ -304,8 +304,8 @@ mod tests {
         let (s, co) = q[2].sin_cos();
         let (dx, dy) = (m.pos[0] - q[0], m.pos[1] - q[1]);
         let paper_c = [-co, -s, -s * dx + co * dy];
-        for i in 0..3 {
-            assert!((k.jac[i] - paper_c[i]).abs() < 1e-14);
+        for (mine, paper) in k.jac.iter().zip(paper_c) {
+            assert!((mine - paper).abs() < 1e-14);
         }
         let (w, dxd, dyd) = (qd[2], m.vel[0] - qd[0], m.vel[1] - qd[1]);
         let paper_g =
