@@ -1,9 +1,9 @@
 #!/usr/bin/env bash
-# Installs Debian's ROS 1 packages the Tiago bridge and its end-to-end tests need, only
-# when missing (idempotent). The python3-*-msgs packages are for the tests' rospy base.
-# roscore comes with python3-roslaunch; the bridge's message generation reads the
-# .msg files that ros-*-msgs install under /usr/share (ROSRUST_MSG_PATH=/usr/share).
-# A lock serialises concurrent callers (the tests call this in parallel).
+# Installs Debian's ROS 1 packages (bookworm: ros_comm 1.15, Noetic era) that the Tiago
+# bridge's end-to-end tests need, only when missing (idempotent): roscore (it comes with
+# python3-roslaunch), rospy and the Python message modules for the tests' rospy base,
+# and the .msg definitions. The bridge itself builds without them (bridge/msg/ vendors
+# the few .msg files it uses). A lock serialises concurrent callers.
 set -euo pipefail
 pkgs=(python3-rosmaster python3-rospy python3-rostopic python3-roslaunch
       ros-geometry-msgs ros-std-msgs ros-nav-msgs
