@@ -358,3 +358,85 @@ fn the_link_comes_back_after_a_roscore_restart() {
     });
     assert!(r.bridge.terminate().success());
 }
+
+/// The daemon's `tiago` HAL backend (hal/src/tiago.rs) against the real bridge: its
+/// commands reach the rospy base, its feedback is the base's odometry, and its health
+/// turns into a fault when the ROS link goes down and when the bridge dies.
+#[test]
+#[ignore = "needs `pub mod tiago;` in hal/src/lib.rs and the Tiago arm of hal::open"]
+fn the_tiago_hal_backend_drives_the_base_through_the_bridge() {
+    use basepush_hal::{BaseCommand, HalBackend, HalConfig, HalHealth};
+    let _g = serial();
+    let mut r = rig("hal", 4, &[]);
+    let cfg = HalConfig {
+        backend: HalBackend::Tiago,
+        prefix: format!("bridgetest{}_hal", std::process::id()),
+        node_name: "bridge-test-hal".into(),
+        ..HalConfig::default()
+    };
+    let mut hal = basepush_hal::open(&cfg).expect("open the tiago HAL backend");
+    assert_eq!(hal.backend(), HalBackend::Tiago);
+
+    // 10 Hz commands, as the daemon sends them: the HAL ramps within a_max·0.1 s and
+    // the bridge re-sends at 50 Hz; the base ends at the commanded twist.
+    let t0 = monotonic_ns();
+    let mut seq = 0;
+    let mut healthy = false;
+    for k in 0..30u64 {
+        sleep_until(t0 + k * 100_000_000);
+        seq += 1;
+        let cmd = BaseCommand {
+            stamp_ns: monotonic_ns(),
+            seq,
+            v: 0.2,
+            omega: 0.1,
+            mode: CommandMode::Drive,
+        };
+        let report = hal.send(&cmd).expect("send");
+        assert_eq!(report.receivers, 1, "the bridge listens");
+        let _ = hal.feedback().expect("feedback");
+        healthy |= hal.health(monotonic_ns()) == HalHealth::Ok;
+    }
+    assert!(healthy, "the HAL never reported Ok: {:?}", hal.health(monotonic_ns()));
+    std::thread::sleep(Duration::from_millis(50));
+    let (_, v, w) = *r.base.twists().last().unwrap();
+    assert!((v - 0.2).abs() < 1e-9 && (w - 0.1).abs() < 1e-9, "base twist ({v}, {w})");
+    let fb = loop {
+        if let Some(s) = hal.feedback().expect("feedback") {
+            break s;
+        }
+        std::thread::sleep(Duration::from_millis(10));
+    };
+    assert_eq!(fb.source, RobotSource::Odometry.code());
+
+    // ROS master gone: the bridge lives on, the HAL reports a fault.
+    r.core.stop();
+    wait_for("a HAL fault after the master went", LONG, || {
+        let _ = hal.feedback();
+        hal.health(monotonic_ns()).is_fault()
+    });
+    // Master back: healthy again once odometry flows.
+    r.core = Roscore::start(&r.env);
+    r.base = FakeBase::start(&r.env, CMD);
+    wait_for("the HAL healthy again", LONG, || {
+        let _ = hal.feedback();
+        hal.health(monotonic_ns()) == HalHealth::Ok
+    });
+
+    // Bridge killed: no heartbeat → fault within the heartbeat timeout.
+    signal_kill(&mut r.bridge);
+    let t_kill = monotonic_ns();
+    wait_for("a HAL fault after the bridge died", LONG, || {
+        let _ = hal.feedback();
+        hal.health(monotonic_ns()).is_fault()
+    });
+    println!(
+        "bridge SIGKILL -> HAL fault after {:.0} ms",
+        (monotonic_ns() - t_kill) as f64 * 1e-6
+    );
+}
+
+fn signal_kill(b: &mut Bridge) {
+    let _ = b.child.kill();
+    let _ = b.child.wait();
+}
