@@ -151,8 +151,8 @@ pub fn cleanup_dead_nodes() -> CleanupReport {
 }
 
 /// Creates a node named `name`. `handle_signals`: let iceoryx2 catch SIGINT/SIGTERM
-/// (then [`termination_requested`] reports them); a library inside a process that
-/// handles its own signals passes `false`.
+/// (its `Node::wait` then reports them, once); a process that handles its own
+/// signals, and any library, passes `false`.
 pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError> {
     let node_name = NodeName::new(name).map_err(|source| IpcError::InvalidName {
         name: name.to_owned(),
@@ -171,11 +171,6 @@ pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError
             name: name.to_owned(),
             source,
         })
-}
-
-/// True once SIGINT or SIGTERM arrived at a node created with `handle_signals`.
-pub fn termination_requested(node: &IpcNode) -> bool {
-    node.wait(core::time::Duration::ZERO).is_err()
 }
 
 /// Opens, or creates, the publish-subscribe service `name` for payload `T` with the

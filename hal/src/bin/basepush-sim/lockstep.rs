@@ -64,7 +64,7 @@ pub(crate) fn run(
             }
             polls = polls.wrapping_add(1);
             if polls % 256 == 0 {
-                if ipc::termination_requested(&ports.node) {
+                if crate::signals::requested() {
                     break;
                 }
                 ports.refresh();

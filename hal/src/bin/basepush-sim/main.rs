@@ -12,6 +12,7 @@ mod lockstep;
 mod ports;
 mod realtime;
 mod report;
+mod signals;
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -196,6 +197,7 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
 }
 
 fn run(config: &Config, core: SimCore) -> anyhow::Result<()> {
+    signals::install().context("installing the SIGINT/SIGTERM handlers")?;
     let cleaned = basepush_hal::ipc::cleanup_dead_nodes();
     if cleaned.removed > 0 || cleaned.failed > 0 {
         eprintln!(

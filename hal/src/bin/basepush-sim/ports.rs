@@ -20,7 +20,7 @@ pub(crate) struct Ports {
     pub tick: IpcPublisher<LockstepTick>,
     pub commands: IpcSubscriber<WheelCommand>,
     _services: Services,
-    pub node: IpcNode,
+    _node: IpcNode,
     pub command_service: String,
 }
 
@@ -34,10 +34,10 @@ struct Services {
 }
 
 impl Ports {
-    /// Creates the node (with SIGINT/SIGTERM handling) and every service under `prefix`.
+    /// Creates the node and every service under `prefix`.
     pub(crate) fn open(prefix: &str) -> Result<Self, IpcError> {
         let names = ServiceNames::new(prefix);
-        let node = ipc::create_node(&format!("basepush-sim-{prefix}"), true)?;
+        let node = ipc::create_node(&format!("basepush-sim-{prefix}"), false)?;
         let n = |s: String| s;
         let (mocap_n, odo_n, obj_n, truth_n, tick_n, cmd_n) = (
             n(names.robot_state()),
@@ -68,7 +68,7 @@ impl Ports {
                 _tick: tick_s,
                 _commands: cmd_s,
             },
-            node,
+            _node: node,
             command_service: cmd_n,
         })
     }

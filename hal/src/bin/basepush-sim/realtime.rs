@@ -11,7 +11,6 @@
 use std::time::Duration;
 
 use anyhow::Context;
-use basepush_hal::ipc;
 use basepush_hal::sim::SimCore;
 use hdrhistogram::Histogram;
 use nix::errno::Errno;
@@ -85,13 +84,13 @@ pub(crate) fn run(
         let target = wall(core.now_ns() + tick_ns);
         let mut now = now_ns()?;
         while now < target {
-            if ipc::termination_requested(&ports.node) {
+            if crate::signals::requested() {
                 break;
             }
             sleep_until(target)?;
             now = now_ns()?;
         }
-        if ipc::termination_requested(&ports.node) {
+        if crate::signals::requested() {
             break "signal";
         }
         // Lateness of 0 is recorded as 1 ns: the histogram's lowest bound.
