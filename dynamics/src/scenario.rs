@@ -37,10 +37,10 @@
 //!
 //! See [`commands`] (`t,v,omega` set-points) and [`trajectory`] (one CSV row per step).
 
-mod commands;
+pub mod commands;
 mod error;
 pub mod sensors;
-mod trajectory;
+pub mod trajectory;
 
 use std::path::Path;
 
