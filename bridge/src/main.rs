@@ -55,11 +55,12 @@ fn load(cli: &Cli) -> Result<BridgeConfig, ConfigError> {
 }
 
 fn main() -> ExitCode {
+    // rosrust logs every failed retry at error level while the master is away; the
+    // link thread says it once. RUST_LOG=info,rosrust=debug shows rosrust's messages.
+    let filter = tracing_subscriber::EnvFilter::try_from_default_env()
+        .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,rosrust=off"));
     tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
+        .with_env_filter(filter)
         .with_writer(std::io::stderr)
         .init();
     let cli = Cli::parse();

@@ -15,8 +15,7 @@
 //! down); [`TiagoHal::bridge_status`] tells them apart.
 
 use basepush_ipc_types::{
-    BridgeHeartbeat, CommandMode, RobotState, SeqGuard, ServiceNames, ValidationError,
-    WheelCommand,
+    BridgeHeartbeat, CommandMode, RobotState, SeqGuard, ServiceNames, ValidationError, WheelCommand,
 };
 
 use crate::api::{
@@ -303,7 +302,10 @@ mod tests {
     fn heartbeat_rules() {
         let t = 500;
         assert_eq!(BridgeStatus::of(None, 10, t), BridgeStatus::NoHeartbeat);
-        assert_eq!(BridgeStatus::of(Some((&hb(1), 100)), 600, t), BridgeStatus::Up);
+        assert_eq!(
+            BridgeStatus::of(Some((&hb(1), 100)), 600, t),
+            BridgeStatus::Up
+        );
         assert_eq!(
             BridgeStatus::of(Some((&hb(1), 100)), 601, t),
             BridgeStatus::Gone { age_ns: 501 }
