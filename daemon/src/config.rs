@@ -54,6 +54,9 @@ pub struct Config {
     pub validation: ValidationConfig,
     /// The base's kinematics and limits, used for wheel conversion and stop ramps.
     pub base: BaseConfig,
+    /// The box the controller's model expects.
+    #[serde(rename = "box")]
+    pub body: BoxConfig,
     /// The controller's own table, parsed by the controller.
     pub controller: toml::Table,
     /// The MPC's own table, parsed by the controller.
@@ -190,6 +193,44 @@ impl Default for BaseConfig {
             a_max: p.a_max,
             alpha_max: p.alpha_max,
         }
+    }
+}
+
+/// The `[box]` table: the pushed box as the controller's model sees it (DESIGN.md §3).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct BoxConfig {
+    /// Mass, kg.
+    pub mass_kg: f64,
+    /// Depth W_o along the push direction, m.
+    pub depth_m: f64,
+    /// Width L_o across it, m.
+    pub width_m: f64,
+    /// Ground friction coefficient μ_g.
+    pub mu: f64,
+}
+
+impl Default for BoxConfig {
+    fn default() -> Self {
+        let b = basepush_dynamics::params::BoxParams::paper();
+        Self {
+            mass_kg: b.mass,
+            depth_m: b.depth,
+            width_m: b.width,
+            mu: b.mu,
+        }
+    }
+}
+
+impl BoxConfig {
+    /// The model parameters (uniform box inertia).
+    pub fn params(&self) -> basepush_dynamics::params::BoxParams {
+        basepush_dynamics::params::BoxParams::uniform(
+            self.mass_kg,
+            self.depth_m,
+            self.width_m,
+            self.mu,
+        )
     }
 }
 
@@ -417,6 +458,24 @@ impl Config {
         positive("base.wheel_separation_m", b.wheel_separation_m, "> 0")?;
         positive("base.a_max", b.a_max, "> 0")?;
         positive("base.alpha_max", b.alpha_max, "> 0")?;
+
+        let x = &self.body;
+        range("box.mass_kg", x.mass_kg, 0.01, 1000.0, "0.01 ≤ kg ≤ 1000")?;
+        range("box.depth_m", x.depth_m, 0.01, 10.0, "0.01 ≤ m ≤ 10")?;
+        range("box.width_m", x.width_m, 0.01, 10.0, "0.01 ≤ m ≤ 10")?;
+        range("box.mu", x.mu, 0.0, 2.0, "0 ≤ μ ≤ 2")?;
+
+        // The controller's parameter types do not deserialise yet: a key here would
+        // be silently ignored, so every key is refused by name instead.
+        for (table, keys) in [("controller", &self.controller), ("mpc", &self.mpc)] {
+            if let Some(key) = keys.keys().next() {
+                return Err(ConfigError::Invalid {
+                    key: if table == "mpc" { "mpc" } else { "controller" },
+                    value: format!("{table}.{key}"),
+                    allowed: "no keys yet (the controller's defaults apply)",
+                });
+            }
+        }
         Ok(())
     }
 
@@ -518,9 +577,21 @@ mod tests {
     }
 
     #[test]
-    fn controller_tables_pass_through() {
-        let c = Config::from_toml_str("[mpc]\nhorizon = 30\n[controller]\nx = 1\n", "x").unwrap();
+    fn controller_tables_refuse_keys_by_name_until_they_have_a_schema() {
+        let c = Config::from_toml_str("[mpc]\nhorizon = 30\n", "x").unwrap();
         assert_eq!(c.mpc.get("horizon").and_then(|v| v.as_integer()), Some(30));
-        assert!(c.controller.contains_key("x"));
+        let e = c.validate().unwrap_err().to_string();
+        assert!(e.contains("mpc.horizon"), "{e}");
+    }
+
+    #[test]
+    fn the_box_table_gives_the_model_parameters() {
+        let c = Config::from_toml_str("[box]\nmass_kg = 3.0\n", "x").unwrap();
+        c.validate().unwrap();
+        let b = c.body.params();
+        assert_eq!(b.mass, 3.0);
+        assert_eq!(b.depth, 0.565);
+        let bad = Config::from_toml_str("[box]\nmu = -1.0\n", "x").unwrap();
+        assert!(bad.validate().unwrap_err().to_string().contains("box.mu"));
     }
 }

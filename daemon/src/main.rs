@@ -104,7 +104,9 @@ fn main() -> ExitCode {
         }
     };
     if args.check_config {
-        println!("{config:#?}");
+        use std::io::Write;
+        // A closed pipe (`| head`) is not an error worth a panic.
+        let _ = writeln!(std::io::stdout(), "{config:#?}");
         return ExitCode::SUCCESS;
     }
     match daemon::run(&config, basepush_daemon::runtime::law::build) {

@@ -1,38 +1,35 @@
-//! The glue between the runtime and the control law the daemon runs.
+//! The glue between the runtime and the control law the daemon runs: the
+//! [`Controller`] (task state machine + SQP-MPC), built from the configuration.
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 
 use super::ControlLaw;
 use crate::config::Config;
-use crate::controller::{CycleInput, CycleOutput};
+use crate::controller::{Controller, ControllerConfig, CycleInput, CycleOutput};
 
-/// Holds the base at rest and reports idle: what the daemon runs until the
-/// controller (`crate::controller::Controller`) is wired in here.
-#[derive(Debug, Clone, Copy, Default)]
-pub struct StandStill;
-
-impl ControlLaw for StandStill {
+impl ControlLaw for Controller {
     fn cycle(&mut self, input: &CycleInput, out: &mut CycleOutput) {
-        out.v = 0.0;
-        out.omega = 0.0;
-        out.mode.0 = basepush_ipc_types::CommandMode::Stop;
-        out.task.0 = basepush_ipc_types::TaskState::Idle;
-        out.solve_ns = 0;
-        out.mpc_ok = false;
-        out.plan.len = 0;
-        let (d, y) = match (input.goal, input.object) {
-            (Some(g), Some(o)) => (
-                (g.pose.x - o.pose.x).hypot(g.pose.y - o.pose.y),
-                g.pose.theta - o.pose.theta,
-            ),
-            _ => (f64::NAN, f64::NAN),
-        };
-        out.distance_to_goal = d;
-        out.yaw_error = y;
+        Controller::cycle(self, input, out);
     }
 }
 
-/// Builds the daemon's control law from the configuration.
-pub fn build(_config: &Config) -> Result<StandStill> {
-    Ok(StandStill)
+/// The controller configuration that matches the daemon's: its period, the base's
+/// kinematics and limits from `[base]`, the box from `[box]`, the controller's
+/// defaults for the rest.
+pub fn controller_config(config: &Config) -> ControllerConfig {
+    let mut c = ControllerConfig {
+        dt: config.runtime.period_s,
+        body: config.body.params(),
+        ..ControllerConfig::default()
+    };
+    c.robot.wheel_radius = config.base.wheel_radius_m;
+    c.robot.wheel_separation = config.base.wheel_separation_m;
+    c.robot.a_max = config.base.a_max;
+    c.robot.alpha_max = config.base.alpha_max;
+    c
+}
+
+/// Builds the daemon's control law from a validated configuration.
+pub fn build(config: &Config) -> Result<Controller> {
+    Controller::new(controller_config(config)).context("cannot build the controller")
 }

@@ -109,26 +109,39 @@ pub fn set_fifo_priority(priority: i32) -> Result<(), Refused> {
 
 static TERMINATE: AtomicBool = AtomicBool::new(false);
 
-extern "C" fn on_terminate(_signal: libc::c_int) {
-    // Only an atomic store: async-signal-safe.
-    TERMINATE.store(true, Ordering::SeqCst);
-}
-
-/// Installs SIGTERM and SIGINT handlers that set [`termination_flag`].
+/// Blocks SIGTERM and SIGINT in the calling thread (and every thread it spawns
+/// afterwards) and starts a thread that takes them with `sigwait` and sets
+/// [`termination_flag`]. Call it before any other thread exists.
+///
+/// Blocking instead of a handler: iceoryx2 installs handlers of its own for these
+/// signals when it first needs them, which would replace ours; a blocked signal
+/// never reaches any handler.
 pub fn install_termination_handlers() -> std::io::Result<()> {
-    for signal in [libc::SIGTERM, libc::SIGINT] {
-        // SAFETY: a zeroed sigaction with a valid handler and an empty mask; the
-        // handler only stores to an atomic.
-        unsafe {
-            let mut action: libc::sigaction = std::mem::zeroed();
-            action.sa_sigaction = on_terminate as *const () as libc::sighandler_t;
-            libc::sigemptyset(&mut action.sa_mask);
-            action.sa_flags = 0;
-            if libc::sigaction(signal, &action, std::ptr::null_mut()) != 0 {
-                return Err(std::io::Error::last_os_error());
-            }
+    // SAFETY: a zeroed sigset_t initialised by sigemptyset/sigaddset, then passed by
+    // pointer to pthread_sigmask; the old mask is not needed (null).
+    let set = unsafe {
+        let mut set: libc::sigset_t = std::mem::zeroed();
+        libc::sigemptyset(&mut set);
+        libc::sigaddset(&mut set, libc::SIGTERM);
+        libc::sigaddset(&mut set, libc::SIGINT);
+        let rc = libc::pthread_sigmask(libc::SIG_BLOCK, &set, std::ptr::null_mut());
+        if rc != 0 {
+            return Err(std::io::Error::from_raw_os_error(rc));
         }
-    }
+        set
+    };
+    std::thread::Builder::new()
+        .name("basepushd-signals".into())
+        .spawn(move || {
+            loop {
+                let mut signal: libc::c_int = 0;
+                // SAFETY: `set` is a valid, initialised signal set; `signal` is writable.
+                let rc = unsafe { libc::sigwait(&set, &mut signal) };
+                if rc == 0 {
+                    TERMINATE.store(true, Ordering::SeqCst);
+                }
+            }
+        })?;
     Ok(())
 }
 
