@@ -286,6 +286,17 @@ fn unreadable_inputs_and_bad_arguments_exit_2() {
                 "--commands",
                 cmds,
                 "--out",
+                "/nonexistent/dir/o.csv",
+            ],
+            vec!["--out", "/nonexistent/dir/o.csv", "cannot create"],
+        ),
+        (
+            vec![
+                "--scenario",
+                scen,
+                "--commands",
+                cmds,
+                "--out",
                 outp,
                 "--tail",
                 "1",

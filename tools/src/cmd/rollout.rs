@@ -12,8 +12,8 @@
 //! seconds; it ends at the first step whose time reaches that length.
 //!
 //! Exit codes: 0 on success; 2 for a malformed argument, scenario or command file
-//! (one message naming file, line and field) or an input that cannot be read; 1 when
-//! the output cannot be written.
+//! (one message naming file, line and field), an input that cannot be read or an
+//! output file that cannot be created; 1 when writing the output fails midway.
 
 use std::fs::File;
 use std::io::{self, BufWriter, Write};
@@ -145,8 +145,13 @@ fn rollout(args: &Args) -> Result<Summary, Failure> {
         let mut out = BufWriter::with_capacity(OUT_BUFFER, io::stdout().lock());
         write_all(&mut out, &mut world, &commands, steps, dt).and_then(|()| out.flush())
     } else {
-        let file = File::create(&args.out)
-            .with_context(|| format!("cannot create the output file {}", args.out.display()))?;
+        // A path that cannot be created is a bad argument, found before anything runs.
+        let file = File::create(&args.out).map_err(|e| {
+            Failure::Input(format!(
+                "--out: cannot create the output file {}: {e}",
+                args.out.display()
+            ))
+        })?;
         let mut out = BufWriter::with_capacity(OUT_BUFFER, file);
         write_all(&mut out, &mut world, &commands, steps, dt).and_then(|()| out.flush())
     };
