@@ -17,6 +17,7 @@
 pub mod codec;
 mod cycle;
 mod error;
+pub mod live;
 
 mod messages;
 pub mod plot;

@@ -1,8 +1,8 @@
 //! JSON forms of every basepush payload, and the list of services a recording holds.
 
 use basepush_ipc_types::{
-    ControllerStatus, LatencyStats, LockstepTick, ObjectState, Plan, Pose2, PushGoal, RobotState,
-    ServiceNames, SimTruth, Twist2, WheelCommand,
+    BridgeHeartbeat, ControllerStatus, LatencyStats, LockstepTick, ObjectState, Plan, Pose2,
+    PushGoal, RobotState, ServiceNames, SimTruth, Twist2, WheelCommand,
 };
 
 use crate::codec::JsonField;
@@ -37,6 +37,11 @@ json_struct!(SimTruth, "basepush::SimTruth", {
 json_struct!(LockstepTick, "basepush::LockstepTick", {
     stamp_ns, seq, period_ns, last, reserved
 });
+json_struct!(BridgeHeartbeat, "basepush::BridgeHeartbeat", {
+    stamp_ns, seq, ros_link_up, commanding, ros_connects, commands_received,
+    commands_rejected, commands_clamped, twists_published, stale_stops,
+    odometry_received, odometry_rejected, last_odometry_ns, last_v, last_omega
+});
 
 /// A message type that has a channel of its own in a recording.
 pub trait Payload: JsonField {
@@ -65,6 +70,7 @@ payload!(ControllerStatus, "basepush::ControllerStatus");
 payload!(Plan, "basepush::Plan");
 payload!(SimTruth, "basepush::SimTruth");
 payload!(LockstepTick, "basepush::LockstepTick");
+payload!(BridgeHeartbeat, "basepush::BridgeHeartbeat");
 
 /// The payload type a service carries.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -85,6 +91,8 @@ pub enum PayloadKind {
     SimTruth,
     /// [`LockstepTick`].
     LockstepTick,
+    /// [`BridgeHeartbeat`].
+    BridgeHeartbeat,
 }
 
 impl PayloadKind {
@@ -99,6 +107,7 @@ impl PayloadKind {
             PayloadKind::Plan => Plan::SCHEMA_NAME,
             PayloadKind::SimTruth => SimTruth::SCHEMA_NAME,
             PayloadKind::LockstepTick => LockstepTick::SCHEMA_NAME,
+            PayloadKind::BridgeHeartbeat => BridgeHeartbeat::SCHEMA_NAME,
         }
     }
 }
@@ -127,6 +136,7 @@ pub fn all_services(names: &ServiceNames) -> Vec<ServiceSpec> {
         (names.plan(), K::Plan),
         (names.sim_truth(), K::SimTruth),
         (names.sim_tick(), K::LockstepTick),
+        (names.tiago_heartbeat(), K::BridgeHeartbeat),
     ]
     .into_iter()
     .map(|(name, kind)| ServiceSpec { name, kind })

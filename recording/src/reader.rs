@@ -3,11 +3,14 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use mcap::read::Options;
-
 use crate::codec::JsonField;
 use crate::error::{Damage, DamageKind, DecodeError, ReadError};
 use crate::messages::Payload;
+
+/// Longest record, and largest decompressed chunk, the reader accepts. basepush writes
+/// chunks of about [`DEFAULT_CHUNK_SIZE`](crate::DEFAULT_CHUNK_SIZE); a foreign file with
+/// larger ones is refused as "too large" rather than read with unbounded allocations.
+pub const MAX_RECORD_BYTES: usize = 64 << 20;
 
 /// The MCAP magic bytes that open (and close) every file.
 pub const MAGIC: &[u8] = mcap::MAGIC;
@@ -89,15 +92,28 @@ impl Recording {
             messages: Vec::new(),
             damage: None,
         };
-        let options = Options::IgnoreEndMagic | Options::ValidateChunkCrcs;
-        let stream = match mcap::MessageStream::new_with_options(bytes, options) {
-            Ok(s) => s,
-            Err(e) => return Err(rec.damaged(classify(&e), e.to_string())),
-        };
+        // The sans-io reader with a record length limit: the plain `MessageStream` sets
+        // none, and a corrupt length inside a chunk then makes it allocate whatever the
+        // length says (found by the fuzz test: an abort, not even a panic). Chunks are
+        // decompressed whole and their CRC checked before any record in them is parsed.
+        let options = mcap::sans_io::LinearReaderOptions::default()
+            .with_skip_end_magic(true)
+            .with_validate_chunk_crcs(true)
+            .with_prevalidate_chunk_crcs(true)
+            .with_validate_data_section_crc(true)
+            .with_record_length_limit(MAX_RECORD_BYTES);
+        let mut reader = mcap::sans_io::MessageReader::new_with_options(options);
+        let mut rest = bytes;
         let mut ids: BTreeMap<u16, usize> = BTreeMap::new();
-        for item in stream {
-            match item {
-                Ok(m) => {
+        while let Some(event) = reader.next_event() {
+            match event {
+                Ok(mcap::sans_io::MessageReadEvent::ReadRequest(need)) => {
+                    let n = need.min(rest.len());
+                    reader.insert(n).copy_from_slice(&rest[..n]);
+                    reader.notify_read(n);
+                    rest = &rest[n..];
+                }
+                Ok(mcap::sans_io::MessageReadEvent::Message(m)) => {
                     let channel = *ids.entry(m.channel.id).or_insert_with(|| {
                         rec.channels.push(ChannelInfo {
                             topic: m.channel.topic.clone(),
@@ -145,17 +161,6 @@ impl Recording {
             });
         }
         Ok(rec)
-    }
-
-    fn damaged(self, kind: DamageKind, detail: String) -> ReadError {
-        ReadError::Damaged {
-            path: self.path,
-            damage: Damage {
-                kind,
-                messages_read: 0,
-                detail,
-            },
-        }
     }
 
     /// The file this was read from.
