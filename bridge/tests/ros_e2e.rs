@@ -380,14 +380,12 @@ fn the_tiago_hal_backend_drives_the_base_through_the_bridge() {
     // 10 Hz commands, as the daemon sends them: the HAL ramps within a_max·0.1 s and
     // the bridge re-sends at 50 Hz; the base ends at the commanded twist.
     let t0 = monotonic_ns();
-    let mut seq = 0;
     let mut healthy = false;
     for k in 0..30u64 {
         sleep_until(t0 + k * 100_000_000);
-        seq += 1;
         let cmd = BaseCommand {
             stamp_ns: monotonic_ns(),
-            seq,
+            seq: k + 1,
             v: 0.2,
             omega: 0.1,
             mode: CommandMode::Drive,
@@ -397,10 +395,17 @@ fn the_tiago_hal_backend_drives_the_base_through_the_bridge() {
         let _ = hal.feedback().expect("feedback");
         healthy |= hal.health(monotonic_ns()) == HalHealth::Ok;
     }
-    assert!(healthy, "the HAL never reported Ok: {:?}", hal.health(monotonic_ns()));
+    assert!(
+        healthy,
+        "the HAL never reported Ok: {:?}",
+        hal.health(monotonic_ns())
+    );
     std::thread::sleep(Duration::from_millis(50));
     let (_, v, w) = *r.base.twists().last().unwrap();
-    assert!((v - 0.2).abs() < 1e-9 && (w - 0.1).abs() < 1e-9, "base twist ({v}, {w})");
+    assert!(
+        (v - 0.2).abs() < 1e-9 && (w - 0.1).abs() < 1e-9,
+        "base twist ({v}, {w})"
+    );
     let fb = loop {
         if let Some(s) = hal.feedback().expect("feedback") {
             break s;
