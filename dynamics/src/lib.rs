@@ -23,5 +23,6 @@ pub mod world;
 
 pub use integrator::Integrator;
 pub use params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY, RobotParams};
+pub use prediction::{Linearisation, PredictionConfig, PredictionError, PredictionModel, Scheme};
 pub use robot::{Robot, RobotKinematics, RobotStep};
 pub use world::{World, WorldConfig, WorldError, WorldState};

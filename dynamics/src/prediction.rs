@@ -17,26 +17,77 @@
 //!
 //! With k = 50 s/m the corners friction is stiff at low box speed (DESIGN.md §5: fastest
 //! mode ≈ −124 s⁻¹ at 0.04 m/s, −294 s⁻¹ for the rotation at rest), and the Baumgarte
-//! correction adds a critically damped −1/τ pair. Explicit RK4 over 0.1 s needs ≥ 11
-//! sub-steps and their sensitivities. The default scheme, [`Scheme::ImplicitEuler`],
-//! keeps the stiff truth (same k as the simulator) and is L-stable instead:
+//! correction adds a critically damped −1/τ pair (τ = 20 ms). Explicit RK4 over 0.1 s
+//! needs ≥ 11 sub-steps, and their sensitivities are what makes an SQP iteration
+//! expensive. This model keeps the stiff truth (the simulator's k, no softening) and
+//! integrates the stiff part with an L-stable implicit scheme instead:
 //!
 //! * the robot's motion under constant (a, α) is integrated on its own (v, ω, θ exactly,
 //!   x, y by 3-point Gauss–Legendre quadrature of v cos θ, v sin θ: error ~ h⁷);
-//! * the box takes an implicit Euler step, q⁺ = q + h q̇⁺, q̇⁺ = q̇ + h q̈(q⁺, q̇⁺, robot⁺).
-//!   Substituting q⁺ leaves three unknowns, the box twist q̇⁺, found by Newton's method
-//!   with dual-number Jacobians (`DualSVec64<3>`) and a backtracking line search (plain
-//!   Newton cycles on the saturated tanh of a box coming to rest);
-//! * the step's Jacobians follow from the implicit function theorem at the converged
-//!   q̇⁺: one `DualSVec64<13>` evaluation of the residual G gives ∂G/∂q̇⁺ and ∂G/∂(x, u),
-//!   and ∂q̇⁺/∂(x, u) = −(∂G/∂q̇⁺)⁻¹ ∂G/∂(x, u). Newton is iterated to machine precision
-//!   (quadratic convergence makes the last iterations nearly free), so these are the
-//!   derivatives of exactly the function [`PredictionModel::step`] computes.
+//! * the box takes implicit stages q⁺ = c_q + η q̇⁺, q̇⁺ = c_w + η q̈(q⁺, q̇⁺, robot⁺).
+//!   Substituting q⁺ leaves three unknowns, the box twist, found by Newton's method with
+//!   dual-number Jacobians (`DualSVec64<3>`) and a backtracking line search (plain Newton
+//!   cycles between the two saturated branches of tanh when a box comes to rest inside
+//!   the step). [`Scheme::ImplicitEuler`] is one such stage per sub-step (first order);
+//!   the default [`Scheme::Sdirk2`] is Alexander's two-stage SDIRK (γ = 1 − 1/√2,
+//!   L-stable, stiffly accurate, second order), two stages per sub-step;
+//! * a stage's Jacobians follow from the implicit function theorem at the converged
+//!   twist: one `DualSVec64<13>` evaluation of the residual G gives ∂G/∂q̇⁺ and ∂G/∂(x, u),
+//!   and ∂q̇⁺/∂(x, u) = −(∂G/∂q̇⁺)⁻¹ ∂G/∂(x, u). Newton runs until its full step is below
+//!   1e-8 (relative) and takes that step, so with quadratic convergence the solution is at
+//!   rounding level and these are the derivatives of exactly the function
+//!   [`PredictionModel::step`] computes (tests: central differences agree to 1e-6
+//!   relative, norm-wise, at rest, turning, sliding and off-manifold states).
 //!
 //! [`Scheme::Rk4`] (explicit, Jacobians by propagating `DualSVec64<13>` through every
-//! stage) is kept as the reference the benchmark compares against.
+//! stage) is kept as the reference and for comparison.
 //!
-//! FIGURES_PLACEHOLDER
+//! The friction law is evaluated by this module's own copy of the corners/patch wrench
+//! (same law as [`crate::friction::FrictionPoints::wrench`]): num-dual's `tanh` is
+//! `sinh / cosh`, NaN beyond |k v / 2| ≈ 710 and twice as expensive; here tanh is taken
+//! once on the real part and the derivative scaled by 1 − tanh².
+//!
+//! # Accuracy against the stiff truth
+//!
+//! Truth: RK4 with 64 sub-steps of the same k = 50 model. Worst one-period (0.1 s) box
+//! position error over six cases (rest, 0.04 m/s, turning in place, 0.3/0.6/1 m/s with
+//! turning and off-centre contact, each starting from a box riding rigidly on the robot,
+//! the hardest transient) — `cargo test -p basepush-dynamics --test prediction
+//! error_table -- --nocapture`:
+//!
+//! | scheme × sub-steps | worst error, mm |
+//! |---|---|
+//! | **SDIRK2 × 1 (default)** | 1.40 |
+//! | SDIRK2 × 2 | 0.18 |
+//! | SDIRK2 × 4 | 0.080 |
+//! | implicit Euler × 1 | 8.9 |
+//! | implicit Euler × 2 | 5.7 |
+//! | implicit Euler × 8 | 1.6 |
+//! | RK4 × 11 | 0.0003 |
+//! | RK4 × 16 | 0.00007 |
+//!
+//! With the default model (other tests, printed with `--nocapture`): over the MPC's 3 s
+//! horizon of a disturbed push at 0.05–1 m/s the box position stays within 0.44 mm and
+//! its heading within 0.8 mrad of the truth; braking from up to 1 m/s to rest and standing
+//! 30 s, within 1.3 mm, the box at rest at the end (twist < 1e-9); the spectral radius of
+//! the box block of ∂x⁺/∂x never exceeds the truth's by more than 4.9e-3 (a physically
+//! unstable mode of point pushing grows slightly faster) and is ≤ 1 at rest, where RK4
+//! with 8 sub-steps exceeds 1.
+//!
+//! # Cost
+//!
+//! `basepush bench prediction` (release, fat LTO, 2 shared vCPUs; fastest of five
+//! windows, load average ≈ 6 from other builds, so unloaded figures are lower). See the
+//! command's output for the current figures; at the time of writing:
+//!
+//! | model | `step` | `step_with_jacobians` | `linearise` | 30 × 2 × `linearise` |
+//! |---|---|---|---|---|
+//! | **SDIRK2 × 1, k = 50** | 1.9 µs | 5.0 µs | 5.9 µs | 0.35 ms |
+//! | implicit Euler × 1 | 1.1 µs | 2.2 µs | 3.1 µs | 0.19 ms |
+//! | RK4 × 11 (stable explicit minimum) | 5.6 µs | 65 µs | 91 µs | 5.4 ms |
+//!
+//! The implicit schemes' cost does not depend on k (measured at 10, 50, 200), so there is
+//! nothing to gain from softening the friction inside the prediction model.
 
 mod explicit;
 mod ground;

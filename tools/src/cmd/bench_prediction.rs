@@ -17,8 +17,8 @@ use basepush_dynamics::prediction::{
 /// Arguments of `bench prediction`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Configurations to measure, `scheme:substeps[:k]` with scheme `ie` (implicit
-    /// Euler, the default model) or `rk4`; k defaults to 50 s/m.
+    /// Configurations to measure, `scheme:substeps[:k]` with scheme `sdirk` (the
+    /// default model), `ie` (implicit Euler) or `rk4`; k defaults to 50 s/m.
     #[arg(
         long,
         value_delimiter = ',',
@@ -26,7 +26,7 @@ pub struct Args {
     )]
     pub configs: Vec<String>,
     /// Wall time spent timing each call kind of each row, ms.
-    #[arg(long, default_value_t = 300)]
+    #[arg(long, default_value_t = 500)]
     pub millis: u64,
     /// Horizon nodes the MPC linearises per SQP iteration.
     #[arg(long, default_value_t = 30)]
@@ -45,13 +45,13 @@ struct Row {
 fn parse(s: &str) -> anyhow::Result<Row> {
     let parts: Vec<&str> = s.split(':').collect();
     if !(2..=3).contains(&parts.len()) {
-        bail!("--configs entry {s:?}: expected scheme:substeps[:k], e.g. ie:2 or rk4:11:50");
+        bail!("--configs entry {s:?}: expected scheme:substeps[:k], e.g. sdirk:1 or rk4:11:50");
     }
     let scheme = match parts[0] {
         "ie" => Scheme::ImplicitEuler,
         "sdirk" => Scheme::Sdirk2,
         "rk4" => Scheme::Rk4,
-        other => bail!("--configs entry {s:?}: scheme {other:?} is not ie or rk4"),
+        other => bail!("--configs entry {s:?}: scheme {other:?} is not sdirk, ie or rk4"),
     };
     let substeps = parts[1]
         .parse()
@@ -100,20 +100,29 @@ fn states(m: &PredictionModel) -> Vec<(State, Input)> {
     ]
 }
 
-/// Mean ns per call of `f` over the states, cycling through them for `millis`.
+/// Windows per measurement; the fastest is reported, the least disturbed by the
+/// other processes on a shared machine.
+const WINDOWS: u32 = 5;
+
+/// ns per call of `f`, averaged over the states, cycling through them for
+/// `millis / WINDOWS` per window; the fastest window's mean.
 fn time_calls(millis: u64, states: &[(State, Input)], mut f: impl FnMut(&State, &Input)) -> f64 {
-    let budget = std::time::Duration::from_millis(millis);
-    let start = Instant::now();
-    let mut calls = 0u64;
-    while start.elapsed() < budget {
-        for (x, u) in states {
-            for _ in 0..16 {
-                f(black_box(x), black_box(u));
+    let budget = std::time::Duration::from_millis(millis) / WINDOWS;
+    let mut best = f64::INFINITY;
+    for _ in 0..WINDOWS {
+        let start = Instant::now();
+        let mut calls = 0u64;
+        while start.elapsed() < budget {
+            for (x, u) in states {
+                for _ in 0..16 {
+                    f(black_box(x), black_box(u));
+                }
+                calls += 16;
             }
-            calls += 16;
         }
+        best = best.min(start.elapsed().as_nanos() as f64 / calls as f64);
     }
-    start.elapsed().as_nanos() as f64 / calls as f64
+    best
 }
 
 /// Runs the subcommand.
@@ -129,6 +138,15 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
          mean over {} representative states",
         states(&PredictionModel::new(PredictionConfig::paper_default())?).len()
     );
+    if let Ok(load) = std::fs::read_to_string("/proc/loadavg") {
+        println!(
+            "load average (1, 5, 15 min): {} — figures are the fastest of {WINDOWS} windows",
+            load.split_whitespace()
+                .take(3)
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
     println!(
         "{:<6} {:>4} {:>6} {:>10} {:>12} {:>12} {:>9} {:>14}",
         "scheme", "sub", "k", "step ns", "jac ns", "lin ns", "newton", "lin ×N×SQP µs"
