@@ -356,3 +356,23 @@ fn sensors_default_override_and_switch_off() {
         line_of(&text, "noise = 0"),
     );
 }
+
+#[test]
+fn the_commented_sensors_block_of_the_example_states_the_defaults() {
+    let at = EXAMPLE
+        .find("# [sensors]")
+        .expect("a commented [sensors] block");
+    let block: String = EXAMPLE[at..]
+        .lines()
+        .map(|l| l.strip_prefix("# ").unwrap_or(l))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    assert!(block.contains("[sensors.object_mocap]"), "{block}");
+    let text = format!("{}{block}", &EXAMPLE[..at]);
+    let s = Scenario::from_str(&text, ORIGIN).unwrap();
+    assert_eq!(s.sensors, Sensors::default());
+    // and each key is really there: changing one changes the result
+    let text = text.replace("velocity_noise = 0.015", "velocity_noise = 0.5");
+    let s = Scenario::from_str(&text, ORIGIN).unwrap();
+    assert_eq!(s.sensors.object_mocap.velocity_noise, 0.5);
+}
