@@ -276,10 +276,10 @@ fn telemetry_loop(
                 }
                 last_status = Some(s);
             }
-            if let Some(p) = out.plan {
-                if pubs.plan.send_copy(p).is_err() {
-                    publish_errors += 1;
-                }
+            if let Some(p) = out.plan
+                && pubs.plan.send_copy(p).is_err()
+            {
+                publish_errors += 1;
             }
         }
         let now = os::monotonic_ns();

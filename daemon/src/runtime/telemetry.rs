@@ -291,19 +291,19 @@ impl TelemetryWorker {
     }
 
     fn log(&mut self, t: &Telemetry, wall_ns: u64) {
-        if t.overrun || t.fallback || t.tick.missed > 0 {
-            if let Some(suppressed) = self.overrun_warn.allow(wall_ns) {
-                tracing::warn!(
-                    cycle = t.cycle,
-                    missed_periods = t.tick.missed,
-                    lateness_us = t.tick.lateness_ns / 1000,
-                    compute_us = t.compute_ns / 1000,
-                    fallback = t.fallback,
-                    deadline_misses = t.deadline.deadline_misses(),
-                    suppressed,
-                    "control cycle overran its deadline"
-                );
-            }
+        if (t.overrun || t.fallback || t.tick.missed > 0)
+            && let Some(suppressed) = self.overrun_warn.allow(wall_ns)
+        {
+            tracing::warn!(
+                cycle = t.cycle,
+                missed_periods = t.tick.missed,
+                lateness_us = t.tick.lateness_ns / 1000,
+                compute_us = t.compute_ns / 1000,
+                fallback = t.fallback,
+                deadline_misses = t.deadline.deadline_misses(),
+                suppressed,
+                "control cycle overran its deadline"
+            );
         }
         for r in t.rejections.iter().flatten() {
             if let Some(suppressed) = self.reject_warn.allow(wall_ns) {
@@ -316,10 +316,10 @@ impl TelemetryWorker {
                 );
             }
         }
-        if let Some(e) = t.hal_error {
-            if let Some(suppressed) = self.hal_warn.allow(wall_ns) {
-                tracing::error!(error = e, suppressed, "HAL refused the command");
-            }
+        if let Some(e) = t.hal_error
+            && let Some(suppressed) = self.hal_warn.allow(wall_ns)
+        {
+            tracing::error!(error = e, suppressed, "HAL refused the command");
         }
         if t.counters.telemetry_dropped > self.last_dropped {
             self.last_dropped = t.counters.telemetry_dropped;
