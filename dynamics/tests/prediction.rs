@@ -533,3 +533,19 @@ fn error_table_by_substeps() {
         "{errs:?}"
     );
 }
+
+/// A non-finite state (a corrupted measurement reaching the model) is reported through
+/// `converged`, never a panic.
+#[test]
+fn non_finite_states_are_reported_not_panicked_on() {
+    let m = model();
+    let mut x = m.pushing_state([0.0; 3], 0.3, 0.0, 0.0, 0.0);
+    x[idx::WO] = f64::NAN;
+    let mut lin = Linearisation::default();
+    m.linearise(&x, &Input::zeros(), &mut lin);
+    assert!(!lin.converged);
+    let s = m.step(&x, &Input::zeros());
+    assert!(s[idx::WO].is_nan());
+    // the robot's own prediction does not depend on the box
+    assert!(s.fixed_rows::<5>(0).iter().all(|e| e.is_finite()));
+}
