@@ -16,6 +16,7 @@
 
 pub mod codec;
 mod cycle;
+mod daemon;
 mod error;
 pub mod live;
 
@@ -26,6 +27,7 @@ mod reader;
 mod writer;
 
 pub use cycle::{CycleRecord, InputRecord, OutputRecord, RunInfo, cycle_topic, run_info_topic};
+pub use daemon::CycleRecorder;
 pub use error::{Damage, DamageKind, DecodeError, PlotError, ReadError, WriteError};
 pub use messages::{Payload, PayloadKind, ServiceSpec, all_services};
 pub use reader::{ChannelInfo, MAGIC, RawMessage, Recording, Stamped};
