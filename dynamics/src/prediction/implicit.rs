@@ -20,7 +20,9 @@ use super::model::{Core, grad, konst, robot_flow, seed};
 use super::{Input, Linearisation, NP, NU, NX, Scheme, State, to_arr};
 
 type D3 = DualSVec64<3>;
-type D13 = DualSVec64<13>;
+/// Directions of the sensitivity pass, see [`direction`].
+const NS: usize = 11;
+type Ds = DualSVec64<NS>;
 
 /// Newton iteration cap per sub-step. With the line search the solve converges in
 /// 3–8 iterations over the whole state range the tests sweep; the cap only bounds the
@@ -211,18 +213,21 @@ fn assemble(x: &[f64; NX], s: &Solve, h: f64) -> [f64; NX] {
 }
 
 /// Dual direction layout of the sensitivity pass: the unknown w, then the box pose,
-/// the robot state and the input of the sub-step's start. The start twist enters G
-/// only as −q̇, handled in closed form.
+/// the robot's (θ, v, ω) and the input of the sub-step's start. The start twist enters
+/// G only as −q̇, handled in closed form. The robot's position needs no direction of its
+/// own: the model depends on it only through p_r − p_o (translation invariance), so its
+/// derivatives are minus those of the box position (11 directions instead of 13).
 const W0: usize = 0;
 const Q0: usize = 3;
 const R0: usize = 6;
-const U0: usize = 11;
+const U0: usize = 9;
 
-/// The direct dual direction of state entry `j`, if it has one.
-fn direction(j: usize) -> Option<usize> {
+/// The dual direction carrying the direct dependence on state entry `j`, and its sign.
+fn direction(j: usize) -> Option<(usize, f64)> {
     match j {
-        0..=4 => Some(R0 + j),
-        5..=7 => Some(Q0 + j - 5),
+        0 | 1 => Some((Q0 + j, -1.0)),
+        2..=4 => Some((R0 + j - 2, 1.0)),
+        5..=7 => Some((Q0 + j - 5, 1.0)),
         _ => None,
     }
 }
@@ -250,24 +255,24 @@ fn linearise_stage(
     let s = solve(core, x, u, tau, eta, guess);
     let h = eta;
     let w = s.twist;
-    let wd: [D13; 3] = [seed(w[0], W0), seed(w[1], W0 + 1), seed(w[2], W0 + 2)];
-    let r: [D13; 5] = [
-        seed(x[0], R0),
-        seed(x[1], R0 + 1),
-        seed(x[2], R0 + 2),
-        seed(x[3], R0 + 3),
-        seed(x[4], R0 + 4),
+    let wd: [Ds; 3] = [seed(w[0], W0), seed(w[1], W0 + 1), seed(w[2], W0 + 2)];
+    let r: [Ds; 5] = [
+        konst(x[0]),
+        konst(x[1]),
+        seed(x[2], R0),
+        seed(x[3], R0 + 1),
+        seed(x[4], R0 + 2),
     ];
-    let ud: [D13; 2] = [seed(u[0], U0), seed(u[1], U0 + 1)];
+    let ud: [Ds; 2] = [seed(u[0], U0), seed(u[1], U0 + 1)];
     let rn = robot_flow(r, ud, tau);
     let motion = RobotMotion::unicycle(rn[0], rn[1], rn[2], rn[3], rn[4], ud[0]);
-    let q: [D13; 3] = [
-        wd[0] * h + seed::<13>(x[5], Q0),
-        wd[1] * h + seed::<13>(x[6], Q0 + 1),
-        wd[2] * h + seed::<13>(x[7], Q0 + 2),
+    let q: [Ds; 3] = [
+        wd[0] * h + seed::<NS>(x[5], Q0),
+        wd[1] * h + seed::<NS>(x[6], Q0 + 1),
+        wd[2] * h + seed::<NS>(x[7], Q0 + 2),
     ];
     let (acc, lam) = core.box_accel(&motion, q, wd);
-    let mut gmat = SMatrix::<f64, 3, NP>::zeros();
+    let mut gmat = SMatrix::<f64, 3, NS>::zeros();
     for i in 0..3 {
         let gi = wd[i] - acc[i] * h - x[8 + i];
         gmat.set_row(i, &grad(&gi).transpose());
@@ -281,7 +286,7 @@ fn linearise_stage(
     let mut dw_dx = SMatrix::<f64, 3, NX>::zeros();
     for j in 0..NX {
         let col = match direction(j) {
-            Some(d) => -(gw_inv * gmat.column(d)),
+            Some((d, sign)) => -(gw_inv * gmat.column(d)) * sign,
             // G = w − q̇ − …: ∂G/∂q̇_i = −e_i
             None => gw_inv.column(j - 8).into_owned(),
         };
@@ -295,8 +300,12 @@ fn linearise_stage(
     let mut ju = SMatrix::<f64, NX, NU>::zeros();
     for (i, ri) in rn.iter().enumerate() {
         let gr = grad(ri);
-        for j in 0..5 {
-            jx[(i, j)] = gr[R0 + j];
+        // the position only shifts: ∂(x, y)⁺/∂(x, y) = I
+        if i < 2 {
+            jx[(i, i)] = 1.0;
+        }
+        for j in 2..5 {
+            jx[(i, j)] = gr[R0 + j - 2];
         }
         for k in 0..NU {
             ju[(i, k)] = gr[U0 + k];
@@ -317,8 +326,8 @@ fn linearise_stage(
     let lw = SMatrix::<f64, 1, 3>::new(lg[W0], lg[W0 + 1], lg[W0 + 2]);
     let mut lambda_x = lw * dw_dx;
     for j in 0..NX {
-        if let Some(d) = direction(j) {
-            lambda_x[j] += lg[d];
+        if let Some((d, sign)) = direction(j) {
+            lambda_x[j] += sign * lg[d];
         }
     }
     let mut lambda_u = lw * dw_du;
@@ -340,11 +349,11 @@ fn linearise_stage(
 
 /// λ and its gradient at the start of the period, from the continuous model.
 pub(super) fn start_lambda(core: &Core, x: &[f64; NX], u: &[f64; NU]) -> (f64, super::Gradient) {
-    let mut xd = [konst::<13>(0.0); NX];
+    let mut xd = [konst::<NP>(0.0); NX];
     for (j, slot) in xd.iter_mut().enumerate() {
         *slot = seed(x[j], j);
     }
-    let ud = [seed::<13>(u[0], NX), seed(u[1], NX + 1)];
+    let ud = [seed::<NP>(u[0], NX), seed(u[1], NX + 1)];
     let (_, lam) = core.derivative(&xd, &ud);
     (lam.re, grad(&lam))
 }
