@@ -110,7 +110,7 @@ unsafe impl GlobalAlloc for Counting {
 static GLOBAL: Counting = Counting;
 
 /// A proportional go-to-goal law: enough arithmetic and branching to exercise the
-/// output path. Replace by `Controller` once it implements `ControlLaw`.
+/// output path (the real `Controller` runs in `no_alloc_controller.rs`).
 struct GoToGoal;
 
 impl ControlLaw for GoToGoal {
