@@ -1,0 +1,128 @@
+//! `basepush goal X Y THETA`: sends a push goal to `basepushd` and waits until the
+//! daemon's status shows it is working on it.
+//!
+//! ```text
+//! basepush goal 1.5 0.3 0.0 [--pos-tol 0.05] [--yaw-tol-deg 5] [--id N]
+//!               [--prefix basepush] [--timeout 5]
+//! ```
+//!
+//! The goal is re-published every 100 ms until the status carries its id: a sample
+//! of a publisher that has exited may never reach the daemon. Sequence numbers are
+//! the monotonic clock in ns, so that successive invocations keep increasing.
+//!
+//! Exit codes: 0 once the daemon took the goal; 2 for bad arguments; 1 when no
+//! daemon acknowledged it within `--timeout`.
+
+use std::process::ExitCode;
+use std::time::{Duration, Instant};
+
+use anyhow::Result;
+use basepush_daemon::runtime::os::monotonic_ns;
+use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::{ControllerStatus, Pose2, PushGoal, ServiceNames, TaskState};
+
+/// Arguments of `basepush goal`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Goal x of the box centroid, m (world frame).
+    #[arg(allow_negative_numbers = true)]
+    pub x: f64,
+    /// Goal y, m.
+    #[arg(allow_negative_numbers = true)]
+    pub y: f64,
+    /// Goal heading θ, rad.
+    #[arg(allow_negative_numbers = true)]
+    pub theta: f64,
+    /// Position tolerance, m.
+    #[arg(long, default_value_t = 0.05)]
+    pub pos_tol: f64,
+    /// Heading tolerance, degrees.
+    #[arg(long, default_value_t = 5.0)]
+    pub yaw_tol_deg: f64,
+    /// Goal id (default: a fresh one from the monotonic clock).
+    #[arg(long)]
+    pub id: Option<u64>,
+    /// Service-name prefix of the daemon.
+    #[arg(long, default_value = basepush_ipc_types::DEFAULT_PREFIX)]
+    pub prefix: String,
+    /// Seconds to wait for the daemon to take the goal.
+    #[arg(long, default_value_t = 5.0)]
+    pub timeout: f64,
+}
+
+fn check(a: &Args) -> Result<(), String> {
+    for (name, v) in [("X", a.x), ("Y", a.y), ("THETA", a.theta)] {
+        if !v.is_finite() {
+            return Err(format!("{name} = {v} is not a finite number"));
+        }
+    }
+    if !(a.pos_tol.is_finite() && a.pos_tol > 0.0) {
+        return Err(format!("--pos-tol = {} must be > 0 m", a.pos_tol));
+    }
+    if !(a.yaw_tol_deg.is_finite() && a.yaw_tol_deg > 0.0) {
+        return Err(format!("--yaw-tol-deg = {} must be > 0°", a.yaw_tol_deg));
+    }
+    if !(a.timeout.is_finite() && a.timeout > 0.0) {
+        return Err(format!("--timeout = {} must be > 0 s", a.timeout));
+    }
+    Ok(())
+}
+
+/// Runs `basepush goal`.
+pub fn run(a: Args) -> Result<ExitCode> {
+    if let Err(e) = check(&a) {
+        eprintln!("basepush goal: {e}");
+        return Ok(ExitCode::from(2));
+    }
+    let names = ServiceNames::new(a.prefix.clone());
+    let node = ipc::create_node(&format!("basepush-goal-{}", std::process::id()), true)?;
+    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
+    let goal_pub = ipc::publisher(&goal_s, &names.push_goal())?;
+    let status_s = ipc::open_service::<ControllerStatus>(
+        &node,
+        &names.controller_status(),
+        StreamKind::Samples,
+    )?;
+    let status_sub = ipc::subscriber(&status_s, &names.controller_status())?;
+
+    let id = a.id.unwrap_or_else(monotonic_ns);
+    let start = Instant::now();
+    let timeout = Duration::from_secs_f64(a.timeout);
+    let mut last_sent: Option<Instant> = None;
+    while start.elapsed() < timeout {
+        if last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(100)) {
+            let now = monotonic_ns();
+            let goal = PushGoal {
+                stamp_ns: now,
+                seq: now,
+                id,
+                pose: Pose2::new(a.x, a.y, a.theta),
+                pos_tolerance: a.pos_tol,
+                yaw_tolerance: a.yaw_tol_deg.to_radians(),
+            };
+            ipc::send(&goal_pub, goal).map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
+            last_sent = Some(Instant::now());
+        }
+        while let Some(s) = status_sub
+            .receive()
+            .map_err(|e| anyhow::anyhow!("reading the status: {e:?}"))?
+        {
+            let s = *s.payload();
+            if s.goal_id == id {
+                let task = TaskState::from_code(s.task_state).map_or("unknown", |t| t.as_str());
+                println!(
+                    "goal {id} taken: ({}, {}, {}) ± {} m / {}°; task {task}, distance {:.3} m",
+                    a.x, a.y, a.theta, a.pos_tol, a.yaw_tol_deg, s.distance_to_goal
+                );
+                return Ok(ExitCode::SUCCESS);
+            }
+        }
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    eprintln!(
+        "basepush goal: no basepushd under prefix {:?} took goal {id} within {} s \
+         (is the daemon running?)",
+        a.prefix, a.timeout
+    );
+    Ok(ExitCode::FAILURE)
+}
