@@ -1,0 +1,724 @@
+//! `basepush bench peers`: our MPC against CasADi + IPOPT, CasADi `sqpmethod` (2 GN
+//! iterations) and OpEn (PANOC + ALM) on the same OCP, model, horizon and initial
+//! states (see `peers/README.md` for each peer's configuration).
+//!
+//! 1. Closed-loop pushes with our MPC, the plant being the prediction model itself
+//!    (the push phase only, no noise): their states are the benchmark's initial states,
+//!    and their success is ours.
+//! 2. Model check: every peer's f(x, u) against `PredictionModel::step` on sample states
+//!    and random inputs, printed before any timing.
+//! 3. Open-loop timing on segments of consecutive recorded states: each segment starts
+//!    from our shifted plan as the warm start, then every peer warm-starts from its own
+//!    shifted solution; the time is the solver call only, measured inside the peer.
+//! 4. Closed loop of a peer (`--closed-loop`): the peer replaces our MPC on the same tasks.
+
+use std::io::{BufRead, BufReader, Write};
+use std::path::{Path, PathBuf};
+use std::process::{Child, ChildStdin, ChildStdout, Command, ExitCode, Stdio};
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use basepush_daemon::mpc::ocp::{Limits, MpcConfig, Target, ix};
+use basepush_daemon::mpc::{Mpc, MpcRequest};
+use basepush_dynamics::friction::FrictionPoints;
+use basepush_dynamics::prediction::{Input, PredictionModel, Scheme, State};
+use basepush_dynamics::{BoxParams, FrictionLaw, RobotParams};
+use basepush_peer_open::{Instance, OpenPeer, OpenSettings};
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde_json::{Value, json};
+
+/// Arguments of `basepush bench peers`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Closed-loop tasks the initial states are recorded from.
+    #[arg(long, default_value_t = 50)]
+    pub tasks: usize,
+    /// Seed of the tasks.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Recorded states to replay instead of recording them (a file written by
+    /// `--save-states`).
+    #[arg(long)]
+    pub states: Option<PathBuf>,
+    /// Write the recorded states to this file (JSON).
+    #[arg(long)]
+    pub save_states: Option<PathBuf>,
+    /// Consecutive states per timing segment.
+    #[arg(long, default_value_t = 5)]
+    pub segment: usize,
+    /// Timing segments per task (spread over the push).
+    #[arg(long, default_value_t = 2)]
+    pub segments_per_task: usize,
+    /// Peers to run (comma separated): ours, open, ipopt, sqp.
+    #[arg(long, default_value = "ours,open,ipopt,sqp")]
+    pub peers: String,
+    /// Peers whose closed loop runs on the tasks (ours always does).
+    #[arg(long, default_value = "open")]
+    pub closed_loop: String,
+    /// QP solver of the sqpmethod peer (qrqp or osqp).
+    #[arg(long, default_value = "qrqp")]
+    pub qpsol: String,
+    /// The Python venv of the CasADi peers (created with pip if missing).
+    #[arg(long)]
+    pub venv: Option<PathBuf>,
+    /// The Python that creates the venv.
+    #[arg(long, default_value = "python3")]
+    pub python: String,
+    /// Control periods a closed-loop task may take.
+    #[arg(long, default_value_t = 250)]
+    pub max_steps: usize,
+}
+
+/// One recorded MPC call.
+#[derive(Debug, Clone)]
+struct Sample {
+    task: usize,
+    x0: State,
+    goal: Target,
+    u_prev: Input,
+    warm: Vec<Input>,
+}
+
+/// One closed-loop task: start state and goal.
+#[derive(Debug, Clone, Copy)]
+struct Task {
+    x0: State,
+    goal: Target,
+}
+
+fn peers_dir() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../peers")
+}
+
+fn tasks(model: &PredictionModel, n: usize, seed: u64) -> Vec<Task> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    (0..n)
+        .map(|_| {
+            let th: f64 = rng.random_range(-3.14..3.14);
+            let x0 = model.pushing_state(
+                [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), th],
+                rng.random_range(0.0..0.2),
+                rng.random_range(-0.1..0.1),
+                rng.random_range(-0.15..0.15),
+                rng.random_range(-0.08..0.08),
+            );
+            // goal 1–4 m from the box, within ±60° of its heading, heading change ±90°
+            let d: f64 = rng.random_range(1.0..4.0);
+            let bearing = x0[ix::TO] + rng.random_range(-1.05..1.05);
+            let goal = Target {
+                x: x0[ix::XO] + d * bearing.cos(),
+                y: x0[ix::YO] + d * bearing.sin(),
+                theta: x0[ix::TO] + rng.random_range(-1.57..1.57),
+            };
+            Task { x0, goal }
+        })
+        .collect()
+}
+
+fn reached(x: &State, goal: &Target) -> bool {
+    let e = (x[ix::XO] - goal.x).hypot(x[ix::YO] - goal.y);
+    let ey = basepush_daemon::mpc::ocp::wrap(x[ix::TO] - goal.theta).abs();
+    e <= 0.05 && ey <= 5f64.to_radians()
+}
+
+/// A controller of the push phase: our MPC or a peer.
+trait Pusher {
+    fn reset(&mut self);
+    /// The input for this period and the solve time, ns.
+    fn push(&mut self, x0: &State, goal: &Target, u_prev: &Input) -> Result<(Input, u64)>;
+}
+
+struct Ours(Mpc);
+
+impl Pusher for Ours {
+    fn reset(&mut self) {
+        self.0.reset();
+    }
+    fn push(&mut self, x0: &State, goal: &Target, u_prev: &Input) -> Result<(Input, u64)> {
+        let r = self.0.solve(&MpcRequest {
+            orientation: 0,
+            x0: *x0,
+            target: *goal,
+            u_prev: *u_prev,
+            budget_ns: None,
+        });
+        Ok((r.input, r.solve_ns))
+    }
+}
+
+/// A peer that keeps its own shifted solution as the warm start.
+struct Shifted<P> {
+    peer: P,
+    plan: Option<Vec<Input>>,
+}
+
+fn shift(plan: &[Input]) -> Vec<Input> {
+    let mut p = plan[1..].to_vec();
+    p.push(plan[plan.len() - 1]);
+    p
+}
+
+impl Pusher for Shifted<OpenRunner> {
+    fn reset(&mut self) {
+        self.plan = None;
+        self.peer.peer.reset();
+    }
+    fn push(&mut self, x0: &State, goal: &Target, u_prev: &Input) -> Result<(Input, u64)> {
+        let warm = match &self.plan {
+            Some(p) => shift(p),
+            None => vec![Input::zeros(); self.peer.n],
+        };
+        let r = self.peer.solve(x0, goal, u_prev, &warm)?;
+        self.plan = Some(r.0.clone());
+        Ok((r.0[0], r.1))
+    }
+}
+
+struct OpenRunner {
+    cfg: MpcConfig,
+    model: PredictionModel,
+    limits: Limits,
+    peer: OpenPeer,
+    n: usize,
+    converged: usize,
+    solves: usize,
+}
+
+impl OpenRunner {
+    fn solve(
+        &mut self,
+        x0: &State,
+        goal: &Target,
+        u_prev: &Input,
+        warm: &[Input],
+    ) -> Result<(Vec<Input>, u64)> {
+        let inst = Instance::new(&self.cfg, &self.model, self.limits, x0, goal, u_prev, warm);
+        let r = self.peer.solve(&inst, warm).context("OpEn peer")?;
+        self.solves += 1;
+        self.converged += usize::from(r.converged);
+        Ok((r.inputs, r.solve_ns))
+    }
+}
+
+/// A CasADi peer in a Python subprocess speaking the line protocol of
+/// `peers/casadi_peer.py`.
+struct PyPeer {
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+    name: &'static str,
+    cfg: MpcConfig,
+    model: PredictionModel,
+    limits: Limits,
+    n: usize,
+    build_s: f64,
+    success: usize,
+    solves: usize,
+    plan_valid: bool,
+}
+
+impl PyPeer {
+    fn start(python: &Path, spec: &Value, name: &'static str, mpc: &Mpc) -> Result<Self> {
+        let script = peers_dir().join("casadi_peer.py");
+        let mut child = Command::new(python)
+            .arg(&script)
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::inherit())
+            .spawn()
+            .with_context(|| format!("starting {} {}", python.display(), script.display()))?;
+        let stdin = child.stdin.take().context("peer stdin")?;
+        let stdout = BufReader::new(child.stdout.take().context("peer stdout")?);
+        let mut p = Self {
+            child,
+            stdin,
+            stdout,
+            name,
+            cfg: mpc.config().clone(),
+            model: mpc.model(0).clone(),
+            limits: *mpc.limits(0),
+            n: mpc.config().horizon,
+            build_s: 0.0,
+            success: 0,
+            solves: 0,
+            plan_valid: false,
+        };
+        let ready = p.call(spec)?;
+        if ready.get("ready") != Some(&Value::Bool(true)) {
+            bail!("{name}: peer did not start: {ready}");
+        }
+        p.build_s = ready["build_s"].as_f64().unwrap_or(f64::NAN);
+        Ok(p)
+    }
+
+    fn call(&mut self, v: &Value) -> Result<Value> {
+        writeln!(self.stdin, "{v}").with_context(|| format!("{}: writing", self.name))?;
+        self.stdin.flush()?;
+        let mut line = String::new();
+        let n = self
+            .stdout
+            .read_line(&mut line)
+            .with_context(|| format!("{}: reading", self.name))?;
+        if n == 0 {
+            bail!("{}: the peer exited (see its stderr above)", self.name);
+        }
+        let v: Value = serde_json::from_str(&line)
+            .with_context(|| format!("{}: bad reply {line:?}", self.name))?;
+        if let Some(e) = v.get("error") {
+            bail!("{}: {e}", self.name);
+        }
+        Ok(v)
+    }
+
+    fn step(&mut self, x: &State, u: &Input) -> Result<State> {
+        let r = self.call(&json!({"op": "step", "x": x.as_slice(), "u": u.as_slice()}))?;
+        let v = floats(&r["x"], 11).with_context(|| format!("{}: step reply", self.name))?;
+        Ok(State::from_column_slice(&v))
+    }
+
+    /// Solves from `warm` (our plan) or, with `shift`, from the peer's own previous
+    /// solution shifted. Returns the inputs and the solve time, ns.
+    fn solve(
+        &mut self,
+        x0: &State,
+        goal: &Target,
+        u_prev: &Input,
+        warm: &[Input],
+        shift: bool,
+    ) -> Result<(Vec<Input>, u64)> {
+        let inst = Instance::new(&self.cfg, &self.model, self.limits, x0, goal, u_prev, warm);
+        let mut xs = vec![*x0];
+        for u in warm {
+            let x = self.model.step(&xs[xs.len() - 1], u);
+            xs.push(x);
+        }
+        let l = &self.limits;
+        let req = json!({
+            "op": "solve",
+            "x0": x0.as_slice(),
+            "target": [inst.target.x, inst.target.y, inst.target.theta],
+            "u_prev": u_prev.as_slice(),
+            "v_min": inst.v_min,
+            "limits": [l.a_max, l.alpha_max, l.omega_max, l.wheel_speed, l.half_track, l.yc_max],
+            "warm_u": warm.iter().map(|u| vec![u[0], u[1]]).collect::<Vec<_>>(),
+            "warm_x": xs.iter().map(|x| x.as_slice().to_vec()).collect::<Vec<_>>(),
+            "shift": shift && self.plan_valid,
+        });
+        let r = self.call(&req)?;
+        self.solves += 1;
+        self.success += usize::from(r["success"].as_bool().unwrap_or(false));
+        self.plan_valid = true;
+        let mut us = Vec::with_capacity(self.n);
+        for u in r["u"].as_array().context("reply without u")? {
+            let v = floats(u, 2)?;
+            us.push(Input::new(v[0], v[1]));
+        }
+        let t = r["solve_us"].as_f64().context("reply without solve_us")?;
+        Ok((us, (t * 1e3) as u64))
+    }
+}
+
+impl Drop for PyPeer {
+    fn drop(&mut self) {
+        let _ = writeln!(self.stdin, "{}", json!({"op": "quit"}));
+        let _ = self.stdin.flush();
+        let _ = self.child.wait();
+    }
+}
+
+fn floats(v: &Value, n: usize) -> Result<Vec<f64>> {
+    let a = v.as_array().context("expected an array")?;
+    if a.len() != n {
+        bail!("expected {n} numbers, got {}", a.len());
+    }
+    a.iter()
+        .map(|x| x.as_f64().context("expected a number"))
+        .collect()
+}
+
+/// The problem spec the Python peers build their NLP from.
+fn spec(mpc: &Mpc, body: &BoxParams, solver: &str, qpsol: &str) -> Result<Value> {
+    let m = mpc.model(0).config();
+    let points = FrictionPoints::new(&m.footprint, &m.body, &m.friction);
+    let face = m.footprint.push_face();
+    let scheme = match m.scheme {
+        Scheme::ImplicitEuler => "implicit_euler",
+        Scheme::Sdirk2 => "sdirk2",
+        Scheme::Rk4 => bail!("the CasADi peers replicate the implicit schemes only, not RK4"),
+    };
+    let law = match m.friction.law {
+        FrictionLaw::Isotropic => "isotropic",
+        FrictionLaw::Componentwise => "componentwise",
+    };
+    let c = mpc.config();
+    let _ = body;
+    Ok(json!({
+        "solver": solver,
+        "qpsol": qpsol,
+        "horizon": c.horizon,
+        "sqp_iterations": c.sqp_iterations,
+        "model": {
+            "mass": [m.body.mass, m.body.mass, m.body.inertia],
+            "points": points.points(),
+            "loads": points.loads(),
+            "mu": m.body.mu,
+            "half_k": 0.5 * m.friction.k,
+            "law": law,
+            "normal": m.footprint.normal(face),
+            "offset": m.footprint.offset(face),
+            "radius": m.robot_radius,
+            "baumgarte_alpha": m.baumgarte.alpha,
+            "baumgarte_beta": m.baumgarte.beta,
+            "dt": m.dt,
+            "substeps": m.substeps,
+            "scheme": scheme,
+        },
+        "weights": {
+            "w_pos": c.w_pos, "w_yaw": c.w_yaw, "w_pos_terminal": c.w_pos_terminal,
+            "w_yaw_terminal": c.w_yaw_terminal, "w_twist_terminal": c.w_twist_terminal,
+            "w_yc": c.w_yc, "w_phi": c.w_phi, "w_v": c.w_v, "w_omega": c.w_omega,
+            "w_a": c.w_a, "w_alpha": c.w_alpha, "w_da": c.w_da, "w_dalpha": c.w_dalpha,
+            "rho_l1": c.rho_l1, "rho_l2": c.rho_l2, "phi_max": c.phi_max,
+            "v_push_max": c.v_push_max, "lambda_min": c.lambda_min,
+        },
+    }))
+}
+
+/// The venv's python, creating the venv with pip if it is missing.
+fn venv_python(args: &Args) -> Result<PathBuf> {
+    let venv = args.venv.clone().unwrap_or_else(|| peers_dir().join(".venv"));
+    let py = venv.join("bin/python");
+    let ok = Command::new(&py)
+        .args(["-c", "import casadi; assert casadi.__version__ == '3.8.2'"])
+        .stderr(Stdio::null())
+        .status()
+        .map(|s| s.success())
+        .unwrap_or(false);
+    if ok {
+        return Ok(py);
+    }
+    eprintln!("creating the CasADi venv at {} (pip install)", venv.display());
+    let st = Command::new(&args.python)
+        .args(["-m", "venv"])
+        .arg(&venv)
+        .status()
+        .with_context(|| format!("running {} -m venv", args.python))?;
+    if !st.success() {
+        bail!("{} -m venv {} failed", args.python, venv.display());
+    }
+    let st = Command::new(venv.join("bin/pip"))
+        .args(["install", "-q", "-r"])
+        .arg(peers_dir().join("requirements.txt"))
+        .status()
+        .context("running pip install")?;
+    if !st.success() {
+        bail!("pip install -r peers/requirements.txt failed");
+    }
+    Ok(py)
+}
+
+/// Closed loop of `p` on the tasks (plant: the prediction model). Returns successes,
+/// the samples of every call, and the solve times.
+fn closed_loop(
+    p: &mut dyn Pusher,
+    model: &PredictionModel,
+    tasks: &[Task],
+    max_steps: usize,
+    record: Option<&Mpc>,
+) -> Result<(usize, Vec<Sample>, Vec<u64>)> {
+    let mut ok = 0;
+    let mut samples = Vec::new();
+    let mut times = Vec::new();
+    let _ = record;
+    for (i, t) in tasks.iter().enumerate() {
+        p.reset();
+        let mut x = t.x0;
+        let mut u_prev = Input::zeros();
+        for _ in 0..max_steps {
+            if reached(&x, &t.goal) {
+                ok += 1;
+                break;
+            }
+            samples.push(Sample {
+                task: i,
+                x0: x,
+                goal: t.goal,
+                u_prev,
+                warm: Vec::new(),
+            });
+            let (u, ns) = p.push(&x, &t.goal, &u_prev)?;
+            times.push(ns);
+            x = model.step(&x, &u);
+            u_prev = u;
+            if !x.iter().all(|v| v.is_finite()) {
+                break;
+            }
+        }
+    }
+    Ok((ok, samples, times))
+}
+
+fn pct(v: &mut [u64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_unstable();
+    let i = ((v.len() - 1) as f64 * q).round() as usize;
+    v[i] as f64 / 1e3
+}
+
+struct Row {
+    name: String,
+    times: Vec<u64>,
+    quality: String,
+    closed: String,
+}
+
+/// Runs the benchmark.
+pub fn run(args: Args) -> Result<ExitCode> {
+    if args.states.is_some() {
+        bail!("--states: replaying a states file is not supported yet; omit it to record");
+    }
+    let which: Vec<&str> = args.peers.split(',').map(str::trim).collect();
+    for w in &which {
+        if !["ours", "open", "ipopt", "sqp"].contains(w) {
+            bail!("--peers: unknown peer {w:?}; known: ours, open, ipopt, sqp");
+        }
+    }
+    let cl: Vec<&str> = args.closed_loop.split(',').map(str::trim).collect();
+    let cfg = MpcConfig::default();
+    let body = BoxParams::paper();
+    let robot = RobotParams::pmb2();
+    let mpc = Mpc::new(cfg.clone(), body, robot).context("building our MPC")?;
+    let model = mpc.model(0).clone();
+    let limits = *mpc.limits(0);
+    let n = cfg.horizon;
+    let tasks = tasks(&model, args.tasks, args.seed);
+
+    // 1. our closed loop: the states
+    let mut ours = Ours(Mpc::new(cfg.clone(), body, robot)?);
+    let (ours_ok, mut samples, ours_cl_times) =
+        closed_loop(&mut ours, &model, &tasks, args.max_steps, None)?;
+    println!(
+        "recorded {} MPC calls from {} closed-loop pushes (plant: the prediction model, seed {}); ours reached the goal in {}/{}",
+        samples.len(),
+        tasks.len(),
+        args.seed,
+        ours_ok,
+        tasks.len()
+    );
+    if let Some(path) = &args.save_states {
+        let v: Vec<Value> = samples
+            .iter()
+            .map(|s| json!({"task": s.task, "x0": s.x0.as_slice(), "goal": [s.goal.x, s.goal.y, s.goal.theta], "u_prev": s.u_prev.as_slice()}))
+            .collect();
+        std::fs::write(path, serde_json::to_string(&v)?)
+            .with_context(|| format!("writing {}", path.display()))?;
+    }
+
+    // timing segments: consecutive states, the first warm-started from our plan there
+    let mut segs: Vec<Vec<usize>> = Vec::new();
+    for t in 0..tasks.len() {
+        let idx: Vec<usize> = (0..samples.len()).filter(|&i| samples[i].task == t).collect();
+        if idx.len() < args.segment {
+            continue;
+        }
+        for s in 0..args.segments_per_task {
+            let start = (idx.len() - args.segment) * (s + 1) / (args.segments_per_task + 1);
+            segs.push(idx[start..start + args.segment].to_vec());
+        }
+    }
+    // our plan at each segment start (replay ours up to it), and our timing on them
+    let mut ours_seg_times = Vec::new();
+    {
+        let mut m = Mpc::new(cfg.clone(), body, robot)?;
+        for seg in &segs {
+            let first = seg[0];
+            let task = samples[first].task;
+            m.reset();
+            let task_first = (0..first)
+                .rev()
+                .take_while(|&j| samples[j].task == task)
+                .last()
+                .unwrap_or(first);
+            let mut i = task_first;
+            while i <= seg[seg.len() - 1] {
+                if i == first {
+                    samples[first].warm = if i == task_first {
+                        vec![Input::zeros(); n]
+                    } else {
+                        shift(m.plan_inputs())
+                    };
+                }
+                let s = samples[i].clone();
+                let r = m.solve(&MpcRequest {
+                    orientation: 0,
+                    x0: s.x0,
+                    target: s.goal,
+                    u_prev: s.u_prev,
+                    budget_ns: None,
+                });
+                if seg.contains(&i) {
+                    ours_seg_times.push(r.solve_ns);
+                }
+                i += 1;
+            }
+        }
+    }
+
+    // 2. model check
+    let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0x5eed);
+    let checks: Vec<(State, Input)> = (0..20)
+        .map(|_| {
+            let s = &samples[rng.random_range(0..samples.len())];
+            (
+                s.x0,
+                Input::new(
+                    rng.random_range(-limits.a_max..limits.a_max),
+                    rng.random_range(-limits.alpha_max..limits.alpha_max),
+                ),
+            )
+        })
+        .collect();
+    let mut rows: Vec<Row> = Vec::new();
+    let seg_total: usize = segs.iter().map(Vec::len).sum();
+    println!(
+        "timing: {} segments of {} consecutive states ({} solves per peer), N = {n}",
+        segs.len(),
+        args.segment,
+        seg_total
+    );
+    if which.contains(&"ours") {
+        rows.push(Row {
+            name: "ours (Clarabel SQP, 2 it.)".into(),
+            times: ours_seg_times,
+            quality: "-".into(),
+            closed: format!("{ours_ok}/{}", tasks.len()),
+        });
+        let mut t = ours_cl_times.clone();
+        println!(
+            "ours over all {} closed-loop calls: p50 {:.0} us, p99 {:.0} us, max {:.0} us",
+            t.len(),
+            pct(&mut t, 0.5),
+            pct(&mut t, 0.99),
+            pct(&mut t, 1.0)
+        );
+    }
+
+    if which.contains(&"open") {
+        let mut open = OpenRunner {
+            cfg: cfg.clone(),
+            model: model.clone(),
+            limits,
+            peer: OpenPeer::new(cfg.clone(), model.clone(), OpenSettings::default()),
+            n,
+            converged: 0,
+            solves: 0,
+        };
+        let mut worst: f64 = 0.0;
+        for (x, u) in &checks {
+            worst = worst.max((open.peer.model().step(x, u) - model.step(x, u)).amax());
+        }
+        println!("model check OpEn: max |f_peer − f_ours| = {worst:.2e} over {} samples", checks.len());
+        let mut times = Vec::new();
+        for seg in &segs {
+            open.peer.reset();
+            let mut warm = samples[seg[0]].warm.clone();
+            for &i in seg {
+                let s = &samples[i];
+                let (u, ns) = open.solve(&s.x0, &s.goal, &s.u_prev, &warm)?;
+                times.push(ns);
+                warm = shift(&u);
+            }
+        }
+        let quality = format!("{}/{} converged", open.converged, open.solves);
+        let closed = if cl.contains(&"open") {
+            let mut p = Shifted { peer: open, plan: None };
+            let (ok, _, _) = closed_loop(&mut p, &model, &tasks, args.max_steps, None)?;
+            format!("{ok}/{}", tasks.len())
+        } else {
+            "not run (not in --closed-loop)".into()
+        };
+        rows.push(Row {
+            name: "OpEn PANOC+ALM".into(),
+            times,
+            quality,
+            closed,
+        });
+    }
+
+    let py_peers: Vec<(&str, &'static str)> = [("ipopt", "CasADi IPOPT (exact H)"), ("sqp", "CasADi sqpmethod GN 2 it.")]
+        .into_iter()
+        .filter(|(k, _)| which.contains(k))
+        .collect();
+    if !py_peers.is_empty() {
+        let py = venv_python(&args)?;
+        for (key, label) in py_peers {
+            let sp = spec(&mpc, &body, key, &args.qpsol)?;
+            let t0 = Instant::now();
+            let mut p = PyPeer::start(&py, &sp, if key == "ipopt" { "ipopt" } else { "sqp" }, &mpc)?;
+            println!(
+                "{label}: NLP built in {:.1} s (peer-reported {:.1} s)",
+                t0.elapsed().as_secs_f64(),
+                p.build_s
+            );
+            let mut worst: f64 = 0.0;
+            for (x, u) in &checks {
+                let f = p.step(x, u)?;
+                worst = worst.max((f - model.step(x, u)).amax());
+            }
+            println!("model check {label}: max |f_peer − f_ours| = {worst:.2e} over {} samples", checks.len());
+            if !(worst <= 1e-8) {
+                eprintln!("warning: {label}'s model differs from ours by {worst:.2e} (> 1e-8)");
+            }
+            let mut times = Vec::new();
+            for seg in &segs {
+                let mut warm = samples[seg[0]].warm.clone();
+                let mut first = true;
+                for &i in seg {
+                    let s = &samples[i];
+                    let (u, ns) = p.solve(&s.x0, &s.goal, &s.u_prev, &warm, !first)?;
+                    first = false;
+                    times.push(ns);
+                    warm = shift(&u);
+                }
+            }
+            let quality = format!("{}/{} solver success", p.success, p.solves);
+            rows.push(Row {
+                name: label.into(),
+                times,
+                quality,
+                closed: "not run (Python peer: open-loop timing only, see peers/README.md)".into(),
+            });
+        }
+    }
+
+    let ours_p50 = rows
+        .iter()
+        .find(|r| r.name.starts_with("ours"))
+        .map(|r| {
+            let mut t = r.times.clone();
+            pct(&mut t, 0.5)
+        })
+        .unwrap_or(f64::NAN);
+    println!();
+    println!(
+        "{:<30} {:>10} {:>10} {:>10} {:>10}  {:<26} closed loop ({} tasks)",
+        "solver (same states)", "p50 us", "p99 us", "max us", "p50/ours", "solver status", tasks.len()
+    );
+    for r in &mut rows {
+        let (a, b, c) = (pct(&mut r.times, 0.5), pct(&mut r.times, 0.99), pct(&mut r.times, 1.0));
+        println!(
+            "{:<30} {:>10.0} {:>10.0} {:>10.0} {:>10.1}  {:<26} {}",
+            r.name,
+            a,
+            b,
+            c,
+            a / ours_p50,
+            r.quality,
+            r.closed
+        );
+    }
+    Ok(ExitCode::SUCCESS)
+}
