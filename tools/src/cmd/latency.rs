@@ -66,10 +66,13 @@ enum Input {
     Object(ObjectState),
 }
 
+/// Samples to publish: (offset from the start, ns; sample), in time order.
+type Schedule = Vec<(u64, Input)>;
+
 /// The inputs of a recording, as (offset ns, sample), in time order, and its goal.
-fn schedule(rec: &Recording, rate: Option<f64>) -> Result<(Vec<(u64, Input)>, Option<PushGoal>)> {
+fn schedule(rec: &Recording, rate: Option<f64>) -> Result<(Schedule, Option<PushGoal>)> {
     let first = |topics: Vec<&str>| topics.first().map(|t| (*t).to_owned());
-    let mut out: Vec<(u64, Input)> = Vec::new();
+    let mut out: Schedule = Vec::new();
     let mut goal = None;
     if let Some(t) = first(rec.topics_of::<RobotState>()) {
         let robot: Vec<Stamped<RobotState>> = rec.decode(&t)?;
@@ -483,6 +486,107 @@ mod tests {
         assert_eq!(lat, vec![60, 120, 260]);
         // Intervals: 40-260 saturates to 0, 380, 140; median 140.
         assert_eq!(jit, vec![140, 240, 0]);
+    }
+
+    /// `basepushd` of the same build: `target/<profile>/basepushd`, beside `deps/`.
+    fn basepushd() -> PathBuf {
+        let exe = std::env::current_exe().unwrap();
+        let dir = exe.parent().and_then(Path::parent).unwrap();
+        let bin = dir.join("basepushd");
+        assert!(
+            bin.exists(),
+            "{} is missing: build it first (cargo build -p basepush-daemon)",
+            bin.display()
+        );
+        bin
+    }
+
+    #[test]
+    fn a_live_daemon_yields_a_complete_report() {
+        let prefix = format!("lattest{}", std::process::id());
+        let dir = std::env::temp_dir().join(format!("basepush-latency-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let file = dir.join("inputs.mcap");
+        let names = ServiceNames::new("rec");
+        let mut w = basepush_recording::RecordingWriter::create(&file).unwrap();
+        for k in 0..150u64 {
+            let t = 1_000_000_000 + k * 10_000_000;
+            let robot = RobotState {
+                stamp_ns: t,
+                seq: k,
+                pose: basepush_ipc_types::Pose2::new(-0.6, 0.0, 0.0),
+                source: 1,
+                ..RobotState::default()
+            };
+            let object = ObjectState {
+                stamp_ns: t,
+                seq: k,
+                valid: 1,
+                source: 1,
+                ..ObjectState::default()
+            };
+            w.write_to(&names.robot_state(), t, &robot).unwrap();
+            w.write_to(&names.object_state(), t + 1000, &object)
+                .unwrap();
+        }
+        w.finish().unwrap();
+
+        let mut daemon = std::process::Command::new(basepushd())
+            .args([
+                "--realtime",
+                "--hal",
+                "sim",
+                "--no-mlockall",
+                "--period",
+                "0.01",
+            ])
+            .args(["--prefix", &prefix])
+            .stdout(std::process::Stdio::null())
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        let args = Args {
+            file: file.clone(),
+            prefix,
+            rate: None,
+            backend: "sim".into(),
+            wait: 20.0,
+            poll_us: 50,
+            out: dir.join("plots"),
+            json: true,
+            load: true,
+        };
+        let rec = Recording::open(&file).unwrap();
+        let (plan, goal) = schedule(&rec, None).unwrap();
+        assert_eq!(plan.len(), 300);
+        assert!(goal.is_none());
+        let report = measure_live(&args, &plan, goal);
+        // SIGINT, as Ctrl-C would send: the daemon stops the base and exits 0.
+        let killed = std::process::Command::new("kill")
+            .args(["-INT", &daemon.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let status = daemon.wait().unwrap();
+        let report = report.unwrap();
+        assert!(status.success(), "{status:?}");
+        assert_eq!(report["samples_published"], 300);
+        assert!(
+            report["commands_received"].as_u64().unwrap() > 10,
+            "{report}"
+        );
+        for key in ["latency_us", "jitter_us"] {
+            for p in ["count", "p50", "p90", "p99", "p99_9", "max"] {
+                assert!(report[key][p].is_number(), "{key}.{p} in {report}");
+            }
+            assert!(report[key]["p50"].as_f64() <= report[key]["max"].as_f64());
+        }
+        assert_eq!(report["load"], true);
+        let plots = report["plots"].as_array().unwrap();
+        assert_eq!(plots.len(), 4);
+        for p in plots {
+            assert!(Path::new(p.as_str().unwrap()).exists());
+        }
     }
 
     #[test]

@@ -1,6 +1,7 @@
 //! `basepush record`: every basepush service under a prefix into an MCAP file, with
 //! receive timestamps, until Ctrl-C (or `--duration`).
 
+use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::sync::atomic::AtomicBool;
@@ -45,6 +46,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let writer = RecordingWriter::create(&a.out)
         .with_context(|| format!("cannot start recording into {}", a.out.display()))?;
     let stop = AtomicBool::new(false);
+    let tty = std::io::stderr().is_terminal();
     let report = record(
         writer,
         &opts,
@@ -60,10 +62,16 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 a.out.display()
             );
         },
-        &mut |n| eprint!("\rbasepush record: {n} messages"),
+        &mut |n| {
+            if tty {
+                eprint!("\rbasepush record: {n} messages");
+            }
+        },
     )
     .with_context(|| format!("recording into {} failed", a.out.display()))?;
-    eprintln!();
+    if tty {
+        eprintln!();
+    }
     println!(
         "recorded {} messages into {} (stopped by {})",
         report.total(),
