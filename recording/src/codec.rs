@@ -271,7 +271,7 @@ mod tests {
             5e-324,
             f64::MAX,
             -f64::MAX,
-            2.2250738585072011e-308,
+            f64::from_bits(0x000f_ffff_ffff_ffff), // largest subnormal
             f64::NAN,
             odd_nan,
             f64::INFINITY,
