@@ -207,8 +207,20 @@ pub fn controller_for(config_text: &str, origin: &str) -> Result<Controller> {
     Controller::new(controller_config(&config)).context("cannot build the controller")
 }
 
-/// Runs `basepush replay`.
+/// Runs `basepush replay`: exit 0 when identical, 1 at a divergence, 2 when the replay
+/// could not run (unreadable file, no per-cycle records, bad configuration), so that
+/// scripts can tell "different" from "could not compare".
 pub fn run(a: Args) -> Result<ExitCode> {
+    match check(a) {
+        Ok(code) => Ok(code),
+        Err(e) => {
+            eprintln!("basepush replay: {e:#}");
+            Ok(ExitCode::from(2))
+        }
+    }
+}
+
+fn check(a: Args) -> Result<ExitCode> {
     if !a.check {
         bail!(
             "say what to do: `basepush replay FILE --check` compares the replay with the recording"
