@@ -147,7 +147,8 @@ impl CommandLimiter {
         let r = &self.robot;
         let mut flags = ClampFlags::default();
         let mut v_out = v;
-        if !(v_out >= r.v_min) {
+        // NaN goes to the nearest safe limit: it fails every comparison.
+        if v_out.is_nan() || v_out < r.v_min {
             v_out = r.v_min;
             flags.velocity = true;
         } else if v_out > r.v_max {
@@ -155,7 +156,7 @@ impl CommandLimiter {
             flags.velocity = true;
         }
         let mut w_out = omega;
-        if !(w_out.abs() <= r.omega_max) {
+        if w_out.is_nan() || w_out.abs() > r.omega_max {
             w_out = if w_out > 0.0 {
                 r.omega_max
             } else {

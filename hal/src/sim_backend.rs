@@ -167,3 +167,112 @@ impl Hal for SimHal {
         HalBackend::Sim
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::api::{HalHealth, open};
+    use basepush_dynamics::RobotParams;
+
+    const MS: u64 = 1_000_000;
+
+    fn config(tag: &str) -> HalConfig {
+        let prefix = format!("haltest_{}_{tag}", std::process::id());
+        HalConfig {
+            node_name: format!("{prefix}_hal"),
+            prefix,
+            ..HalConfig::default()
+        }
+    }
+
+    fn cmd(seq: u64, v: f64, omega: f64) -> BaseCommand {
+        BaseCommand {
+            stamp_ns: seq * 100 * MS,
+            seq,
+            v,
+            omega,
+            mode: CommandMode::Drive,
+        }
+    }
+
+    #[test]
+    fn commands_leave_limited_and_feedback_sets_the_health() {
+        let cfg = config("a");
+        let names = ServiceNames::new(cfg.prefix.clone());
+        let node = ipc::create_node(&format!("{}_peer", cfg.prefix), false).unwrap();
+        let cmd_s = ipc::open_service::<WheelCommand>(
+            &node,
+            &names.sim_wheel_command(),
+            StreamKind::Commands,
+        )
+        .unwrap();
+        let sim_side = ipc::subscriber(&cmd_s, "cmd").unwrap();
+        let odo_s =
+            ipc::open_service::<RobotState>(&node, &names.robot_odometry(), StreamKind::Samples)
+                .unwrap();
+        let odo_pub = ipc::publisher(&odo_s, "odo").unwrap();
+
+        let mut hal = open(&cfg).unwrap();
+        assert_eq!(hal.backend(), HalBackend::Sim);
+        let r = hal.send(&cmd(0, 0.03, 0.0)).unwrap();
+        assert!(!r.clamp.clamped());
+        assert_eq!(r.receivers, 1);
+        // A jump to 1 m/s is limited to a_max over one period and reported.
+        let r = hal.send(&cmd(1, 1.0, 0.0)).unwrap();
+        assert!(r.clamp.flags.acceleration);
+        assert!((r.clamp.v - (0.03 + 0.05)).abs() < 1e-12);
+        let got = ipc::receive_latest(&sim_side).unwrap().unwrap();
+        let (wl, wr) = RobotParams::pmb2().wheels_from_body(r.clamp.v, 0.0);
+        assert_eq!((got.seq, got.left, got.right), (1, wl, wr));
+        assert_eq!(got.mode, CommandMode::Drive.code());
+        // Refused before sending: not a number, or the sequence going backwards.
+        assert!(matches!(
+            hal.send(&cmd(2, f64::NAN, 0.0)),
+            Err(SendError::NonFinite { field: "v", .. })
+        ));
+        assert!(matches!(
+            hal.send(&cmd(1, 0.0, 0.0)),
+            Err(SendError::SeqNotIncreasing {
+                previous: 1,
+                got: 1
+            })
+        ));
+        let r = hal.stop(300 * MS, 3).unwrap();
+        assert_eq!(r.receivers, 1);
+        let got = ipc::receive_latest(&sim_side).unwrap().unwrap();
+        assert_eq!(got.mode, CommandMode::Stop.code());
+        let s = hal.stats();
+        assert_eq!(
+            (s.clamps.commands, s.clamps.acceleration, s.refused),
+            (3, 2, 2)
+        );
+
+        assert_eq!(hal.health(0), HalHealth::NoFeedback);
+        let odo = RobotState {
+            stamp_ns: 1_000 * MS,
+            source: basepush_ipc_types::RobotSource::Odometry.code(),
+            ..RobotState::default()
+        };
+        ipc::send(&odo_pub, odo).unwrap();
+        assert_eq!(hal.feedback().unwrap(), Some(odo));
+        assert_eq!(hal.health(1_100 * MS), HalHealth::Ok);
+        assert!(
+            matches!(hal.health(2_000 * MS), HalHealth::StaleFeedback { age_ns } if age_ns == 1_000 * MS)
+        );
+        assert!(hal.health(2_000 * MS).is_fault());
+    }
+
+    #[test]
+    fn tiago_is_not_available_yet_and_bad_periods_are_named() {
+        let mut cfg = config("b");
+        cfg.backend = HalBackend::Tiago;
+        let e = open(&cfg).err().unwrap();
+        assert!(e.to_string().contains("tiago"), "{e}");
+        let mut cfg = config("c");
+        cfg.period = 0.0;
+        let e = open(&cfg).err().unwrap();
+        assert!(e.to_string().contains("period"), "{e}");
+        assert_eq!("tiago".parse::<HalBackend>(), Ok(HalBackend::Tiago));
+        assert!("ros".parse::<HalBackend>().is_err());
+    }
+}

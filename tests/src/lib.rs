@@ -194,22 +194,31 @@ impl Drop for Process {
     }
 }
 
+/// The services a [`Controller`] keeps open.
+type Services = (
+    IpcPubSub<LockstepTick>,
+    IpcPubSub<SimTruth>,
+    IpcPubSub<RobotState>,
+    IpcPubSub<RobotState>,
+    IpcPubSub<ObjectState>,
+    IpcPubSub<WheelCommand>,
+);
+
 /// A test-side controller: the other end of a simulator's services.
 pub struct Controller {
+    /// Lockstep ticks.
     pub ticks: IpcSubscriber<LockstepTick>,
+    /// Ground truth.
     pub truth: IpcSubscriber<SimTruth>,
+    /// Robot motion capture.
     pub mocap: IpcSubscriber<RobotState>,
+    /// Wheel odometry.
     pub odometry: IpcSubscriber<RobotState>,
+    /// Box motion capture.
     pub object: IpcSubscriber<ObjectState>,
+    /// Wheel commands to the simulator.
     pub commands: IpcPublisher<WheelCommand>,
-    _services: (
-        IpcPubSub<LockstepTick>,
-        IpcPubSub<SimTruth>,
-        IpcPubSub<RobotState>,
-        IpcPubSub<RobotState>,
-        IpcPubSub<ObjectState>,
-        IpcPubSub<WheelCommand>,
-    ),
+    _services: Services,
     _node: IpcNode,
 }
 

@@ -179,7 +179,7 @@ impl SimCore {
             return Err(bad("sim.dt", dt, "a whole number of nanoseconds ≥ 1 ns"));
         }
         let period_ns = options.period_ns;
-        if period_ns == 0 || period_ns % dt_ns != 0 {
+        if period_ns == 0 || !period_ns.is_multiple_of(dt_ns) {
             return Err(bad(
                 "period",
                 format!("{} s", period_ns as f64 * 1e-9),

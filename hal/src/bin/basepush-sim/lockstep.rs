@@ -63,7 +63,7 @@ pub(crate) fn run(
                 break;
             }
             polls = polls.wrapping_add(1);
-            if polls % 256 == 0 {
+            if polls.is_multiple_of(256) {
                 if crate::signals::requested() {
                     break;
                 }

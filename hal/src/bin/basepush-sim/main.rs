@@ -134,7 +134,7 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
     let period = positive("--period", args.period, " s")?;
     let period_ns = (period * 1e9).round() as u64;
     let dt_ns = (scenario.dt * 1e9).round() as u64;
-    if dt_ns == 0 || period_ns % dt_ns != 0 {
+    if dt_ns == 0 || !period_ns.is_multiple_of(dt_ns) {
         return Err(ConfigError(format!(
             "--period = {period}: must be a whole multiple of sim.dt = {} s of {}",
             scenario.dt, scenario.origin

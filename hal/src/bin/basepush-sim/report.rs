@@ -54,7 +54,7 @@ pub(crate) fn write_truth(file: &mut Option<TruthFile>, out: &TickOutput) -> any
 /// a hundred, so a flood of garbage cannot flood the log.
 pub(crate) fn log_verdict(verdict: &Verdict, cmd: &WheelCommand, tick: u64, rejected_so_far: u64) {
     if let Verdict::Rejected(e) = verdict
-        && (rejected_so_far <= 20 || rejected_so_far % 100 == 0)
+        && (rejected_so_far <= 20 || rejected_so_far.is_multiple_of(100))
     {
         eprintln!(
             "basepush-sim: tick {tick}: rejected command seq={} (rejection {rejected_so_far}): {e}",
