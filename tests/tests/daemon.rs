@@ -311,12 +311,12 @@ fn realtime_run(period: &str, seconds: u64) -> anyhow::Result<ControllerStatus> 
         std::thread::sleep(Duration::from_millis(20));
     }
     daemon.signal(Signal::SIGTERM)?;
-    let deadline = Instant::now() + Duration::from_secs(10);
-    while Instant::now() < deadline {
+    // The stop ramp takes at most 2 s; keep reading so that the final status,
+    // published just before the exit, is caught.
+    let t1 = Instant::now();
+    while t1.elapsed() < Duration::from_secs(3) {
         Peer::drain(&peer.status, &mut statuses)?;
-        if daemon.wait(Duration::from_millis(1)).is_ok() {
-            break;
-        }
+        std::thread::sleep(Duration::from_millis(5));
     }
     Peer::drain(&peer.status, &mut statuses)?;
     let status = daemon.wait(Duration::from_secs(5))?;
