@@ -189,12 +189,11 @@ impl Inputs for World {
     }
 }
 
-// Ignored while it fails: Clarabel's `Solver::solve` allocates on every solve
-// (`clarabel::timers::SubTimersMap::start_subtimer` inserts into a HashMap), about
-// two allocations per MPC cycle. Run with `--ignored` (and BASEPUSH_ALLOC_TRACE=1
-// for the backtrace of the first allocation).
+// Clarabel 0.11.1 as released allocates in every `Solver::solve` (its timers drop and
+// re-create their sub-timer maps); the workspace patches it (vendor/README.md). This
+// test is what caught it. BASEPUSH_ALLOC_TRACE=1 prints the backtrace of the first
+// allocation after warm-up.
 #[test]
-#[ignore = "Clarabel's solve allocates (timer HashMap): see the comment above"]
 fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
     const WARM_UP: u64 = 100;
     const CYCLES: u64 = 10_000;
