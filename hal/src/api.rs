@@ -173,7 +173,7 @@ pub enum HalBackend {
     /// `basepush-sim` over iceoryx2.
     #[default]
     Sim,
-    /// The Tiago bridge over iceoryx2 (issue 6).
+    /// `basepush-tiago-bridge` over iceoryx2 ([`crate::tiago`]).
     Tiago,
 }
 
@@ -249,9 +249,6 @@ pub fn open(config: &HalConfig) -> Result<Box<dyn Hal>, OpenError> {
     }
     match config.backend {
         HalBackend::Sim => Ok(Box::new(crate::sim_backend::SimHal::open(config)?)),
-        HalBackend::Tiago => Err(OpenError::BackendNotAvailable {
-            backend: "tiago",
-            reason: "the Tiago bridge backend comes with basepush-tiago-bridge (issue 6)",
-        }),
+        HalBackend::Tiago => Ok(Box::new(crate::tiago::TiagoHal::open(config)?)),
     }
 }

@@ -16,6 +16,7 @@ pub mod ipc;
 pub mod limits;
 pub mod sim;
 mod sim_backend;
+pub mod tiago;
 
 pub use api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
@@ -23,3 +24,4 @@ pub use api::{
 };
 pub use limits::{ClampCounters, ClampFlags, ClampReport, CommandLimiter};
 pub use sim_backend::SimHal;
+pub use tiago::TiagoHal;

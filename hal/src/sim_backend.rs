@@ -263,11 +263,13 @@ mod tests {
     }
 
     #[test]
-    fn tiago_is_not_available_yet_and_bad_periods_are_named() {
+    fn the_backend_is_chosen_by_configuration_and_bad_periods_are_named() {
         let mut cfg = config("b");
         cfg.backend = HalBackend::Tiago;
-        let e = open(&cfg).err().unwrap();
-        assert!(e.to_string().contains("tiago"), "{e}");
+        let hal = open(&cfg).unwrap();
+        assert_eq!(hal.backend(), HalBackend::Tiago);
+        // No bridge runs: a fault, never a healthy link.
+        assert!(hal.health(0).is_fault());
         let mut cfg = config("c");
         cfg.period = 0.0;
         let e = open(&cfg).err().unwrap();
