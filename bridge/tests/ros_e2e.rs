@@ -24,7 +24,19 @@ struct Rig {
     daemon: Daemon,
 }
 
-fn rig(name: &str, slot: u16, extra: &[&str]) -> Rig {
+impl Drop for Rig {
+    fn drop(&mut self) {
+        // Keep the logs (roscore, base, bridge) of a failed test for its post-mortem.
+        if !std::thread::panicking() {
+            let _ = std::fs::remove_dir_all(&self.env.home);
+        }
+    }
+}
+
+/// The test rig. Tests that are not about the stale-command rule run the bridge with
+/// a 1 s command timeout: on a loaded 2-vCPU machine a host stall of a few hundred ms
+/// would otherwise trigger a (correct) stale stop and restart the ramp mid-test.
+fn rig(name: &str, slot: u16, command_timeout_s: f64, extra: &[&str]) -> Rig {
     ensure_ros();
     let env = RosEnv {
         port: free_port(slot),
@@ -34,7 +46,7 @@ fn rig(name: &str, slot: u16, extra: &[&str]) -> Rig {
     let core = Roscore::start(&env);
     let base = FakeBase::start(&env, CMD);
     let daemon = Daemon::new(&prefix);
-    let bridge = Bridge::start(&env, &prefix, extra);
+    let bridge = Bridge::start(&env, &prefix, command_timeout_s, extra);
     let mut r = Rig {
         env,
         core,
@@ -57,7 +69,7 @@ fn rig(name: &str, slot: u16, extra: &[&str]) -> Rig {
         },
     );
     // Let the stale stop of that probe pass, so each test starts quiet.
-    std::thread::sleep(Duration::from_millis(500));
+    std::thread::sleep(Duration::from_secs_f64(command_timeout_s + 0.3));
     r
 }
 
@@ -80,7 +92,7 @@ fn twists_after(base: &FakeBase, t_ns: u64) -> Vec<(u64, f64, f64)> {
 #[test]
 fn wheel_commands_become_twists_within_limits_and_odometry_becomes_robot_state() {
     let _g = serial();
-    let mut r = rig("values", 0, &[]);
+    let mut r = rig("values", 0, 1.0, &[]);
     let b = BaseConfig::default();
 
     // 1. Inside the limits: the Twist converges to r(ωR+ωL)/2, r(ωR−ωL)/b, ramping
@@ -220,7 +232,7 @@ fn wheel_commands_become_twists_within_limits_and_odometry_becomes_robot_state()
 #[test]
 fn latency_from_wheel_command_to_rospy_receipt() {
     let _g = serial();
-    let mut r = rig("latency", 1, &[]);
+    let mut r = rig("latency", 1, 1.0, &[]);
     let b = BaseConfig::default();
     // A slow ramp (0.1 m/s², inside a_max): every command's Twist is exactly its own
     // value, so each receipt is matched to its command by value.
@@ -265,7 +277,7 @@ fn latency_from_wheel_command_to_rospy_receipt() {
 #[test]
 fn stale_commands_stop_the_base_then_quiet_and_sigterm_sends_zero() {
     let _g = serial();
-    let mut r = rig("stale", 2, &[]);
+    let mut r = rig("stale", 2, 0.2, &[]);
     // Commands, then silence: zero Twists within 0.25 s of the last command (the base
     // controller's own timeout), exactly stop_repeats of them, then nothing.
     let last = drive_for(&mut r.daemon, 3.0, 3.0, 0.6);
@@ -322,7 +334,7 @@ fn stale_commands_stop_the_base_then_quiet_and_sigterm_sends_zero() {
 #[test]
 fn the_link_comes_back_after_a_roscore_restart() {
     let _g = serial();
-    let mut r = rig("restart", 3, &[]);
+    let mut r = rig("restart", 3, 1.0, &[]);
     let h = r.daemon.heartbeat().unwrap();
     assert_eq!(h.ros_connects, 1);
 
@@ -367,7 +379,7 @@ fn the_link_comes_back_after_a_roscore_restart() {
 fn the_tiago_hal_backend_drives_the_base_through_the_bridge() {
     use basepush_hal::{BaseCommand, HalBackend, HalConfig, HalHealth};
     let _g = serial();
-    let mut r = rig("hal", 4, &[]);
+    let mut r = rig("hal", 4, 1.0, &[]);
     let cfg = HalConfig {
         backend: HalBackend::Tiago,
         prefix: format!("bridgetest{}_hal", std::process::id()),

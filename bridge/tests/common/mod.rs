@@ -260,12 +260,24 @@ pub struct Bridge {
 }
 
 impl Bridge {
-    pub fn start(env: &RosEnv, prefix: &str, extra: &[&str]) -> Self {
+    /// Starts the bridge with the shipped configuration, its command timeout set to
+    /// `command_timeout_s`.
+    pub fn start(env: &RosEnv, prefix: &str, command_timeout_s: f64, extra: &[&str]) -> Self {
+        let shipped = std::fs::read_to_string(repo().join("config/tiago-bridge.toml"))
+            .expect("read config/tiago-bridge.toml");
+        let key = "command_timeout_s = 0.2\n";
+        assert!(shipped.contains(key), "the shipped timeout moved");
+        let config = env.home.join(format!("bridge-{}.toml", monotonic_ns()));
+        std::fs::write(
+            &config,
+            shipped.replace(key, &format!("command_timeout_s = {command_timeout_s:?}\n")),
+        )
+        .expect("write the bridge config");
         let log = env.home.join(format!("bridge-{}.log", monotonic_ns()));
         let file = std::fs::File::create(&log).expect("bridge log");
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_basepush-tiago-bridge"));
         cmd.arg("--config")
-            .arg(repo().join("config/tiago-bridge.toml"))
+            .arg(&config)
             .arg("--prefix")
             .arg(prefix)
             .arg("--master-uri")
