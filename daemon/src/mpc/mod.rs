@@ -106,7 +106,8 @@ pub struct MpcRequest {
     pub orientation: usize,
     /// The current state, on the contact manifold (see [`Mpc::contact_state`]).
     pub x0: State,
-    /// The goal in the same (re-labelled) frame.
+    /// The goal in the same (re-labelled) frame; the cost's position reference is the
+    /// [`ocp::carrot`] on its approach line.
     pub target: Target,
     /// The input applied last cycle.
     pub u_prev: Input,
@@ -133,6 +134,10 @@ pub struct MpcResult {
     pub solve_ns: u64,
     /// The budget stopped the SQP loop or a QP early.
     pub out_of_time: bool,
+    /// Time spent in the rollouts with linearisation, ns.
+    pub linearise_ns: u64,
+    /// Time spent refilling and solving the QPs, ns.
+    pub qp_ns: u64,
 }
 
 /// The MPC, built once at start-up; [`Mpc::solve`] does not allocate.
@@ -369,6 +374,11 @@ impl Mpc {
         }
         let mut target = req.target;
         target.theta = req.x0[ix::TO] + wrap(target.theta - req.x0[ix::TO]);
+        let target = ocp::carrot(
+            &target,
+            [req.x0[ix::XO], req.x0[ix::YO]],
+            self.cfg.lookahead,
+        );
         let mut result = MpcResult::default();
         let finite = req.x0.iter().all(|v| v.is_finite());
         for _ in 0..self.cfg.sqp_iterations {
@@ -390,6 +400,8 @@ impl Mpc {
                 &mut self.hz,
                 &mut self.step_lin,
             );
+            let lin_done = Instant::now();
+            result.linearise_ns += lin_done.duration_since(it0).as_nanos() as u64;
             if !self.hz.x.iter().all(|x| x.iter().all(|v| v.is_finite())) {
                 break;
             }
@@ -404,6 +416,7 @@ impl Mpc {
                 Err(_) => break,
             };
             result.qp_iterations += outcome.iterations;
+            result.qp_ns += lin_done.elapsed().as_nanos() as u64;
             self.last_iter_ns = it0.elapsed().as_nanos() as u64;
             if matches!(
                 outcome.status,

@@ -37,6 +37,7 @@
 //! | row | meaning |
 //! |---|---|
 //! | v_k ≥ v_min,k − s_k | Eq. 1, forward motion; v_min,k fades to 0 near the goal |
+//! | v_k ≤ v_push + s_k | pushing speed cap (the box must be stoppable within a_max) |
 //! | \|φ_k\| ≤ φ_max + s_k | Eq. 1, φ_max < 90° |
 //! | \|ω_k\| ≤ ω_max + s_k | base yaw-rate limit |
 //! | \|v_k ± ω_k b/2\| ≤ r_w ω_wheel,max + s_k | wheel-speed limits (ω_wheel,max = v_max / r_w) |
@@ -44,7 +45,8 @@
 //! | λ_{k,j} ≥ λ_min − s_{k+1} | push force at every sub-step j of interval k (linearised) |
 //!
 //! v_min,k = v_min · clamp((d̄_k − d_stop) / d_fade, 0, 1), with d̄_k the box's distance
-//! to the goal at node k of the linearisation trajectory: far from the goal the robot
+//! to the goal at node k of the linearisation trajectory, and 0 when the goal is not
+//! ahead of the box (overshoot: the task logic re-approaches): far from the goal the robot
 //! must keep pushing forward (Eq. 1, v > 0), near it it may brake to rest within a_max
 //! and the box stops with it.
 
@@ -97,7 +99,7 @@ pub struct MpcConfig {
     pub horizon: usize,
     /// SQP iterations per cycle. Default 2.
     pub sqp_iterations: usize,
-    /// Interior-point iteration cap per QP. Default 30.
+    /// Interior-point iteration cap per QP. Default 20.
     pub qp_max_iter: u32,
     /// QP formulation. Default multiple shooting.
     pub formulation: Formulation,
@@ -107,6 +109,9 @@ pub struct MpcConfig {
     /// Integrator sub-steps of the prediction model (`None`: its default).
     pub prediction_substeps: Option<usize>,
 
+    /// Look-ahead of the position reference along the goal's approach line, m (see
+    /// [`carrot`]).
+    pub lookahead: f64,
     /// Weight on the box position error along the horizon, 1/m².
     pub w_pos: f64,
     /// Weight on the box heading error along the horizon, 1/rad².
@@ -144,6 +149,8 @@ pub struct MpcConfig {
     pub d_stop: f64,
     /// Distance over which v_min fades from v_min to 0, m.
     pub d_fade: f64,
+    /// Pushing speed cap, m/s.
+    pub v_push_max: f64,
     /// |φ| bound, rad (< π/2, Eq. 1).
     pub phi_max: f64,
     /// a_max as a fraction of the box's friction deceleration μ g (Eq. 1); the base's
@@ -160,17 +167,18 @@ impl Default for MpcConfig {
         Self {
             horizon: 30,
             sqp_iterations: 2,
-            qp_max_iter: 30,
+            qp_max_iter: 20,
             formulation: Formulation::MultipleShooting,
             prediction_k: None,
             prediction_substeps: None,
+            lookahead: 0.8,
             w_pos: 2.0,
             w_yaw: 1.0,
             w_pos_terminal: 20.0,
             w_yaw_terminal: 10.0,
             w_twist_terminal: 2.0,
-            w_yc: 4.0,
-            w_phi: 0.5,
+            w_yc: 0.5,
+            w_phi: 0.05,
             w_v: 0.05,
             w_omega: 0.05,
             w_a: 0.05,
@@ -182,6 +190,7 @@ impl Default for MpcConfig {
             v_min: 0.03,
             d_stop: 0.02,
             d_fade: 0.25,
+            v_push_max: 0.35,
             phi_max: 70f64.to_radians(),
             accel_friction_fraction: 0.5,
             yc_margin: 0.05,
@@ -238,6 +247,25 @@ pub struct Target {
     pub theta: f64,
 }
 
+/// The position reference of the cost: a carrot on the goal's approach line.
+///
+/// A pushed box cannot move sideways, so aiming straight at the goal over a 3 s
+/// horizon arrives with the wrong heading and often beside the goal. The reference is
+/// instead the point of the line through the goal along its heading θ_g that lies
+/// `lookahead` ahead of the box's projection on that line, never past the goal:
+/// with s = (p_o − g)·e_g (negative behind the goal), the carrot is
+/// g + min(0, s + lookahead) e_g. Close to the goal it is the goal itself.
+pub fn carrot(goal: &Target, box_xy: [f64; 2], lookahead: f64) -> Target {
+    let (sg, cg) = goal.theta.sin_cos();
+    let s = (box_xy[0] - goal.x) * cg + (box_xy[1] - goal.y) * sg;
+    let along = (s + lookahead).min(0.0);
+    Target {
+        x: goal.x + along * cg,
+        y: goal.y + along * sg,
+        theta: goal.theta,
+    }
+}
+
 /// y_c = the robot centre's y in the box frame, and its gradient over the state.
 pub fn contact_coordinate(x: &[f64]) -> (f64, [(usize, f64); 5]) {
     let (s, c) = x[ix::TO].sin_cos();
@@ -254,9 +282,17 @@ pub fn contact_coordinate(x: &[f64]) -> (f64, [(usize, f64); 5]) {
     (yc, grad)
 }
 
-/// v_min at a node whose box lies `distance` from the goal.
-pub fn v_min_at(config: &MpcConfig, distance: f64) -> f64 {
-    let f = ((distance - config.d_stop) / config.d_fade).clamp(0.0, 1.0);
+/// v_min at a node with (linearisation) state `x`: v_min faded by the box's distance
+/// to the goal, and 0 once the goal is no longer ahead of the box (an overshoot is not
+/// pushed further away).
+pub fn v_min_at(config: &MpcConfig, x: &[f64], target: &Target) -> f64 {
+    let dx = target.x - x[ix::XO];
+    let dy = target.y - x[ix::YO];
+    let (s, c) = x[ix::TO].sin_cos();
+    if dx * c + dy * s <= 0.0 {
+        return 0.0;
+    }
+    let f = ((dx.hypot(dy) - config.d_stop) / config.d_fade).clamp(0.0, 1.0);
     config.v_min * f
 }
 
@@ -308,13 +344,29 @@ mod tests {
     }
 
     #[test]
-    fn v_min_fades_to_zero_near_the_goal() {
+    fn v_min_fades_to_zero_near_the_goal_and_behind_it() {
         let c = MpcConfig::default();
-        assert_eq!(v_min_at(&c, 10.0), c.v_min);
-        assert_eq!(v_min_at(&c, c.d_stop), 0.0);
-        assert_eq!(v_min_at(&c, 0.0), 0.0);
-        let mid = v_min_at(&c, c.d_stop + c.d_fade / 2.0);
+        let at = |d: f64| {
+            let t = Target { x: d, y: 0.0, theta: 0.0 };
+            v_min_at(&c, &[0.0; 11], &t)
+        };
+        assert_eq!(at(10.0), c.v_min);
+        assert_eq!(at(c.d_stop), 0.0);
+        assert_eq!(at(-1.0), 0.0, "goal behind the box");
+        let mid = at(c.d_stop + c.d_fade / 2.0);
         assert!((mid - c.v_min / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_carrot_runs_along_the_goal_line_and_stops_at_the_goal() {
+        let g = Target { x: 2.0, y: 1.0, theta: std::f64::consts::FRAC_PI_2 };
+        // far behind the goal line: 0.8 ahead of the projection
+        let c = carrot(&g, [0.0, -2.0], 0.8);
+        assert!((c.x - 2.0).abs() < 1e-12 && (c.y - (-2.0 + 0.8)).abs() < 1e-12);
+        // near: the goal itself
+        let c = carrot(&g, [2.1, 0.5], 0.8);
+        assert!((c.x - 2.0).abs() < 1e-12 && (c.y - 1.0).abs() < 1e-12);
+        assert_eq!(c.theta, g.theta);
     }
 
     #[test]

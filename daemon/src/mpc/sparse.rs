@@ -24,7 +24,7 @@ use super::pattern::{Filler, Recorder, Sink};
 use super::{MpcError, QpOutcome};
 
 /// Soft rows per node besides the push-force samples.
-const SOFT_ROWS: usize = 12;
+const SOFT_ROWS: usize = 13;
 /// Hard input rows per interval.
 const INPUT_ROWS: usize = 4;
 
@@ -188,6 +188,9 @@ fn assemble_a(s: &mut impl Sink, lay: &Layout, lim: &Limits, lin: &Horizon) {
         }
         // s ≥ 0
         s.put(r + 11, sk, -1.0);
+        // v ≤ v_push_max + s
+        s.put(r + 12, o + ix::V, 1.0);
+        s.put(r + 12, sk, -1.0);
         // λ_j ≥ λ_min − s (linearised) for the samples of interval k − 1
         for j in 0..lay.n_lambda {
             let e = (k - 1) * lay.n_lambda + j;
@@ -276,8 +279,7 @@ fn fill_b(b: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
     for k in 1..=lay.n {
         let r = lay.node_row(k);
         let xb = &lin.x[k];
-        let dist = (xb[ix::XO] - d.target.x).hypot(xb[ix::YO] - d.target.y);
-        b[r] = -v_min_at(cfg, dist);
+        b[r] = -v_min_at(cfg, xb.as_slice(), &d.target);
         b[r + 1] = cfg.phi_max;
         b[r + 2] = cfg.phi_max;
         b[r + 3] = lim.omega_max;
@@ -290,6 +292,7 @@ fn fill_b(b: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
         b[r + 9] = lim.yc_max - c0;
         b[r + 10] = lim.yc_max + c0;
         b[r + 11] = 0.0;
+        b[r + 12] = cfg.v_push_max;
         for j in 0..lay.n_lambda {
             let e = (k - 1) * lay.n_lambda + j;
             let mut lin_part = 0.0;
@@ -347,9 +350,12 @@ pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .max_iter(cfg.qp_max_iter)
-        .tol_gap_abs(1e-6)
-        .tol_gap_rel(1e-6)
-        .tol_feas(1e-6)
+        // an SQP step needs a good direction, not a converged QP: looser tolerances
+        // save interior-point iterations (each costs one KKT factorisation)
+        .tol_gap_abs(1e-4)
+        .tol_gap_rel(1e-4)
+        .tol_feas(1e-5)
+        .tol_ktratio(1e-5)
         .build()
         .map_err(|e| MpcError::Solver(format!("settings: {e}")))
 }
@@ -441,8 +447,10 @@ impl MultipleShootingQp {
         let lay = self.lay;
         let mut fp = Filler::new(&self.p_slots, &mut self.p_vals);
         assemble_p(&mut fp, &lay, &self.cfg, d.lin);
+        debug_assert_eq!(fp.count(), self.p_slots.len());
         let mut fa = Filler::new(&self.a_slots, &mut self.a_vals);
         assemble_a(&mut fa, &lay, &d.limits, d.lin);
+        debug_assert_eq!(fa.count(), self.a_slots.len());
         fill_q(&mut self.q, &lay, &self.cfg, d);
         fill_b(&mut self.b, &lay, &self.cfg, d);
         let err = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
@@ -489,7 +497,7 @@ mod tests {
         assert_eq!(lay.s(1), 39);
         assert_eq!(lay.vars(), 42);
         assert_eq!(lay.node_row(1), 33);
-        assert_eq!(lay.input_row(0), 33 + 3 * 14);
-        assert_eq!(lay.rows(), 33 + 3 * 14 + 12);
+        assert_eq!(lay.input_row(0), 33 + 3 * 15);
+        assert_eq!(lay.rows(), 33 + 3 * 15 + 12);
     }
 }

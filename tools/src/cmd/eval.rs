@@ -1,12 +1,237 @@
-//! (in progress: being written by its owner)
+//! `basepush eval`: closed-loop evaluation episodes, the simulator's truth against the
+//! controller, both in-process and in lockstep (see [`episode`] for the task
+//! distribution, the success definition and the violation checks).
+//!
+//! Task `i` of a run with seed S uses the seed splitmix64(S, i), so results do not
+//! depend on `--jobs` (threads take tasks from a shared counter, results are stored
+//! by index). Solve times are wall-clock and do vary.
 
+pub mod episode;
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
 
-/// Arguments (in progress).
+use anyhow::{Context, Result, bail};
+use basepush_daemon::controller::ControllerConfig;
+use basepush_dynamics::scenario::Scenario;
+use serde_json::json;
+
+use episode::{EpisodeResult, EpisodeSpec, draw_task, run_episode, task_seed};
+
+/// Arguments of `basepush eval`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Number of tasks.
+    #[arg(long, default_value_t = 20)]
+    pub tasks: usize,
+    /// Seed of the task distribution and the sensor noise.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Base scenario (box, robot, sensors, simulation step).
+    #[arg(long, default_value = "config/scenarios/tiago-box.toml")]
+    pub scenario: PathBuf,
+    /// Also draw box mass 1–10 kg, μ 0.2–0.6, sides 0.3–0.9 m.
+    #[arg(long)]
+    pub randomize: bool,
+    /// Worker threads.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Simulated time limit per task, s.
+    #[arg(long, default_value_t = 90.0)]
+    pub time_limit: f64,
+    /// Where to write the JSON report.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Print one line per task to stderr.
+    #[arg(long)]
+    pub verbose: bool,
+}
 
-/// Runs the subcommand.
-pub fn run(_args: Args) -> anyhow::Result<ExitCode> {
-    anyhow::bail!("this subcommand is not built yet")
+/// Percentile by nearest rank (p in 0..=100) of sorted data; NaN when empty.
+fn percentile(sorted: &[f64], p: f64) -> f64 {
+    if sorted.is_empty() {
+        return f64::NAN;
+    }
+    let rank = ((p / 100.0) * sorted.len() as f64).ceil() as usize;
+    sorted[rank.clamp(1, sorted.len()) - 1]
+}
+
+fn sorted(mut v: Vec<f64>) -> Vec<f64> {
+    v.sort_by(f64::total_cmp);
+    v
+}
+
+fn stats(v: Vec<f64>, hi: f64) -> serde_json::Value {
+    let s = sorted(v);
+    json!({ "p50": num(percentile(&s, 50.0)), format!("p{hi}"): num(percentile(&s, hi)),
+            "max": num(s.last().copied().unwrap_or(f64::NAN)) })
+}
+
+fn num(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+/// Runs the evaluation.
+pub fn run(args: Args) -> Result<ExitCode> {
+    if args.tasks == 0 {
+        bail!("--tasks must be at least 1");
+    }
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        bail!(
+            "--time-limit must be a positive number of seconds, got {}",
+            args.time_limit
+        );
+    }
+    let scenario = Scenario::load(&args.scenario)
+        .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
+    let spec = EpisodeSpec {
+        scenario,
+        randomize: args.randomize,
+        time_limit_s: args.time_limit,
+        controller: ControllerConfig::default(),
+    };
+    let bar = if std::io::stderr().is_terminal() {
+        let b = indicatif::ProgressBar::new(args.tasks as u64);
+        if let Ok(style) = indicatif::ProgressStyle::with_template(
+            "{elapsed_precise} [{bar:40}] {pos}/{len} tasks {msg}",
+        ) {
+            b.set_style(style);
+        }
+        b
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<Result<EpisodeResult>>>> =
+        Mutex::new((0..args.tasks).map(|_| None).collect());
+    let succeeded = AtomicUsize::new(0);
+    std::thread::scope(|scope| {
+        for _ in 0..args.jobs.min(args.tasks) {
+            scope.spawn(|| {
+                loop {
+                    let i = next.fetch_add(1, Ordering::Relaxed);
+                    if i >= args.tasks {
+                        break;
+                    }
+                    let task = draw_task(&spec, task_seed(args.seed, i as u64));
+                    let r = run_episode(&spec, &task, None);
+                    if args.verbose
+                        && let Ok(e) = &r
+                    {
+                        bar.suspend(|| {
+                            eprintln!(
+                                "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2})",
+                                e.seed,
+                                if e.success { "ok  " } else { "FAIL" },
+                                e.final_pos_err,
+                                e.final_yaw_err_deg,
+                                e.duration_s,
+                                e.time_to_goal_s,
+                                e.contact_losses,
+                                e.violations,
+                                e.approach_touches,
+                                e.final_state,
+                                task.goal[0],
+                                task.goal[1],
+                                task.goal[2],
+                                task.robot[0],
+                                task.robot[1],
+                                task.robot[2],
+                            )
+                        });
+                    }
+                    if r.as_ref().is_ok_and(|e| e.success) {
+                        succeeded.fetch_add(1, Ordering::Relaxed);
+                    }
+                    if let Ok(mut v) = results.lock() {
+                        v[i] = Some(r);
+                    }
+                    bar.inc(1);
+                    let done = bar.position().max(1);
+                    bar.set_message(format!(
+                        "success {:.0}%",
+                        100.0 * succeeded.load(Ordering::Relaxed) as f64 / done as f64
+                    ));
+                }
+            });
+        }
+    });
+    bar.finish_and_clear();
+    let results = results
+        .into_inner()
+        .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
+    let mut eps = Vec::with_capacity(args.tasks);
+    for (i, r) in results.into_iter().enumerate() {
+        match r {
+            Some(Ok(e)) => eps.push(e),
+            Some(Err(e)) => return Err(e.context(format!("task {i}"))),
+            None => bail!("task {i} did not run"),
+        }
+    }
+    let n = eps.len();
+    let successes = eps.iter().filter(|e| e.success).count();
+    let success_rate = successes as f64 / n as f64;
+    let times = sorted(
+        eps.iter()
+            .filter(|e| e.success)
+            .filter_map(|e| e.time_to_goal_s)
+            .collect(),
+    );
+    let solve_us: Vec<f64> = eps
+        .iter()
+        .flat_map(|e| e.solve_ns.iter().map(|&s| s as f64 / 1e3))
+        .collect();
+    let solve_s = sorted(solve_us);
+    let contact_losses: u64 = eps.iter().map(|e| e.contact_losses).sum();
+    let violations: u64 = eps.iter().map(|e| e.violations).sum();
+    let touches: u64 = eps.iter().map(|e| e.approach_touches).sum();
+    let misses: u64 = eps.iter().map(|e| e.deadline_misses).sum();
+    let fallbacks: u64 = eps.iter().map(|e| e.fallbacks).sum();
+    let failed: Vec<u64> = eps.iter().filter(|e| !e.success).map(|e| e.seed).collect();
+    let report = json!({
+        "tasks": n,
+        "seed": args.seed,
+        "randomize": args.randomize,
+        "time_limit_s": args.time_limit,
+        "success_definition": "true box within 0.05 m and 5 deg of the goal at the end of the episode (controller done and box at rest, or the time limit), no Eq. 1 violation in contact, no approach touch",
+        "success_rate": success_rate,
+        "median_time_to_goal_s": num(percentile(&times, 50.0)),
+        "contact_losses": contact_losses,
+        "constraint_violations": violations,
+        "approach_touches": touches,
+        "final_pos_err_m": stats(eps.iter().map(|e| e.final_pos_err).collect(), 95.0),
+        "final_yaw_err_deg": stats(eps.iter().map(|e| e.final_yaw_err_deg).collect(), 95.0),
+        "solve_us": {
+            "p50": num(percentile(&solve_s, 50.0)),
+            "p99": num(percentile(&solve_s, 99.0)),
+            "max": num(solve_s.last().copied().unwrap_or(f64::NAN)),
+        },
+        "mpc_solves": solve_s.len(),
+        "mpc_fallbacks": fallbacks,
+        "deadline_misses": misses,
+        "failed_seeds": failed,
+    });
+    let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
+    std::fs::write(&args.out, text + "\n")
+        .with_context(|| format!("writing {}", args.out.display()))?;
+    println!(
+        "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations}, approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
+        100.0 * success_rate,
+        percentile(&times, 50.0),
+        percentile(&solve_s, 50.0),
+        percentile(&solve_s, 99.0),
+        solve_s.last().copied().unwrap_or(f64::NAN),
+        args.out.display()
+    );
+    Ok(ExitCode::SUCCESS)
 }

@@ -1,0 +1,114 @@
+//! The MPC in closed loop against its own prediction model (no model error, no noise):
+//! known outcomes of simple pushes, and the fallback rules.
+
+use basepush_daemon::mpc::{CommandSource, Input, Mpc, MpcConfig, MpcRequest, State, Target};
+use basepush_dynamics::{BoxParams, RobotParams};
+
+fn mpc() -> Mpc {
+    Mpc::new(MpcConfig::default(), BoxParams::paper(), RobotParams::pmb2()).unwrap()
+}
+
+/// Runs the MPC against its model from a centred push at 0.1 m/s; returns the final
+/// state, the largest |y_c| and the smallest v seen.
+fn closed_loop(m: &mut Mpc, target: Target, cycles: usize) -> (State, f64, f64, usize) {
+    let mut x = m.model(0).pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
+    let mut u_prev = Input::zeros();
+    let (mut yc_max, mut v_min) = (0.0f64, f64::INFINITY);
+    let mut solved = 0;
+    for _ in 0..cycles {
+        let req = MpcRequest {
+            orientation: 0,
+            x0: x,
+            target,
+            u_prev,
+            budget_ns: None,
+        };
+        let r = m.solve(&req);
+        if r.source == CommandSource::Solved {
+            solved += 1;
+        }
+        u_prev = r.input;
+        x = m.model(0).step(&x, &r.input);
+        yc_max = yc_max.max(basepush_dynamics::prediction::contact_y(&x).abs());
+        v_min = v_min.min(x[3]);
+    }
+    (x, yc_max, v_min, solved)
+}
+
+#[test]
+fn a_straight_push_reaches_the_goal_and_stops_with_contact_kept() {
+    let mut m = mpc();
+    let target = Target { x: 1.5, y: 0.0, theta: 0.0 };
+    let (x, yc, vmin, solved) = closed_loop(&mut m, target, 150);
+    assert_eq!(solved, 150, "every cycle's SQP was accepted");
+    let err = (x[5] - 1.5).hypot(x[6]);
+    assert!(err < 0.03, "box {:.3} m from the goal", err);
+    assert!(x[7].abs() < 0.02, "heading {:.4}", x[7]);
+    assert!(yc < 0.01, "contact stayed centred: |y_c| ≤ {yc}");
+    assert!(vmin >= -1e-9, "never reversed: v_min {vmin}");
+    assert!(x[3].abs() < 0.02, "the robot came to rest: v = {}", x[3]);
+}
+
+#[test]
+fn a_turning_push_reaches_position_and_heading() {
+    let mut m = mpc();
+    let target = Target { x: 2.5, y: 0.5, theta: 0.4 };
+    let (x, yc, vmin, _) = closed_loop(&mut m, target, 120);
+    let err = (x[5] - 2.5).hypot(x[6] - 0.5);
+    let yaw = (x[7] - 0.4).abs();
+    assert!(err < 0.05, "box {:.3} m from the goal", err);
+    assert!(yaw < 5f64.to_radians(), "heading error {:.2} deg", yaw.to_degrees());
+    let lim = m.limits(0).yc_max;
+    assert!(yc <= lim + 0.02, "|y_c| {yc} within the face (bound {lim})");
+    assert!(vmin >= -1e-9);
+}
+
+#[test]
+fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
+    let mut m = mpc();
+    let x = m.model(0).pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
+    let good = MpcRequest {
+        orientation: 0,
+        x0: x,
+        target: Target { x: 2.0, y: 0.0, theta: 0.0 },
+        u_prev: Input::zeros(),
+        budget_ns: None,
+    };
+    let r = m.solve(&good);
+    assert_eq!(r.source, CommandSource::Solved);
+    let plan: Vec<Input> = m.plan_inputs().to_vec();
+    let mut bad = good;
+    bad.x0[0] = f64::NAN;
+    let r = m.solve(&bad);
+    assert_eq!(r.source, CommandSource::ShiftedPlan);
+    assert_eq!(r.input, plan[1], "the plan's input for this period");
+    // once the plan is used up: braking within a_max
+    let n = m.config().horizon;
+    let mut last = r;
+    for _ in 0..n {
+        last = m.solve(&bad);
+    }
+    assert_eq!(last.source, CommandSource::Braking);
+    let mut fresh = mpc();
+    let r = fresh.solve(&MpcRequest { x0: { let mut y = x; y[7] = f64::NAN; y[3] = 0.2; y }, ..good });
+    assert_eq!(r.source, CommandSource::Braking);
+    assert!((r.input[0] + m.limits(0).a_max.min(0.2 / 0.1)).abs() < 1e-12);
+}
+
+#[test]
+fn a_zero_budget_stops_before_the_first_iteration_after_one_measured() {
+    let mut m = mpc();
+    let x = m.model(0).pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
+    let req = MpcRequest {
+        orientation: 0,
+        x0: x,
+        target: Target { x: 2.0, y: 0.0, theta: 0.0 },
+        u_prev: Input::zeros(),
+        budget_ns: None,
+    };
+    m.solve(&req);
+    let r = m.solve(&MpcRequest { budget_ns: Some(0), ..req });
+    assert!(r.out_of_time);
+    assert_eq!(r.sqp_accepted, 0);
+    assert_eq!(r.source, CommandSource::ShiftedPlan);
+}
