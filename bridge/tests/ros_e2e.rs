@@ -375,7 +375,6 @@ fn the_link_comes_back_after_a_roscore_restart() {
 /// commands reach the rospy base, its feedback is the base's odometry, and its health
 /// turns into a fault when the ROS link goes down and when the bridge dies.
 #[test]
-#[ignore = "needs `pub mod tiago;` in hal/src/lib.rs and the Tiago arm of hal::open"]
 fn the_tiago_hal_backend_drives_the_base_through_the_bridge() {
     use basepush_hal::{BaseCommand, HalBackend, HalConfig, HalHealth};
     let _g = serial();
