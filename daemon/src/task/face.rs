@@ -91,7 +91,7 @@ mod tests {
         assert_eq!(choose_face([0.0, 0.0, 0.0], [0.0, -2.0, 0.0]), Face(2));
         assert_eq!(choose_face([0.0, 0.0, 0.0], [-2.0, 0.0, 0.0]), Face(1));
         // rotated box: the same goal in its frame
-        let th = 0.8;
+        let th: f64 = 0.8;
         let g = [2.0 * th.cos(), 2.0 * th.sin(), th];
         assert_eq!(choose_face([0.0, 0.0, th], g), Face(3));
     }

@@ -1,0 +1,187 @@
+//! Transitions of the task state machine on hand-made inputs.
+
+use super::*;
+use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState, Twist2};
+
+const R: f64 = 0.27;
+
+fn machine() -> TaskMachine {
+    TaskMachine::new(TaskConfig::default(), 0.565, 0.755, R).unwrap()
+}
+
+fn robot(x: f64, y: f64, th: f64) -> RobotState {
+    RobotState {
+        pose: Pose2::new(x, y, th),
+        ..Default::default()
+    }
+}
+
+fn object(x: f64, y: f64, th: f64, vx: f64) -> ObjectState {
+    ObjectState {
+        pose: Pose2::new(x, y, th),
+        twist: Twist2 { vx, vy: 0.0, omega: 0.0 },
+        valid: 1,
+        ..Default::default()
+    }
+}
+
+fn goal(x: f64, y: f64, th: f64) -> PushGoal {
+    PushGoal {
+        id: 7,
+        pose: Pose2::new(x, y, th),
+        pos_tolerance: 0.03,
+        yaw_tolerance: 0.05,
+        ..Default::default()
+    }
+}
+
+fn input(r: RobotState, o: ObjectState, g: Option<PushGoal>) -> CycleInput {
+    CycleInput {
+        robot: Some(r),
+        object: Some(o),
+        goal: g,
+        ..Default::default()
+    }
+}
+
+/// The pre-push pose of the paper face for a box at the origin.
+fn pre_push() -> RobotState {
+    let x = -0.2825 - R - ApproachConfig::default().clearance;
+    robot(x, 0.0, 0.0)
+}
+
+#[test]
+fn without_a_goal_the_machine_idles_and_a_goal_starts_the_approach() {
+    let mut m = machine();
+    let a = m.update(&input(robot(-2.0, 0.0, 0.0), object(0.0, 0.0, 0.0, 0.0), None));
+    assert_eq!(m.state(), TaskState::Idle);
+    assert_eq!(a, Action::Drive { v: 0.0, omega: 0.0 });
+    let a = m.update(&input(
+        robot(-2.0, 0.0, 0.0),
+        object(0.0, 0.0, 0.0, 0.0),
+        Some(goal(2.0, 0.0, 0.0)),
+    ));
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.face(), Face(3));
+    match a {
+        Action::Drive { v, .. } => assert!(v > 0.0, "drives towards the pre-push pose"),
+        other => panic!("{other:?}"),
+    }
+}
+
+#[test]
+fn approach_engage_push_done() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    assert_eq!(m.state(), TaskState::Engage, "at the pre-push pose: engage at once");
+    // still clear of the box: creep forward
+    let a = m.update(&input(pre_push(), o, g));
+    assert_eq!(m.state(), TaskState::Engage);
+    assert_eq!(a, Action::Drive { v: ApproachConfig::default().v_engage, omega: 0.0 });
+    // touching: push
+    let touching = robot(-0.2825 - R + 0.001, 0.0, 0.0);
+    let a = m.update(&input(touching, o, g));
+    assert_eq!(m.state(), TaskState::Push);
+    assert_eq!(a, Action::Push { face: Face(3) });
+    assert_eq!(m.contact(), ContactState::Closed);
+    // the box arrives: done, zero velocity
+    let a = m.update(&input(robot(1.45, 0.0, 0.0), object(2.01, 0.0, 0.01, 0.0), g));
+    assert_eq!(m.state(), TaskState::Done);
+    assert_eq!(a, Action::Drive { v: 0.0, omega: 0.0 });
+    assert_eq!(m.contact_losses(), 0);
+    assert_eq!(m.approach_touches(), 0);
+}
+
+#[test]
+fn a_moving_box_counts_as_contact_in_engage() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    m.update(&input(pre_push(), object(0.0, 0.0, 0.0, 0.0), g));
+    assert_eq!(m.state(), TaskState::Engage);
+    m.update(&input(pre_push(), object(0.0, 0.0, 0.0, 0.1), g));
+    assert_eq!(m.state(), TaskState::Push);
+}
+
+#[test]
+fn contact_lost_while_pushing_goes_back_to_approach_and_is_counted() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
+    assert_eq!(m.state(), TaskState::Push);
+    let away = robot(-0.8, 0.0, 0.0);
+    for _ in 0..TaskConfig::default().lost_cycles - 1 {
+        m.update(&input(away, o, g));
+        assert_eq!(m.state(), TaskState::Push, "a short gap is tolerated");
+    }
+    m.update(&input(away, o, g));
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.contact_losses(), 1);
+}
+
+#[test]
+fn a_touch_during_approach_is_counted_once_per_touch() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    // touching the far face (+x) while approaching the −x face
+    let r = robot(0.2825 + R - 0.001, 0.0, 0.0);
+    m.update(&input(r, object(0.0, 0.0, 0.0, 0.0), g));
+    assert_eq!(m.state(), TaskState::Approach);
+    m.update(&input(r, object(0.0, 0.0, 0.0, 0.0), g));
+    assert_eq!(m.approach_touches(), 1);
+}
+
+#[test]
+fn unhealthy_inputs_safe_stop_and_healthy_ones_return_to_idle() {
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let ok = input(robot(-2.0, 0.0, 0.0), object(0.0, 0.0, 0.0, 0.0), g);
+    let cases: [(fn(&mut CycleInput), SafeStopReason); 5] = [
+        (|i| i.robot_stale = true, SafeStopReason::StaleRobotState),
+        (|i| i.object_stale = true, SafeStopReason::StaleObjectState),
+        (|i| i.hal_fault = true, SafeStopReason::HalFault),
+        (|i| i.rejected_input = true, SafeStopReason::BadInput),
+        (|i| i.shutdown = true, SafeStopReason::Shutdown),
+    ];
+    for (spoil, reason) in cases {
+        let mut m = machine();
+        m.update(&ok);
+        assert_eq!(m.state(), TaskState::Approach);
+        let mut bad = ok;
+        spoil(&mut bad);
+        assert_eq!(m.update(&bad), Action::Stop);
+        assert_eq!(m.state(), TaskState::SafeStop);
+        assert_eq!(m.safe_stop_reason(), reason);
+        assert_eq!(m.update(&ok), Action::Stop, "one stopped cycle on the way back");
+        assert_eq!(m.state(), TaskState::Idle);
+        assert_eq!(m.safe_stop_reason(), SafeStopReason::None);
+        m.update(&ok);
+        assert_eq!(m.state(), TaskState::Approach, "the goal restarts");
+    }
+    // a lost track is a stale object
+    let mut m = machine();
+    m.update(&ok);
+    let mut lost = ok;
+    lost.object = Some(ObjectState { valid: 0, ..object(0.0, 0.0, 0.0, 0.0) });
+    m.update(&lost);
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::StaleObjectState);
+}
+
+#[test]
+fn repeated_solver_failures_while_pushing_safe_stop() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
+    m.update(&touching);
+    assert_eq!(m.state(), TaskState::Push);
+    for _ in 0..TaskConfig::default().solver_failures {
+        m.report_mpc(false, 0.1);
+        m.update(&touching);
+    }
+    assert_eq!(m.state(), TaskState::SafeStop);
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::SolverFailure);
+}
