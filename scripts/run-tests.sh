@@ -13,6 +13,8 @@ cargo --version
 
 log "system packages"
 ./scripts/install-deps.sh
+# Debian's ROS 1 (roscore, rospy, message packages) for the Tiago bridge's end-to-end tests.
+./scripts/install-ros.sh
 
 log "cargo fmt --check"
 cargo fmt --all -- --check
