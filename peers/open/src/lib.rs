@@ -126,7 +126,10 @@ pub fn cost(cfg: &MpcConfig, inst: &Instance, xs: &[State], us: &[Input], s: &[f
 
 fn weights(cfg: &MpcConfig, terminal: bool) -> (f64, f64) {
     if terminal {
-        (cfg.w_pos + cfg.w_pos_terminal, cfg.w_yaw + cfg.w_yaw_terminal)
+        (
+            cfg.w_pos + cfg.w_pos_terminal,
+            cfg.w_yaw + cfg.w_yaw_terminal,
+        )
     } else {
         (cfg.w_pos, cfg.w_yaw)
     }
@@ -227,10 +230,11 @@ impl Oracle<'_> {
         }
         let (us, _) = self.split(z);
         let mut x = self.inst.x0;
-        for k in 0..self.n {
-            self.model.linearise(&x, &us[k], &mut c.lin[k]);
-            x = c.lin[k].x_next;
-            c.xs[k] = x;
+        let r = &mut *c;
+        for ((u, lin), xk) in us.iter().zip(r.lin.iter_mut()).zip(r.xs.iter_mut()) {
+            self.model.linearise(&x, u, lin);
+            x = lin.x_next;
+            *xk = x;
         }
         c.z.clear();
         c.z.extend_from_slice(z);

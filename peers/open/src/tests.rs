@@ -22,7 +22,11 @@ fn instance(cfg: &MpcConfig, model: &PredictionModel, lim: Limits) -> (Instance,
     let warm: Vec<Input> = (0..cfg.horizon)
         .map(|k| Input::new(0.1 - 0.02 * k as f64, 0.05 * (k as f64).sin()))
         .collect();
-    let goal = Target { x: 2.0, y: 0.5, theta: 0.6 };
+    let goal = Target {
+        x: 2.0,
+        y: 0.5,
+        theta: 0.6,
+    };
     let inst = Instance::new(cfg, model, lim, &x0, &goal, &Input::new(0.05, -0.02), &warm);
     (inst, warm)
 }
@@ -83,11 +87,19 @@ fn cost_and_constraint_gradients_match_central_differences() {
         let (mut fp, mut fm) = (0.0, 0.0);
         assert!(oracle.f(&zp, &mut fp).is_ok() && oracle.f(&zm, &mut fm).is_ok());
         let fd = (fp - fm) / (2.0 * e);
-        assert!((fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()), "df[{i}]: {} vs fd {fd}", g[i]);
+        assert!(
+            (fd - g[i]).abs() < 1e-5 * (1.0 + fd.abs()),
+            "df[{i}]: {} vs fd {fd}",
+            g[i]
+        );
         let (mut rp, mut rm) = (vec![0.0; n1], vec![0.0; n1]);
         assert!(oracle.f1(&zp, &mut rp).is_ok() && oracle.f1(&zm, &mut rm).is_ok());
         let fd: f64 = (0..n1).map(|r| d[r] * (rp[r] - rm[r]) / (2.0 * e)).sum();
-        assert!((fd - jt[i]).abs() < 1e-5 * (1.0 + fd.abs()), "jf1t[{i}]: {} vs fd {fd}", jt[i]);
+        assert!(
+            (fd - jt[i]).abs() < 1e-5 * (1.0 + fd.abs()),
+            "jf1t[{i}]: {} vs fd {fd}",
+            jt[i]
+        );
     }
 }
 
@@ -101,9 +113,19 @@ fn a_solve_lowers_the_cost_and_meets_the_rows_within_tolerance() {
         Err(e) => panic!("solve: {e}"),
     };
     let mut x = inst.x0;
-    let xs: Vec<State> = warm.iter().map(|u| { x = model.step(&x, u); x }).collect();
+    let xs: Vec<State> = warm
+        .iter()
+        .map(|u| {
+            x = model.step(&x, u);
+            x
+        })
+        .collect();
     let j0 = cost(&cfg, &inst, &xs, &warm, &vec![0.0; cfg.horizon]);
-    assert!(r.cost < j0, "cost {} not below the warm start's {j0}", r.cost);
+    assert!(
+        r.cost < j0,
+        "cost {} not below the warm start's {j0}",
+        r.cost
+    );
     for u in &r.inputs {
         assert!(u[0].abs() <= lim.a_max + 1e-12 && u[1].abs() <= lim.alpha_max + 1e-12);
     }

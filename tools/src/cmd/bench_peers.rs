@@ -57,7 +57,7 @@ pub struct Args {
     #[arg(long, default_value = "open")]
     pub closed_loop: String,
     /// QP solver of the sqpmethod peer (qrqp or osqp).
-    #[arg(long, default_value = "qrqp")]
+    #[arg(long, default_value = "osqp")]
     pub qpsol: String,
     /// The Python venv of the CasADi peers (created with pip if missing).
     #[arg(long)]
@@ -95,7 +95,7 @@ fn tasks(model: &PredictionModel, n: usize, seed: u64) -> Vec<Task> {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     (0..n)
         .map(|_| {
-            let th: f64 = rng.random_range(-3.14..3.14);
+            let th: f64 = rng.random_range(-std::f64::consts::PI..std::f64::consts::PI);
             let x0 = model.pushing_state(
                 [rng.random_range(-1.0..1.0), rng.random_range(-1.0..1.0), th],
                 rng.random_range(0.0..0.2),
@@ -387,7 +387,10 @@ fn spec(mpc: &Mpc, body: &BoxParams, solver: &str, qpsol: &str) -> Result<Value>
 
 /// The venv's python, creating the venv with pip if it is missing.
 fn venv_python(args: &Args) -> Result<PathBuf> {
-    let venv = args.venv.clone().unwrap_or_else(|| peers_dir().join(".venv"));
+    let venv = args
+        .venv
+        .clone()
+        .unwrap_or_else(|| peers_dir().join(".venv"));
     let py = venv.join("bin/python");
     let ok = Command::new(&py)
         .args(["-c", "import casadi; assert casadi.__version__ == '3.8.2'"])
@@ -398,7 +401,10 @@ fn venv_python(args: &Args) -> Result<PathBuf> {
     if ok {
         return Ok(py);
     }
-    eprintln!("creating the CasADi venv at {} (pip install)", venv.display());
+    eprintln!(
+        "creating the CasADi venv at {} (pip install)",
+        venv.display()
+    );
     let st = Command::new(&args.python)
         .args(["-m", "venv"])
         .arg(&venv)
@@ -430,6 +436,7 @@ fn closed_loop(
     let mut ok = 0;
     let mut samples = Vec::new();
     let mut times = Vec::new();
+    let mut finals = Vec::new();
     let _ = record;
     for (i, t) in tasks.iter().enumerate() {
         p.reset();
@@ -455,6 +462,14 @@ fn closed_loop(
                 break;
             }
         }
+        finals.push((x[ix::XO] - t.goal.x).hypot(x[ix::YO] - t.goal.y));
+    }
+    finals.sort_by(f64::total_cmp);
+    if let Some(m) = finals.get(finals.len() / 2) {
+        println!(
+            "  closed loop: {ok}/{} reached, median final box position error {m:.3} m",
+            tasks.len()
+        );
     }
     Ok((ok, samples, times))
 }
@@ -520,7 +535,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
     // timing segments: consecutive states, the first warm-started from our plan there
     let mut segs: Vec<Vec<usize>> = Vec::new();
     for t in 0..tasks.len() {
-        let idx: Vec<usize> = (0..samples.len()).filter(|&i| samples[i].task == t).collect();
+        let idx: Vec<usize> = (0..samples.len())
+            .filter(|&i| samples[i].task == t)
+            .collect();
         if idx.len() < args.segment {
             continue;
         }
@@ -620,7 +637,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         for (x, u) in &checks {
             worst = worst.max((open.peer.model().step(x, u) - model.step(x, u)).amax());
         }
-        println!("model check OpEn: max |f_peer − f_ours| = {worst:.2e} over {} samples", checks.len());
+        println!(
+            "model check OpEn: max |f_peer − f_ours| = {worst:.2e} over {} samples",
+            checks.len()
+        );
         let mut times = Vec::new();
         for seg in &segs {
             open.peer.reset();
@@ -634,7 +654,10 @@ pub fn run(args: Args) -> Result<ExitCode> {
         }
         let quality = format!("{}/{} converged", open.converged, open.solves);
         let closed = if cl.contains(&"open") {
-            let mut p = Shifted { peer: open, plan: None };
+            let mut p = Shifted {
+                peer: open,
+                plan: None,
+            };
             let (ok, _, _) = closed_loop(&mut p, &model, &tasks, args.max_steps, None)?;
             format!("{ok}/{}", tasks.len())
         } else {
@@ -648,16 +671,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
         });
     }
 
-    let py_peers: Vec<(&str, &'static str)> = [("ipopt", "CasADi IPOPT (exact H)"), ("sqp", "CasADi sqpmethod GN 2 it.")]
-        .into_iter()
-        .filter(|(k, _)| which.contains(k))
-        .collect();
+    let py_peers: Vec<(&str, &'static str)> = [
+        ("ipopt", "CasADi IPOPT (exact H)"),
+        ("sqp", "CasADi sqpmethod GN 2 it."),
+    ]
+    .into_iter()
+    .filter(|(k, _)| which.contains(k))
+    .collect();
     if !py_peers.is_empty() {
         let py = venv_python(&args)?;
         for (key, label) in py_peers {
             let sp = spec(&mpc, &body, key, &args.qpsol)?;
             let t0 = Instant::now();
-            let mut p = PyPeer::start(&py, &sp, if key == "ipopt" { "ipopt" } else { "sqp" }, &mpc)?;
+            let mut p =
+                PyPeer::start(&py, &sp, if key == "ipopt" { "ipopt" } else { "sqp" }, &mpc)?;
             println!(
                 "{label}: NLP built in {:.1} s (peer-reported {:.1} s)",
                 t0.elapsed().as_secs_f64(),
@@ -668,8 +695,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
                 let f = p.step(x, u)?;
                 worst = worst.max((f - model.step(x, u)).amax());
             }
-            println!("model check {label}: max |f_peer − f_ours| = {worst:.2e} over {} samples", checks.len());
-            if !(worst <= 1e-8) {
+            println!(
+                "model check {label}: max |f_peer − f_ours| = {worst:.2e} over {} samples",
+                checks.len()
+            );
+            if worst.is_nan() || worst > 1e-8 {
                 eprintln!("warning: {label}'s model differs from ours by {worst:.2e} (> 1e-8)");
             }
             let mut times = Vec::new();
@@ -705,10 +735,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     println!();
     println!(
         "{:<30} {:>10} {:>10} {:>10} {:>10}  {:<26} closed loop ({} tasks)",
-        "solver (same states)", "p50 us", "p99 us", "max us", "p50/ours", "solver status", tasks.len()
+        "solver (same states)",
+        "p50 us",
+        "p99 us",
+        "max us",
+        "p50/ours",
+        "solver status",
+        tasks.len()
     );
     for r in &mut rows {
-        let (a, b, c) = (pct(&mut r.times, 0.5), pct(&mut r.times, 0.99), pct(&mut r.times, 1.0));
+        let (a, b, c) = (
+            pct(&mut r.times, 0.5),
+            pct(&mut r.times, 0.99),
+            pct(&mut r.times, 1.0),
+        );
         println!(
             "{:<30} {:>10.0} {:>10.0} {:>10.0} {:>10.1}  {:<26} {}",
             r.name,
