@@ -76,15 +76,24 @@
 //!
 //! # Cost
 //!
-//! `basepush bench prediction` (release, fat LTO, 2 shared vCPUs; fastest of five
-//! windows, load average ≈ 6 from other builds, so unloaded figures are lower). See the
-//! command's output for the current figures; at the time of writing:
+//! Jacobians come from forward-mode dual numbers through the generic model code (no
+//! hand-written derivative to keep in step): through every RK4 stage that is 13
+//! directions × 44 model evaluations; through the implicit function theorem it is one
+//! 11-direction evaluation per implicit stage (the robot's position needs no direction
+//! of its own: the model depends on it only through p_r − p_o).
+//!
+//! Instructions per call, load-independent (`valgrind --tool=callgrind basepush bench
+//! prediction --configs sdirk:1 --count jac --calls 6000`, minus a `--calls 0` run,
+//! divided by the calls; mean over the benchmark's six states), and wall time from
+//! `basepush bench prediction` (release, fat LTO, fastest of five windows, on the shared
+//! 2-vCPU machine at load average ≈ 4.3 from others' builds — repeated runs varied up
+//! to 2×, unloaded figures are lower):
 //!
 //! | model | `step` | `step_with_jacobians` | `linearise` | 30 × 2 × `linearise` |
 //! |---|---|---|---|---|
-//! | **SDIRK2 × 1, k = 50** | 1.9 µs | 5.0 µs | 5.9 µs | 0.35 ms |
-//! | implicit Euler × 1 | 1.1 µs | 2.2 µs | 3.1 µs | 0.19 ms |
-//! | RK4 × 11 (stable explicit minimum) | 5.6 µs | 65 µs | 91 µs | 5.4 ms |
+//! | **SDIRK2 × 1, k = 50** | 15.0 k instr, 2.3 µs | 40.2 k, 4.4 µs | 42.0 k, 6.5 µs | 0.39 ms |
+//! | implicit Euler × 1 | 8.5 k, 2.1 µs | 23.6 k, 3.4 µs | 25.4 k, 6.3 µs | 0.38 ms |
+//! | RK4 × 11 (stable explicit minimum) | 36.2 k, 7.9 µs | 502 k, 74 µs | 504 k, 68 µs | 4.1 ms |
 //!
 //! The implicit schemes' cost does not depend on k (measured at 10, 50, 200), so there is
 //! nothing to gain from softening the friction inside the prediction model.

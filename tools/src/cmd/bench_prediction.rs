@@ -34,6 +34,39 @@ pub struct Args {
     /// SQP iterations per MPC step.
     #[arg(long, default_value_t = 2)]
     pub sqp: usize,
+    /// Instead of timing, call `step`, `jac` (step_with_jacobians) or `lin` (linearise)
+    /// of the first configuration `--calls` times and print nothing else: for a
+    /// load-independent instruction count, e.g. `valgrind --tool=callgrind basepush
+    /// bench prediction --configs sdirk:1 --count jac --calls 6000` (subtract a
+    /// `--calls 0` run, divide by the calls).
+    #[arg(long)]
+    pub count: Option<String>,
+    /// Calls made by `--count`.
+    #[arg(long, default_value_t = 6000)]
+    pub calls: usize,
+}
+
+/// The `--count` mode: a fixed number of calls, no clock.
+fn count_calls(m: &PredictionModel, kind: &str, calls: usize) -> anyhow::Result<()> {
+    let st = states(m);
+    let mut lin = Linearisation::default();
+    for i in 0..calls {
+        let (x, u) = &st[i % st.len()];
+        match kind {
+            "step" => {
+                black_box(m.step(black_box(x), u));
+            }
+            "jac" => {
+                black_box(m.step_with_jacobians(black_box(x), u));
+            }
+            "lin" => {
+                m.linearise(black_box(x), u, &mut lin);
+                black_box(&lin);
+            }
+            other => bail!("--count {other:?}: expected step, jac or lin"),
+        }
+    }
+    Ok(())
 }
 
 struct Row {
@@ -132,6 +165,18 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
         .iter()
         .map(|s| parse(s))
         .collect::<anyhow::Result<_>>()?;
+    if let Some(kind) = &args.count {
+        let Some(row) = rows.first() else {
+            bail!("--count needs at least one entry in --configs");
+        };
+        let mut c = PredictionConfig::paper_default();
+        c.scheme = row.scheme;
+        c.substeps = row.substeps;
+        c.friction.k = row.k;
+        let m = PredictionModel::new(c).context("building the prediction model")?;
+        count_calls(&m, kind, args.calls)?;
+        return Ok(ExitCode::SUCCESS);
+    }
     let per_mpc = (args.nodes * args.sqp) as f64;
     println!(
         "prediction model, paper box, corners friction, isotropic law, dt 0.1 s; \
