@@ -762,3 +762,67 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     Ok(ExitCode::SUCCESS)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The CasADi peers' f(x, u) against ours, if the venv exists (skipped loudly if not:
+    /// `basepush bench peers` creates it).
+    #[test]
+    fn casadi_model_matches_ours_when_the_venv_exists() {
+        let py = peers_dir().join(".venv/bin/python");
+        let has_casadi = Command::new(&py)
+            .args(["-c", "import casadi"])
+            .status()
+            .map(|s| s.success())
+            .unwrap_or(false);
+        if !has_casadi {
+            eprintln!(
+                "SKIPPED: no CasADi venv at {} (run `basepush bench peers` once to create it)",
+                py.display()
+            );
+            return;
+        }
+        let cfg = MpcConfig::default();
+        let body = BoxParams::paper();
+        let mpc = match Mpc::new(cfg, body, RobotParams::pmb2()) {
+            Ok(m) => m,
+            Err(e) => panic!("mpc: {e}"),
+        };
+        let sp = match spec(&mpc, &body, "ipopt", "osqp") {
+            Ok(s) => s,
+            Err(e) => panic!("spec: {e}"),
+        };
+        let mut p = match PyPeer::start(&py, &sp, "ipopt", &mpc) {
+            Ok(p) => p,
+            Err(e) => panic!("peer: {e:#}"),
+        };
+        let model = mpc.model(0);
+        let mut worst: f64 = 0.0;
+        let mut x = model.pushing_state([0.2, -0.1, 0.4], 0.2, 0.15, 0.1, 0.05);
+        for k in 0..10 {
+            let u = Input::new(0.2 * (k as f64).sin(), 0.5 * (k as f64 * 0.7).cos());
+            let f = match p.step(&x, &u) {
+                Ok(f) => f,
+                Err(e) => panic!("step: {e:#}"),
+            };
+            let ours = model.step(&x, &u);
+            worst = worst.max((f - ours).amax());
+            x = ours;
+        }
+        assert!(worst <= 1e-9, "CasADi model differs from ours by {worst:e}");
+        // and a solve of the NLP works from a zero warm start
+        let goal = Target {
+            x: x[ix::XO] + 2.0,
+            y: x[ix::YO] + 0.5,
+            theta: x[ix::TO] + 0.3,
+        };
+        let warm = vec![Input::zeros(); mpc.config().horizon];
+        match p.solve(&x, &goal, &Input::zeros(), &warm, false) {
+            Ok((u, _)) => assert_eq!(u.len(), mpc.config().horizon),
+            Err(e) => panic!("solve: {e:#}"),
+        }
+        assert_eq!(p.success, 1, "IPOPT did not converge on a plain push");
+    }
+}
