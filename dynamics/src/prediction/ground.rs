@@ -90,3 +90,75 @@ impl Ground {
         [fx, fy, tau]
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Footprint;
+    use crate::params::{BoxParams, FrictionModel, FrictionParams};
+
+    /// Same wrench and same derivatives as the library's friction points, for both
+    /// laws and both models, from rest to fast sliding.
+    #[test]
+    fn agrees_with_friction_points_values_and_derivatives() {
+        let b = BoxParams::paper();
+        let f = Footprint::rectangle(b.depth, b.width).expect("paper box");
+        for law in [FrictionLaw::Isotropic, FrictionLaw::Componentwise] {
+            for model in [
+                FrictionModel::Corners,
+                FrictionModel::Patch { resolution: 6 },
+            ] {
+                let params = FrictionParams {
+                    law,
+                    k: 50.0,
+                    model,
+                };
+                let points = FrictionPoints::new(&f, &b, &params);
+                let ground = Ground {
+                    points: points.clone(),
+                    law,
+                    half_k: 25.0,
+                    mu: b.mu,
+                };
+                for twist in [
+                    [0.0, 0.0, 0.0],
+                    [0.001, -0.002, 0.003],
+                    [0.3, 0.1, 0.8],
+                    [-1.0, 0.5, -0.2],
+                ] {
+                    let th = 0.4;
+                    let d: [DualSVec64<4>; 3] =
+                        core::array::from_fn(|i| DualSVec64::from_re(twist[i]).derivative(i));
+                    let t = DualSVec64::<4>::from_re(th).derivative(3);
+                    let (a, r) = (ground.wrench(t, d), points.wrench(t, d));
+                    for i in 0..3 {
+                        let scale = 1.0 + r[i].re.abs();
+                        assert!(
+                            (a[i].re - r[i].re).abs() < 1e-13 * scale,
+                            "{law:?} {twist:?}"
+                        );
+                        let (ga, gr) = (
+                            a[i].eps.unwrap_generic(nalgebra::Const::<4>, nalgebra::U1),
+                            r[i].eps.unwrap_generic(nalgebra::Const::<4>, nalgebra::U1),
+                        );
+                        assert!(
+                            (ga - gr).amax() < 1e-11 * (1.0 + gr.amax()),
+                            "{law:?} {model:?} {twist:?}: {ga} vs {gr}"
+                        );
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn dual_tanh_stays_finite_where_sinh_over_cosh_overflows() {
+        let x = DualSVec64::<1>::from_re(800.0).derivative(0);
+        let t = x.tanh_safe();
+        assert_eq!(t.re, 1.0);
+        assert_eq!(
+            t.eps.unwrap_generic(nalgebra::Const::<1>, nalgebra::U1)[0],
+            0.0
+        );
+    }
+}
