@@ -187,6 +187,17 @@ fn task(s: &ControllerStatus) -> &'static str {
     TaskState::from_code(s.task_state).map_or("unknown", TaskState::as_str)
 }
 
+/// One progress line: task state, distance and yaw error to the goal, cycle.
+fn line(s: &ControllerStatus) -> String {
+    format!(
+        "{:<8} dist {:>6.3} m  yaw {:>6.1}°  cycle {}",
+        task(s),
+        s.distance_to_goal,
+        s.yaw_error.to_degrees(),
+        s.cycle
+    )
+}
+
 /// Progress on the terminal: an indicatif bar on a TTY, a plain line a second otherwise.
 struct Progress {
     bar: Option<indicatif::ProgressBar>,
@@ -199,7 +210,7 @@ impl Progress {
         let bar = std::io::stdout().is_terminal().then(|| {
             let b = indicatif::ProgressBar::new(1000);
             if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:30}] {msg}")
+                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:20}] {msg}")
             {
                 b.set_style(style.progress_chars("=> "));
             }
@@ -213,13 +224,7 @@ impl Progress {
     }
 
     fn show(&mut self, s: &ControllerStatus) {
-        let msg = format!(
-            "{:<9} distance {:>6.3} m  yaw error {:>6.1}°  cycle {}",
-            task(s),
-            s.distance_to_goal,
-            s.yaw_error.to_degrees(),
-            s.cycle
-        );
+        let msg = line(s);
         match &self.bar {
             Some(b) => {
                 if s.distance_to_goal.is_finite() {
@@ -242,9 +247,13 @@ impl Progress {
         }
     }
 
-    fn finish(&self) {
+    /// Clears the bar and leaves the last status as a plain line.
+    fn finish(&self, last: Option<&ControllerStatus>) {
         if let Some(b) = &self.bar {
-            b.finish();
+            b.finish_and_clear();
+            if let Some(s) = last {
+                println!("{}", line(s));
+            }
         }
     }
 }
@@ -442,7 +451,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
             break Outcome::Failed("interrupted (Ctrl-C)".to_owned(), String::new());
         }
     };
-    progress.finish();
+    progress.finish(last.as_ref().filter(|s| s.goal_id == goal_id));
 
     // The daemon first: it commands zero velocity and publishes its final status;
     // then the simulator, which closes the truth file.
