@@ -103,7 +103,9 @@ code_wrapper!(
 use basepush_dynamics::{BoxParams, RobotParams};
 use thiserror::Error;
 
-use crate::mpc::{CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, State, Target};
+use crate::mpc::{
+    CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, State, Target,
+};
 use crate::task::{Action, TaskConfig, TaskMachine};
 
 /// Everything the controller is built from.
@@ -211,7 +213,9 @@ impl Controller {
         let dt = self.cfg.dt;
         let dv = r.a_max * dt;
         let dw = r.alpha_max * dt;
-        let mut v = v.clamp(self.last_v - dv, self.last_v + dv).clamp(0.0, r.v_max);
+        let mut v = v
+            .clamp(self.last_v - dv, self.last_v + dv)
+            .clamp(0.0, r.v_max);
         let omega = omega
             .clamp(self.last_omega - dw, self.last_omega + dw)
             .clamp(-r.omega_max, r.omega_max);

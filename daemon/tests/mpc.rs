@@ -5,13 +5,20 @@ use basepush_daemon::mpc::{CommandSource, Input, Mpc, MpcConfig, MpcRequest, Sta
 use basepush_dynamics::{BoxParams, RobotParams};
 
 fn mpc() -> Mpc {
-    Mpc::new(MpcConfig::default(), BoxParams::paper(), RobotParams::pmb2()).unwrap()
+    Mpc::new(
+        MpcConfig::default(),
+        BoxParams::paper(),
+        RobotParams::pmb2(),
+    )
+    .unwrap()
 }
 
 /// Runs the MPC against its model from a centred push at 0.1 m/s; returns the final
 /// state, the largest |y_c| and the smallest v seen.
 fn closed_loop(m: &mut Mpc, target: Target, cycles: usize) -> (State, f64, f64, usize) {
-    let mut x = m.model(0).pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
+    let mut x = m
+        .model(0)
+        .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
     let mut u_prev = Input::zeros();
     let (mut yc_max, mut v_min) = (0.0f64, f64::INFINITY);
     let mut solved = 0;
@@ -38,7 +45,11 @@ fn closed_loop(m: &mut Mpc, target: Target, cycles: usize) -> (State, f64, f64, 
 #[test]
 fn a_straight_push_reaches_the_goal_and_stops_with_contact_kept() {
     let mut m = mpc();
-    let target = Target { x: 1.5, y: 0.0, theta: 0.0 };
+    let target = Target {
+        x: 1.5,
+        y: 0.0,
+        theta: 0.0,
+    };
     let (x, yc, vmin, solved) = closed_loop(&mut m, target, 150);
     assert_eq!(solved, 150, "every cycle's SQP was accepted");
     let err = (x[5] - 1.5).hypot(x[6]);
@@ -52,12 +63,20 @@ fn a_straight_push_reaches_the_goal_and_stops_with_contact_kept() {
 #[test]
 fn a_turning_push_reaches_position_and_heading() {
     let mut m = mpc();
-    let target = Target { x: 2.5, y: 0.5, theta: 0.4 };
+    let target = Target {
+        x: 2.5,
+        y: 0.5,
+        theta: 0.4,
+    };
     let (x, yc, vmin, _) = closed_loop(&mut m, target, 120);
     let err = (x[5] - 2.5).hypot(x[6] - 0.5);
     let yaw = (x[7] - 0.4).abs();
     assert!(err < 0.05, "box {:.3} m from the goal", err);
-    assert!(yaw < 5f64.to_radians(), "heading error {:.2} deg", yaw.to_degrees());
+    assert!(
+        yaw < 5f64.to_radians(),
+        "heading error {:.2} deg",
+        yaw.to_degrees()
+    );
     let lim = m.limits(0).yc_max;
     assert!(yc <= lim + 0.02, "|y_c| {yc} within the face (bound {lim})");
     assert!(vmin >= -1e-9);
@@ -66,11 +85,17 @@ fn a_turning_push_reaches_position_and_heading() {
 #[test]
 fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
     let mut m = mpc();
-    let x = m.model(0).pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
+    let x = m
+        .model(0)
+        .pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
     let good = MpcRequest {
         orientation: 0,
         x0: x,
-        target: Target { x: 2.0, y: 0.0, theta: 0.0 },
+        target: Target {
+            x: 2.0,
+            y: 0.0,
+            theta: 0.0,
+        },
         u_prev: Input::zeros(),
         budget_ns: None,
     };
@@ -90,7 +115,15 @@ fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
     }
     assert_eq!(last.source, CommandSource::Braking);
     let mut fresh = mpc();
-    let r = fresh.solve(&MpcRequest { x0: { let mut y = x; y[7] = f64::NAN; y[3] = 0.2; y }, ..good });
+    let r = fresh.solve(&MpcRequest {
+        x0: {
+            let mut y = x;
+            y[7] = f64::NAN;
+            y[3] = 0.2;
+            y
+        },
+        ..good
+    });
     assert_eq!(r.source, CommandSource::Braking);
     assert!((r.input[0] + m.limits(0).a_max.min(0.2 / 0.1)).abs() < 1e-12);
 }
@@ -98,16 +131,25 @@ fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
 #[test]
 fn a_zero_budget_stops_before_the_first_iteration_after_one_measured() {
     let mut m = mpc();
-    let x = m.model(0).pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
+    let x = m
+        .model(0)
+        .pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
     let req = MpcRequest {
         orientation: 0,
         x0: x,
-        target: Target { x: 2.0, y: 0.0, theta: 0.0 },
+        target: Target {
+            x: 2.0,
+            y: 0.0,
+            theta: 0.0,
+        },
         u_prev: Input::zeros(),
         budget_ns: None,
     };
     m.solve(&req);
-    let r = m.solve(&MpcRequest { budget_ns: Some(0), ..req });
+    let r = m.solve(&MpcRequest {
+        budget_ns: Some(0),
+        ..req
+    });
     assert!(r.out_of_time);
     assert_eq!(r.sqp_accepted, 0);
     assert_eq!(r.source, CommandSource::ShiftedPlan);

@@ -476,9 +476,9 @@ fn rollout(
 ) {
     hz.x[0] = *x0;
     let nl = hz.n_lambda;
-    for k in 0..hz.n {
-        model.linearise(&hz.x[k], &u[k], lin);
-        hz.u[k] = u[k];
+    for (k, uk) in u.iter().enumerate().take(hz.n) {
+        model.linearise(&hz.x[k], uk, lin);
+        hz.u[k] = *uk;
         hz.f[k] = lin.x_next;
         hz.x[k + 1] = lin.x_next;
         hz.a[k] = lin.a;

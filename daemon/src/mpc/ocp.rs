@@ -347,7 +347,11 @@ mod tests {
     fn v_min_fades_to_zero_near_the_goal_and_behind_it() {
         let c = MpcConfig::default();
         let at = |d: f64| {
-            let t = Target { x: d, y: 0.0, theta: 0.0 };
+            let t = Target {
+                x: d,
+                y: 0.0,
+                theta: 0.0,
+            };
             v_min_at(&c, &[0.0; 11], &t)
         };
         assert_eq!(at(10.0), c.v_min);
@@ -359,7 +363,11 @@ mod tests {
 
     #[test]
     fn the_carrot_runs_along_the_goal_line_and_stops_at_the_goal() {
-        let g = Target { x: 2.0, y: 1.0, theta: std::f64::consts::FRAC_PI_2 };
+        let g = Target {
+            x: 2.0,
+            y: 1.0,
+            theta: std::f64::consts::FRAC_PI_2,
+        };
         // far behind the goal line: 0.8 ahead of the projection
         let c = carrot(&g, [0.0, -2.0], 0.8);
         assert!((c.x - 2.0).abs() < 1e-12 && (c.y - (-2.0 + 0.8)).abs() < 1e-12);
@@ -375,8 +383,10 @@ mod tests {
             let a = k as f64 * 0.7;
             let w = wrap(a);
             assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
-            assert!(((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9
-                || (1.0 - ((a - w) / std::f64::consts::TAU).fract().abs()) < 1e-9);
+            assert!(
+                ((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9
+                    || (1.0 - ((a - w) / std::f64::consts::TAU).fract().abs()) < 1e-9
+            );
         }
         assert_eq!(wrap(-std::f64::consts::PI), std::f64::consts::PI);
     }

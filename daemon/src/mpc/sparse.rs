@@ -13,12 +13,11 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::Instant;
 
 use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus,
-    SupportedConeT,
+    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
 use nalgebra::SMatrix;
 
-use super::linearisation::{Input, Horizon, NU, NX, State};
+use super::linearisation::{Horizon, Input, NU, NX, State};
 use super::ocp::{Limits, MpcConfig, Target, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
 use super::{MpcError, QpOutcome};
@@ -73,7 +72,10 @@ const YC_BLOCK: [usize; 5] = [ix::XR, ix::YR, ix::XO, ix::YO, ix::TO];
 fn node_hessian(cfg: &MpcConfig, terminal: bool, g: &[(usize, f64); 5]) -> SMatrix<f64, NX, NX> {
     let mut q = SMatrix::<f64, NX, NX>::zeros();
     let (wp, wy) = if terminal {
-        (cfg.w_pos + cfg.w_pos_terminal, cfg.w_yaw + cfg.w_yaw_terminal)
+        (
+            cfg.w_pos + cfg.w_pos_terminal,
+            cfg.w_yaw + cfg.w_yaw_terminal,
+        )
     } else {
         (cfg.w_pos, cfg.w_yaw)
     };
@@ -236,7 +238,10 @@ fn fill_q(q: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
         let o = lay.x(k);
         let terminal = k == lay.n;
         let (wp, wy) = if terminal {
-            (cfg.w_pos + cfg.w_pos_terminal, cfg.w_yaw + cfg.w_yaw_terminal)
+            (
+                cfg.w_pos + cfg.w_pos_terminal,
+                cfg.w_yaw + cfg.w_yaw_terminal,
+            )
         } else {
             (cfg.w_pos, cfg.w_yaw)
         };

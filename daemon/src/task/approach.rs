@@ -101,7 +101,12 @@ pub fn segment_clear(b: &BoxView, a: [f64; 2], c: [f64; 2], radius: f64, margin:
 }
 
 /// The next point to steer at, world frame, and whether it is the pre-push pose itself.
-pub fn waypoint(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3], radius: f64) -> ([f64; 2], bool) {
+pub fn waypoint(
+    cfg: &ApproachConfig,
+    b: &BoxView,
+    robot: [f64; 3],
+    radius: f64,
+) -> ([f64; 2], bool) {
     let pp = pre_push_pose(cfg, b, radius);
     let r = [robot[0], robot[1]];
     let goal = [pp[0], pp[1]];
@@ -120,7 +125,12 @@ pub fn waypoint(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3], radius: f64)
 
 /// A unicycle go-to-point command (v, ω): turn in place while the bearing error is
 /// large, then drive with speed falling off near the point.
-pub fn go_to(cfg: &ApproachConfig, robot: [f64; 3], target: [f64; 2], slow_down: bool) -> (f64, f64) {
+pub fn go_to(
+    cfg: &ApproachConfig,
+    robot: [f64; 3],
+    target: [f64; 2],
+    slow_down: bool,
+) -> (f64, f64) {
     let dx = target[0] - robot[0];
     let dy = target[1] - robot[1];
     let dist = dx.hypot(dy);
@@ -140,7 +150,10 @@ pub fn go_to(cfg: &ApproachConfig, robot: [f64; 3], target: [f64; 2], slow_down:
 /// Turns in place towards `heading`.
 pub fn align(cfg: &ApproachConfig, robot: [f64; 3], heading: f64) -> (f64, f64) {
     let e = wrap(heading - robot[2]);
-    (0.0, (cfg.k_heading * e).clamp(-cfg.omega_cruise, cfg.omega_cruise))
+    (
+        0.0,
+        (cfg.k_heading * e).clamp(-cfg.omega_cruise, cfg.omega_cruise),
+    )
 }
 
 /// The engage creep: forward at `v_engage`, steering the heading onto the box's and the

@@ -29,7 +29,7 @@ impl Face {
 
     /// 0: depth and width as given; 1: swapped.
     pub fn orientation(self) -> usize {
-        if self.0 % 2 == 0 { 1 } else { 0 }
+        if self.0.is_multiple_of(2) { 1 } else { 0 }
     }
 
     /// (depth, width) of the re-labelled box.
@@ -65,8 +65,8 @@ pub fn choose_face(pose: [f64; 3], goal: [f64; 3]) -> Face {
         let face = Face(f);
         let th = face.heading(pose[2]);
         let thg = face.heading(goal[2]);
-        let score = w * (wrap(psi - th).abs() + wrap(thg - psi).abs())
-            + (1.0 - w) * wrap(thg - th).abs();
+        let score =
+            w * (wrap(psi - th).abs() + wrap(thg - psi).abs()) + (1.0 - w) * wrap(thg - th).abs();
         if score < best_score - 1e-9 {
             best = face;
             best_score = score;

@@ -14,8 +14,9 @@
 //!   `contact_gap`, or the box moves faster than `moving_speed`;
 //! * **push** hands the cycle to the MPC; contact is lost when the gap exceeds
 //!   `lost_gap` for `lost_cycles` cycles in a row (counted, back to approach); a push
-//!   whose commanded speed stays below `stall_speed` for `stall_cycles` without
-//!   reaching the goal goes back to approach (re-choosing the face);
+//!   whose commanded speed stays below `stall_speed` for `stall_cycles`, or whose
+//!   progress towards the goal stalls for `progress_cycles`, goes back to approach
+//!   (re-choosing the face);
 //! * **done** holds zero velocity while the box stays within the goal's tolerances
 //!   (a new goal id restarts);
 //! * **safe-stop** commands a stop; once no input is stale, rejected or faulted (and
@@ -56,6 +57,11 @@ pub struct TaskConfig {
     pub stall_cycles: u32,
     /// Consecutive MPC failures (no plan left) before safe-stop.
     pub solver_failures: u32,
+    /// A push whose progress metric (distance + 0.3 m/rad · |heading error|) has not
+    /// improved by `progress_step` for this many cycles re-approaches.
+    pub progress_cycles: u32,
+    /// Improvement that counts as progress, m.
+    pub progress_step: f64,
 }
 
 impl Default for TaskConfig {
@@ -70,6 +76,8 @@ impl Default for TaskConfig {
             stall_speed: 0.01,
             stall_cycles: 40,
             solver_failures: 5,
+            progress_cycles: 80,
+            progress_step: 0.02,
         }
     }
 }
@@ -109,6 +117,8 @@ pub struct TaskMachine {
     stall_count: u32,
     engage_count: u32,
     solver_failures: u32,
+    best_progress: f64,
+    progress_count: u32,
     touching: bool,
     contact: ContactState,
     gap: f64,
@@ -140,6 +150,8 @@ impl TaskMachine {
             stall_count: 0,
             engage_count: 0,
             solver_failures: 0,
+            best_progress: f64::INFINITY,
+            progress_count: 0,
             touching: false,
             contact: ContactState::Unknown,
             gap: f64::NAN,
@@ -226,6 +238,8 @@ impl TaskMachine {
             self.stall_count = 0;
             self.engage_count = 0;
             self.solver_failures = 0;
+            self.best_progress = f64::INFINITY;
+            self.progress_count = 0;
         }
         self.state = s;
         if s != TaskState::SafeStop {
@@ -310,25 +324,18 @@ impl TaskMachine {
         } else {
             self.goal_id = None;
             self.enter(TaskState::Idle);
-            return Action::Drive {
-                v: 0.0,
-                omega: 0.0,
-            };
+            return Action::Drive { v: 0.0, omega: 0.0 };
         }
         let (Some(goal), Some((rp, op, twist))) = (input.goal, geometry) else {
             self.enter(TaskState::Idle);
-            return Action::Drive {
-                v: 0.0,
-                omega: 0.0,
-            };
+            return Action::Drive { v: 0.0, omega: 0.0 };
         };
-        let within = self.distance <= goal.pos_tolerance && self.yaw_error.abs() <= goal.yaw_tolerance;
+        let within =
+            self.distance <= goal.pos_tolerance && self.yaw_error.abs() <= goal.yaw_tolerance;
 
         // touches outside engage/push/done are violations (edge-counted)
         let touching = self.gap <= 0.0;
-        if touching
-            && !self.touching
-            && matches!(self.state, TaskState::Approach | TaskState::Idle)
+        if touching && !self.touching && matches!(self.state, TaskState::Approach | TaskState::Idle)
         {
             self.approach_touches += 1;
         }
@@ -401,7 +408,16 @@ impl TaskMachine {
                         self.enter(TaskState::Approach);
                         continue;
                     }
-                    if self.stall_count >= self.cfg.stall_cycles {
+                    let metric = self.distance + 0.3 * self.yaw_error.abs();
+                    if metric < self.best_progress - self.cfg.progress_step {
+                        self.best_progress = metric;
+                        self.progress_count = 0;
+                    } else {
+                        self.progress_count += 1;
+                    }
+                    if self.stall_count >= self.cfg.stall_cycles
+                        || self.progress_count >= self.cfg.progress_cycles
+                    {
                         self.face = choose_face(op, gp);
                         self.enter(TaskState::Approach);
                         continue;
@@ -409,10 +425,7 @@ impl TaskMachine {
                     return Action::Push { face: self.face };
                 }
                 TaskState::Done => {
-                    return Action::Drive {
-                        v: 0.0,
-                        omega: 0.0,
-                    };
+                    return Action::Drive { v: 0.0, omega: 0.0 };
                 }
                 TaskState::SafeStop => return Action::Stop,
             }

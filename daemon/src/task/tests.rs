@@ -19,7 +19,11 @@ fn robot(x: f64, y: f64, th: f64) -> RobotState {
 fn object(x: f64, y: f64, th: f64, vx: f64) -> ObjectState {
     ObjectState {
         pose: Pose2::new(x, y, th),
-        twist: Twist2 { vx, vy: 0.0, omega: 0.0 },
+        twist: Twist2 {
+            vx,
+            vy: 0.0,
+            omega: 0.0,
+        },
         valid: 1,
         ..Default::default()
     }
@@ -53,7 +57,11 @@ fn pre_push() -> RobotState {
 #[test]
 fn without_a_goal_the_machine_idles_and_a_goal_starts_the_approach() {
     let mut m = machine();
-    let a = m.update(&input(robot(-2.0, 0.0, 0.0), object(0.0, 0.0, 0.0, 0.0), None));
+    let a = m.update(&input(
+        robot(-2.0, 0.0, 0.0),
+        object(0.0, 0.0, 0.0, 0.0),
+        None,
+    ));
     assert_eq!(m.state(), TaskState::Idle);
     assert_eq!(a, Action::Drive { v: 0.0, omega: 0.0 });
     let a = m.update(&input(
@@ -75,11 +83,21 @@ fn approach_engage_push_done() {
     let g = Some(goal(2.0, 0.0, 0.0));
     let o = object(0.0, 0.0, 0.0, 0.0);
     m.update(&input(pre_push(), o, g));
-    assert_eq!(m.state(), TaskState::Engage, "at the pre-push pose: engage at once");
+    assert_eq!(
+        m.state(),
+        TaskState::Engage,
+        "at the pre-push pose: engage at once"
+    );
     // still clear of the box: creep forward
     let a = m.update(&input(pre_push(), o, g));
     assert_eq!(m.state(), TaskState::Engage);
-    assert_eq!(a, Action::Drive { v: ApproachConfig::default().v_engage, omega: 0.0 });
+    assert_eq!(
+        a,
+        Action::Drive {
+            v: ApproachConfig::default().v_engage,
+            omega: 0.0
+        }
+    );
     // touching: push
     let touching = robot(-0.2825 - R + 0.001, 0.0, 0.0);
     let a = m.update(&input(touching, o, g));
@@ -87,7 +105,11 @@ fn approach_engage_push_done() {
     assert_eq!(a, Action::Push { face: Face(3) });
     assert_eq!(m.contact(), ContactState::Closed);
     // the box arrives: done, zero velocity
-    let a = m.update(&input(robot(1.45, 0.0, 0.0), object(2.01, 0.0, 0.01, 0.0), g));
+    let a = m.update(&input(
+        robot(1.45, 0.0, 0.0),
+        object(2.01, 0.0, 0.01, 0.0),
+        g,
+    ));
     assert_eq!(m.state(), TaskState::Done);
     assert_eq!(a, Action::Drive { v: 0.0, omega: 0.0 });
     assert_eq!(m.contact_losses(), 0);
@@ -138,7 +160,8 @@ fn a_touch_during_approach_is_counted_once_per_touch() {
 fn unhealthy_inputs_safe_stop_and_healthy_ones_return_to_idle() {
     let g = Some(goal(2.0, 0.0, 0.0));
     let ok = input(robot(-2.0, 0.0, 0.0), object(0.0, 0.0, 0.0, 0.0), g);
-    let cases: [(fn(&mut CycleInput), SafeStopReason); 5] = [
+    type Spoil = fn(&mut CycleInput);
+    let cases: [(Spoil, SafeStopReason); 5] = [
         (|i| i.robot_stale = true, SafeStopReason::StaleRobotState),
         (|i| i.object_stale = true, SafeStopReason::StaleObjectState),
         (|i| i.hal_fault = true, SafeStopReason::HalFault),
@@ -154,7 +177,11 @@ fn unhealthy_inputs_safe_stop_and_healthy_ones_return_to_idle() {
         assert_eq!(m.update(&bad), Action::Stop);
         assert_eq!(m.state(), TaskState::SafeStop);
         assert_eq!(m.safe_stop_reason(), reason);
-        assert_eq!(m.update(&ok), Action::Stop, "one stopped cycle on the way back");
+        assert_eq!(
+            m.update(&ok),
+            Action::Stop,
+            "one stopped cycle on the way back"
+        );
         assert_eq!(m.state(), TaskState::Idle);
         assert_eq!(m.safe_stop_reason(), SafeStopReason::None);
         m.update(&ok);
@@ -164,7 +191,10 @@ fn unhealthy_inputs_safe_stop_and_healthy_ones_return_to_idle() {
     let mut m = machine();
     m.update(&ok);
     let mut lost = ok;
-    lost.object = Some(ObjectState { valid: 0, ..object(0.0, 0.0, 0.0, 0.0) });
+    lost.object = Some(ObjectState {
+        valid: 0,
+        ..object(0.0, 0.0, 0.0, 0.0)
+    });
     m.update(&lost);
     assert_eq!(m.safe_stop_reason(), SafeStopReason::StaleObjectState);
 }
@@ -184,4 +214,24 @@ fn repeated_solver_failures_while_pushing_safe_stop() {
     }
     assert_eq!(m.state(), TaskState::SafeStop);
     assert_eq!(m.safe_stop_reason(), SafeStopReason::SolverFailure);
+}
+
+#[test]
+fn a_push_without_progress_re_approaches() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
+    m.update(&touching);
+    assert_eq!(m.state(), TaskState::Push);
+    for _ in 0..TaskConfig::default().progress_cycles {
+        m.report_mpc(true, 0.1);
+        m.update(&touching);
+        assert_eq!(m.state(), TaskState::Push);
+    }
+    m.report_mpc(true, 0.1);
+    m.update(&touching);
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.contact_losses(), 0, "not a contact loss");
 }
