@@ -130,7 +130,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     {
                         bar.suspend(|| {
                             eprintln!(
-                                "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2})",
+                                "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {}+{} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2})",
                                 e.seed,
                                 if e.success { "ok  " } else { "FAIL" },
                                 e.final_pos_err,
@@ -139,6 +139,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                                 e.time_to_goal_s,
                                 e.contact_losses,
                                 e.violations,
+                                e.release_violations,
                                 e.approach_touches,
                                 e.final_state,
                                 task.goal[0],
@@ -194,6 +195,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let solve_s = sorted(solve_us);
     let contact_losses: u64 = eps.iter().map(|e| e.contact_losses).sum();
     let violations: u64 = eps.iter().map(|e| e.violations).sum();
+    let release_violations: u64 = eps.iter().map(|e| e.release_violations).sum();
     let touches: u64 = eps.iter().map(|e| e.approach_touches).sum();
     let misses: u64 = eps.iter().map(|e| e.deadline_misses).sum();
     let fallbacks: u64 = eps.iter().map(|e| e.fallbacks).sum();
@@ -208,6 +210,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "median_time_to_goal_s": num(percentile(&times, 50.0)),
         "contact_losses": contact_losses,
         "constraint_violations": violations,
+        "release_violations": release_violations,
         "approach_touches": touches,
         "final_pos_err_m": stats(eps.iter().map(|e| e.final_pos_err).collect(), 95.0),
         "final_yaw_err_deg": stats(eps.iter().map(|e| e.final_yaw_err_deg).collect(), 95.0),
@@ -225,7 +228,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     std::fs::write(&args.out, text + "\n")
         .with_context(|| format!("writing {}", args.out.display()))?;
     println!(
-        "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations}, approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
+        "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations} (+{release_violations} while releasing), approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
         100.0 * success_rate,
         percentile(&times, 50.0),
         percentile(&solve_s, 50.0),

@@ -23,8 +23,11 @@
 //! * `|a| > a_max + 1e-6`, a the robot's forward acceleration between steps and a_max
 //!   the controller's Eq. 1 bound (min(base limit, 0.5 μ g));
 //!
-//! and a touch (truth contact rising edge) while the controller is in approach or idle
-//! counts as an `approach_touch`.
+//! counted while the controller engages, pushes or is done (the same checks while it
+//! is in approach with the robot still touching, i.e. leaving a contact after a
+//! re-approach, are reported apart as `release_violations`); a touch (truth contact
+//! rising edge) while the controller is in approach or idle counts as an
+//! `approach_touch`.
 
 use anyhow::{Context, Result};
 use basepush_daemon::controller::{Controller, ControllerConfig, CycleInput, CycleOutput};
@@ -92,8 +95,12 @@ pub struct EpisodeResult {
     pub final_yaw_err_deg: f64,
     /// Contact losses the controller counted.
     pub contact_losses: u64,
-    /// Eq. 1 violations in contact.
+    /// Eq. 1 violations in contact while the controller engages, pushes or is done.
     pub violations: u64,
+    /// The same checks failing while the controller is in approach/idle/safe-stop with
+    /// the robot still touching the box (leaving a contact after a re-approach): reported
+    /// apart, not counted as Eq. 1 violations of a push.
+    pub release_violations: u64,
     /// Touches during approach/idle (from the truth).
     pub approach_touches: u64,
     /// MPC solve times, ns.
@@ -267,18 +274,18 @@ pub fn run_episode(
         };
         let state = out.task.0;
         let o = sim.tick(Some(&cmd));
+        let pushing = matches!(state, TaskState::Engage | TaskState::Push | TaskState::Done);
         for s in &o.steps {
             if s.in_contact {
-                if s.v < -1e-3 {
-                    res.violations += 1;
-                }
                 let c = disk_contact(&footprint, s.object, [s.robot[0], s.robot[1]], radius);
                 let push_dir = (-c.normal[1]).atan2(-c.normal[0]);
-                if wrap(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2 {
-                    res.violations += 1;
-                }
-                if ((s.v - prev_v) / dt).abs() > a_max + 1e-6 {
-                    res.violations += 1;
+                let bad = u64::from(s.v < -1e-3)
+                    + u64::from(wrap(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2)
+                    + u64::from(((s.v - prev_v) / dt).abs() > a_max + 1e-6);
+                if pushing {
+                    res.violations += bad;
+                } else {
+                    res.release_violations += bad;
                 }
                 if !prev_contact
                     && matches!(state, TaskState::Approach | TaskState::Idle)
