@@ -7,5 +7,5 @@
 pub mod config;
 pub mod controller;
 pub mod mpc;
-pub mod task;
 pub mod runtime;
+pub mod task;

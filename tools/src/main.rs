@@ -16,10 +16,24 @@ struct Cli {
 
 #[derive(Debug, Subcommand)]
 enum Command {
+    /// The whole system: basepush-sim and basepushd as processes, one goal, summary and plot.
+    Demo(cmd::demo::Args),
+    /// Send a push goal to basepushd and wait until it is taken.
+    Goal(cmd::goal::Args),
+    /// Live view of basepushd's ControllerStatus (`--json --once` for scripts).
+    Status(cmd::status::Args),
     /// Open-loop rollout of a scenario under a command sequence, written as CSV.
     Rollout(cmd::rollout::Args),
     /// Closed-loop evaluation episodes (simulator truth against the controller).
     Eval(cmd::eval::Args),
+    /// Record every basepush service into an MCAP file (Ctrl-C stops).
+    Record(cmd::record::Args),
+    /// Plots of a recording, as SVG and PNG.
+    Plot(cmd::plot::Args),
+    /// Replay a `basepushd --record` recording through the controller (`--check`).
+    Replay(cmd::replay::Args),
+    /// Publish → command latency and cycle jitter of a live basepushd, from a recording's inputs.
+    Latency(cmd::latency::Args),
     /// Benchmarks that print their figures.
     #[command(subcommand)]
     Bench(BenchCommand),
@@ -37,18 +51,28 @@ enum BenchCommand {
     Sim(cmd::bench_sim::Args),
     /// MPC solve time, and peers side by side.
     Mpc(cmd::bench_mpc::Args),
+    /// Our MPC against CasADi (IPOPT, sqpmethod) and OpEn on the same OCP and states.
+    Peers(cmd::bench_peers::Args),
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
+        Command::Demo(a) => cmd::demo::run(a),
+        Command::Goal(a) => cmd::goal::run(a),
+        Command::Status(a) => cmd::status::run(a),
         Command::Rollout(a) => cmd::rollout::run(a),
         Command::Eval(a) => cmd::eval::run(a),
+        Command::Record(a) => cmd::record::run(a),
+        Command::Plot(a) => cmd::plot::run(a),
+        Command::Replay(a) => cmd::replay::run(a),
+        Command::Latency(a) => cmd::latency::run(a),
         Command::Bench(BenchCommand::Friction(a)) => cmd::bench_dynamics::run_friction(a),
         Command::Bench(BenchCommand::Rollout(a)) => cmd::bench_dynamics::run_rollout(a),
         Command::Bench(BenchCommand::Prediction(a)) => cmd::bench_prediction::run(a),
         Command::Bench(BenchCommand::Sim(a)) => cmd::bench_sim::run(a),
         Command::Bench(BenchCommand::Mpc(a)) => cmd::bench_mpc::run(a),
+        Command::Bench(BenchCommand::Peers(a)) => cmd::bench_peers::run(a),
     };
     match result {
         Ok(code) => code,

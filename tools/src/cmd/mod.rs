@@ -2,7 +2,15 @@
 
 pub mod bench_dynamics;
 pub mod bench_mpc;
+pub mod bench_peers;
 pub mod bench_prediction;
 pub mod bench_sim;
+pub mod demo;
 pub mod eval;
+pub mod goal;
+pub mod latency;
+pub mod plot;
+pub mod record;
+pub mod replay;
 pub mod rollout;
+pub mod status;
