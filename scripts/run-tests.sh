@@ -12,7 +12,8 @@ rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo --version
 
 log "system packages"
-./scripts/install-deps.sh
+# systemd for `systemd-analyze verify` of the unit files.
+./scripts/install-deps.sh systemd
 # Debian's ROS 1 (roscore, rospy, message packages) for the Tiago bridge's end-to-end tests.
 ./scripts/install-ros.sh
 

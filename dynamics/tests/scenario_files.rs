@@ -130,7 +130,7 @@ fn awkward(i: usize) -> WorldState {
         object: [v(7), v(8), v(9)],
         object_twist: [v(10), v(11), v(12)],
         push_force: v(13),
-        in_contact: i % 2 == 0,
+        in_contact: i.is_multiple_of(2),
     }
 }
 

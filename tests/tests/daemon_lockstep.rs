@@ -37,16 +37,19 @@ struct FakeSim {
     object: IpcPublisher<ObjectState>,
     goal: IpcPublisher<PushGoal>,
     commands: IpcSubscriber<WheelCommand>,
-    _services: (
-        IpcPubSub<LockstepTick>,
-        IpcPubSub<RobotState>,
-        IpcPubSub<RobotState>,
-        IpcPubSub<ObjectState>,
-        IpcPubSub<PushGoal>,
-        IpcPubSub<WheelCommand>,
-    ),
+    _services: FakeSimServices,
     _node: IpcNode,
 }
+
+/// The services the fake simulator keeps open (tick, robot, odometry, object, goal, commands).
+type FakeSimServices = (
+    IpcPubSub<LockstepTick>,
+    IpcPubSub<RobotState>,
+    IpcPubSub<RobotState>,
+    IpcPubSub<ObjectState>,
+    IpcPubSub<PushGoal>,
+    IpcPubSub<WheelCommand>,
+);
 
 impl FakeSim {
     fn open(prefix: &str) -> anyhow::Result<Self> {
