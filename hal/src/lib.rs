@@ -12,6 +12,7 @@
 //!   in-process.
 
 pub mod api;
+mod command_port;
 pub mod ipc;
 pub mod limits;
 pub mod sim;

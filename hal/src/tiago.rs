@@ -14,15 +14,14 @@
 //! `StaleFeedback { age_ns: heartbeat age }` (bridge gone) and `SendFailed` (ROS link
 //! down); [`TiagoHal::bridge_status`] tells them apart.
 
-use basepush_ipc_types::{
-    BridgeHeartbeat, CommandMode, RobotState, SeqGuard, ServiceNames, ValidationError, WheelCommand,
-};
+use basepush_ipc_types::{BridgeHeartbeat, RobotState, ServiceNames, WheelCommand};
 
 use crate::api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
     SendError, SendReport, StopError,
 };
-use crate::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use crate::command_port::CommandPort;
+use crate::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
 use crate::limits::CommandLimiter;
 
 /// A heartbeat older than this means the bridge is gone: five beats at its default
@@ -68,19 +67,16 @@ impl BridgeStatus {
 /// The Tiago backend. Construct it through [`crate::open`] or [`TiagoHal::open`].
 pub struct TiagoHal {
     // Ports before their services, services before the node: fields drop in order.
-    commands: IpcPublisher<WheelCommand>,
+    commands: CommandPort,
     odometry: IpcSubscriber<RobotState>,
     heartbeat: IpcSubscriber<BridgeHeartbeat>,
     _command_service: IpcPubSub<WheelCommand>,
     _odometry_service: IpcPubSub<RobotState>,
     _heartbeat_service: IpcPubSub<BridgeHeartbeat>,
     _node: IpcNode,
-    limiter: CommandLimiter,
-    seq: SeqGuard,
     last_feedback_ns: Option<u64>,
     last_heartbeat: Option<(BridgeHeartbeat, u64)>,
     heartbeat_timeout_ns: u64,
-    send_failed: bool,
     feedback_timeout_ns: u64,
     clock: fn() -> u64,
     stats: HalStats,
@@ -126,19 +122,16 @@ impl TiagoHal {
             ipc::open_service::<BridgeHeartbeat>(&node, &hb_name, StreamKind::Samples)?;
         let heartbeat = ipc::subscriber(&heartbeat_service, &hb_name)?;
         Ok(Self {
-            commands,
+            commands: CommandPort::new(commands, CommandLimiter::new(config.robot, config.period)),
             odometry,
             heartbeat,
             _command_service: command_service,
             _odometry_service: odometry_service,
             _heartbeat_service: heartbeat_service,
             _node: node,
-            limiter: CommandLimiter::new(config.robot, config.period),
-            seq: SeqGuard::new(),
             last_feedback_ns: None,
             last_heartbeat: None,
             heartbeat_timeout_ns,
-            send_failed: false,
             feedback_timeout_ns: config.feedback_timeout_ns,
             clock,
             stats: HalStats::default(),
@@ -160,28 +153,6 @@ impl TiagoHal {
         self.last_heartbeat
     }
 
-    fn accept_seq(&mut self, seq: u64) -> Result<(), (u64, u64)> {
-        match self.seq.accept(seq) {
-            Ok(()) => Ok(()),
-            Err(ValidationError::SeqNotIncreasing { previous, got }) => Err((previous, got)),
-            Err(_) => Err((seq, seq)),
-        }
-    }
-
-    fn publish(&mut self, wheel: WheelCommand) -> Result<usize, iceoryx2::port::SendError> {
-        match ipc::send(&self.commands, wheel) {
-            Ok(n) => {
-                self.send_failed = false;
-                Ok(n)
-            }
-            Err(e) => {
-                self.send_failed = true;
-                self.stats.send_failures += 1;
-                Err(e)
-            }
-        }
-    }
-
     fn read_heartbeats(&mut self) -> Result<(), FeedbackError> {
         if let Some(hb) = ipc::receive_latest(&self.heartbeat).map_err(FeedbackError::Transport)? {
             self.last_heartbeat = Some((hb, (self.clock)()));
@@ -192,55 +163,11 @@ impl TiagoHal {
 
 impl Hal for TiagoHal {
     fn send(&mut self, cmd: &BaseCommand) -> Result<SendReport, SendError> {
-        if cmd.mode == CommandMode::Stop {
-            return self.stop(cmd.stamp_ns, cmd.seq).map_err(|e| match e {
-                StopError::SeqNotIncreasing { previous, got } => {
-                    SendError::SeqNotIncreasing { previous, got }
-                }
-                StopError::Transport(t) => SendError::Transport(t),
-            });
-        }
-        for (field, value) in [("v", cmd.v), ("omega", cmd.omega)] {
-            if !value.is_finite() {
-                self.stats.refused += 1;
-                return Err(SendError::NonFinite { field, value });
-            }
-        }
-        if let Err((previous, got)) = self.accept_seq(cmd.seq) {
-            self.stats.refused += 1;
-            return Err(SendError::SeqNotIncreasing { previous, got });
-        }
-        let clamp = self.limiter.limit(cmd.stamp_ns, cmd.v, cmd.omega);
-        let wheel = WheelCommand {
-            stamp_ns: cmd.stamp_ns,
-            seq: cmd.seq,
-            left: clamp.left,
-            right: clamp.right,
-            mode: CommandMode::Drive.code(),
-            reserved: 0,
-        };
-        let receivers = self.publish(wheel).map_err(SendError::Transport)?;
-        Ok(SendReport { clamp, receivers })
+        self.commands.send(cmd, &mut self.stats)
     }
 
     fn stop(&mut self, stamp_ns: u64, seq: u64) -> Result<SendReport, StopError> {
-        if let Err((previous, got)) = self.accept_seq(seq) {
-            self.stats.refused += 1;
-            return Err(StopError::SeqNotIncreasing { previous, got });
-        }
-        // The bridge ramps a Stop to rest within the base's limits; the limiter follows
-        // that braking so that a later drive command is limited against it.
-        let clamp = self.limiter.limit(stamp_ns, 0.0, 0.0);
-        let wheel = WheelCommand {
-            stamp_ns,
-            seq,
-            left: 0.0,
-            right: 0.0,
-            mode: CommandMode::Stop.code(),
-            reserved: 0,
-        };
-        let receivers = self.publish(wheel).map_err(StopError::Transport)?;
-        Ok(SendReport { clamp, receivers })
+        self.commands.stop(stamp_ns, seq, &mut self.stats)
     }
 
     fn feedback(&mut self) -> Result<Option<RobotState>, FeedbackError> {
@@ -254,7 +181,7 @@ impl Hal for TiagoHal {
     }
 
     fn health(&self, now_ns: u64) -> HalHealth {
-        if self.send_failed {
+        if self.commands.send_failed() {
             return HalHealth::SendFailed;
         }
         match self.bridge_status(now_ns) {
@@ -278,7 +205,7 @@ impl Hal for TiagoHal {
 
     fn stats(&self) -> HalStats {
         let mut s = self.stats;
-        s.clamps = self.limiter.counters();
+        s.clamps = self.commands.limiter().counters();
         s
     }
 
