@@ -63,6 +63,18 @@ pub struct Config {
     pub mpc: toml::Table,
 }
 
+/// Where the controller's robot pose comes from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RobotPoseSource {
+    /// `<prefix>/robot_state`: an external motion-capture system or localisation
+    /// (the simulator imitates one). The default.
+    MotionCapture,
+    /// `<prefix>/robot_odometry`: the base's wheel odometry (published by the Tiago
+    /// bridge or the simulator) — for robots without motion capture; it drifts.
+    Odometry,
+}
+
 /// The `[runtime]` table.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -77,6 +89,8 @@ pub struct RuntimeConfig {
     pub lockstep: bool,
     /// HAL feedback (odometry) older than this is a HAL fault, s.
     pub hal_feedback_timeout_s: f64,
+    /// Which service the robot's pose is read from.
+    pub robot_pose_source: RobotPoseSource,
     /// Age after which the robot state counts as stale, in periods.
     pub stale_robot_periods: f64,
     /// Age after which the object state counts as stale, in periods.
@@ -107,6 +121,7 @@ impl Default for RuntimeConfig {
             hal: HalBackend::Sim,
             lockstep: false,
             hal_feedback_timeout_s: 0.5,
+            robot_pose_source: RobotPoseSource::MotionCapture,
             stale_robot_periods: 3.0,
             stale_object_periods: 3.0,
             cpu: -1,

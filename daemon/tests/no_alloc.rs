@@ -171,7 +171,12 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     let goal_pub = ipc::publisher(&goal_service, &names.push_goal()).unwrap();
 
     let node = ipc::create_node("noalloc-rt", false).unwrap();
-    let mut inputs = IoxInputs::open(&node, &names).unwrap();
+    let mut inputs = IoxInputs::open(
+        &node,
+        &names,
+        basepush_daemon::config::RobotPoseSource::MotionCapture,
+    )
+    .unwrap();
     let mut sink = MarkedHal {
         inner: HalSink::open(&config).unwrap(),
         sends: 0,

@@ -180,7 +180,7 @@ where
     F: FnOnce(&Config) -> Result<L>,
 {
     let node = ports::node("basepushd-rt")?;
-    let mut inputs = IoxInputs::open(&node, names)?;
+    let mut inputs = IoxInputs::open(&node, names, config.runtime.robot_pose_source)?;
     let mut sink = HalSink::open(config)?;
     let mut clock = if config.runtime.lockstep {
         AnyClock::Lockstep(LockstepClock::new(

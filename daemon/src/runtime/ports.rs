@@ -15,7 +15,7 @@ use basepush_ipc_types::{
 use iceoryx2::prelude::ZeroCopySend;
 
 use super::{CommandSink, Inputs, Sample, SinkError, TickSource};
-use crate::config::Config;
+use crate::config::{Config, RobotPoseSource};
 
 /// Creates a node named `name` that leaves signal handling to the daemon.
 pub fn node(name: &str) -> Result<IpcNode> {
@@ -49,10 +49,19 @@ pub struct IoxInputs {
 }
 
 impl IoxInputs {
-    /// Subscribes to RobotState, ObjectState and PushGoal under `names`.
-    pub fn open(node: &IpcNode, names: &ServiceNames) -> Result<Self> {
+    /// Subscribes to RobotState (from `pose_source`), ObjectState and PushGoal under
+    /// `names`.
+    pub fn open(
+        node: &IpcNode,
+        names: &ServiceNames,
+        pose_source: RobotPoseSource,
+    ) -> Result<Self> {
+        let robot = match pose_source {
+            RobotPoseSource::MotionCapture => names.robot_state(),
+            RobotPoseSource::Odometry => names.robot_odometry(),
+        };
         Ok(Self {
-            robot: subscriber(node, &names.robot_state(), StreamKind::Samples)?,
+            robot: subscriber(node, &robot, StreamKind::Samples)?,
             object: subscriber(node, &names.object_state(), StreamKind::Samples)?,
             goal: subscriber(node, &names.push_goal(), StreamKind::Samples)?,
             receive_errors: 0,
