@@ -7,8 +7,10 @@
 //! ```
 //!
 //! The goal is re-published every 100 ms until the status carries its id: a sample
-//! of a publisher that has exited may never reach the daemon. Sequence numbers are
-//! the monotonic clock in ns, so that successive invocations keep increasing.
+//! of a publisher that has exited may never reach the daemon. It is stamped with the
+//! daemon's own clock (its newest ControllerStatus), so that it is accepted by a
+//! realtime and a lockstep daemon alike. Sequence numbers are the monotonic clock in
+//! ns, so that successive invocations keep increasing.
 //!
 //! Exit codes: 0 once the daemon took the goal; 2 for bad arguments; 1 when no
 //! daemon acknowledged it within `--timeout`.
@@ -89,25 +91,17 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let start = Instant::now();
     let timeout = Duration::from_secs_f64(a.timeout);
     let mut last_sent: Option<Instant> = None;
+    // The goal is stamped on the daemon's clock, read from its newest status: the
+    // monotonic clock in realtime, the simulator's time in lockstep, where a stamp of
+    // ours would be rejected as from the future. So nothing is sent before a status.
+    let mut daemon_now: Option<u64> = None;
     while start.elapsed() < timeout {
-        if last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(100)) {
-            let now = monotonic_ns();
-            let goal = PushGoal {
-                stamp_ns: now,
-                seq: now,
-                id,
-                pose: Pose2::new(a.x, a.y, a.theta),
-                pos_tolerance: a.pos_tol,
-                yaw_tolerance: a.yaw_tol_deg.to_radians(),
-            };
-            ipc::send(&goal_pub, goal).map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
-            last_sent = Some(Instant::now());
-        }
         while let Some(s) = status_sub
             .receive()
             .map_err(|e| anyhow::anyhow!("reading the status: {e:?}"))?
         {
             let s = *s.payload();
+            daemon_now = Some(daemon_now.map_or(s.stamp_ns, |t| t.max(s.stamp_ns)));
             if s.goal_id == id {
                 let task = TaskState::from_code(s.task_state).map_or("unknown", |t| t.as_str());
                 println!(
@@ -116,6 +110,20 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 );
                 return Ok(ExitCode::SUCCESS);
             }
+        }
+        if let Some(stamp_ns) = daemon_now
+            && last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
+        {
+            let goal = PushGoal {
+                stamp_ns,
+                seq: monotonic_ns(),
+                id,
+                pose: Pose2::new(a.x, a.y, a.theta),
+                pos_tolerance: a.pos_tol,
+                yaw_tolerance: a.yaw_tol_deg.to_radians(),
+            };
+            ipc::send(&goal_pub, goal).map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
+            last_sent = Some(Instant::now());
         }
         std::thread::sleep(Duration::from_millis(5));
     }
