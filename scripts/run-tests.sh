@@ -23,8 +23,15 @@ cargo fmt --all -- --check
 log "cargo clippy --all-targets -- -D warnings"
 cargo clippy --workspace --all-targets --locked -- -D warnings
 
-log "unit, integration and doc tests"
+log "doc tests"
+# First: some integration tests build the binaries they start (`cargo build -p …`),
+# which can rebuild workspace rlibs with another feature set; rustdoc links against
+# those rlibs, so the doc tests must not run after them.
+cargo test --workspace --locked --exclude basepush-tests --doc
+cargo test -p basepush-tests --locked --doc
+
+log "unit and integration tests"
 # Library and unit tests run in parallel; the process-level tests in tests/ share
 # /dev/shm and run one at a time (each also uses its own service-name prefix).
-cargo test --workspace --locked --exclude basepush-tests
-cargo test -p basepush-tests --locked -- --test-threads=1
+cargo test --workspace --locked --exclude basepush-tests --lib --bins --tests
+cargo test -p basepush-tests --locked --lib --bins --tests -- --test-threads=1
