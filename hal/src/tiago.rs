@@ -20,7 +20,7 @@ use crate::api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
     SendError, SendReport, StopError,
 };
-use crate::command_port::CommandPort;
+use crate::command_port::{CommandPort, feedback_health};
 use crate::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
 use crate::limits::CommandLimiter;
 
@@ -190,17 +190,7 @@ impl Hal for TiagoHal {
             BridgeStatus::Gone { age_ns } => return HalHealth::StaleFeedback { age_ns },
             BridgeStatus::RosLinkDown => return HalHealth::SendFailed,
         }
-        match self.last_feedback_ns {
-            None => HalHealth::NoFeedback,
-            Some(t) => {
-                let age_ns = now_ns.saturating_sub(t);
-                if age_ns > self.feedback_timeout_ns {
-                    HalHealth::StaleFeedback { age_ns }
-                } else {
-                    HalHealth::Ok
-                }
-            }
-        }
+        feedback_health(self.last_feedback_ns, now_ns, self.feedback_timeout_ns)
     }
 
     fn stats(&self) -> HalStats {
