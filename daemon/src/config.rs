@@ -3,15 +3,25 @@
 //!
 //! Every table rejects unknown keys by name (`deny_unknown_fields`), and
 //! [`Config::validate`] names the key, the value and what is allowed. The
-//! `[controller]` and `[mpc]` tables are kept as raw TOML here and handed to the
-//! controller, which owns (and checks) their schema.
+//! `[controller]` table is the task state machine's [`TaskConfig`] (with its
+//! `[controller.approach]` sub-table), `[mpc]` the MPC's [`MpcConfig`]; keys left out
+//! keep their documented defaults.
+//!
+//! [`Config::to_toml`] writes the effective configuration back (what
+//! `basepushd --record` stores in a recording); parsing that text gives the same
+//! configuration bit for bit, so a replay builds the very controller the run used.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use basepush_ipc_types::Limits;
-use serde::Deserialize;
+use serde::{Deserialize, Serialize};
 
 pub use basepush_hal::HalBackend;
+
+use crate::controller::ControllerConfig;
+use crate::mpc::ocp::MpcConfig;
+use crate::task::TaskConfig;
+use crate::task::approach::ApproachConfig;
 
 /// A configuration that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -32,6 +42,12 @@ pub enum ConfigError {
         /// The parser's message, which names the key and its line.
         message: String,
     },
+    /// The configuration could not be written as TOML.
+    #[error("cannot write the configuration as TOML: {message}")]
+    Serialize {
+        /// The serializer's message.
+        message: String,
+    },
     /// A value is out of its allowed range.
     #[error("configuration key `{key}` = {value} is invalid: allowed {allowed}")]
     Invalid {
@@ -45,7 +61,7 @@ pub enum ConfigError {
 }
 
 /// The whole configuration file.
-#[derive(Debug, Clone, PartialEq, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 #[serde(deny_unknown_fields, default)]
 pub struct Config {
     /// Loop timing, services, backend, real-time scheduling.
@@ -57,14 +73,14 @@ pub struct Config {
     /// The box the controller's model expects.
     #[serde(rename = "box")]
     pub body: BoxConfig,
-    /// The controller's own table, parsed by the controller.
-    pub controller: toml::Table,
-    /// The MPC's own table, parsed by the controller.
-    pub mpc: toml::Table,
+    /// The task state machine's thresholds (`[controller]`, `[controller.approach]`).
+    pub controller: TaskConfig,
+    /// The MPC: horizon, solver caps, weights and limits (`[mpc]`).
+    pub mpc: MpcConfig,
 }
 
 /// Where the controller's robot pose comes from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum RobotPoseSource {
     /// `<prefix>/robot_state`: an external motion-capture system or localisation
@@ -76,7 +92,7 @@ pub enum RobotPoseSource {
 }
 
 /// The `[runtime]` table.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RuntimeConfig {
     /// Control period, s.
@@ -84,6 +100,7 @@ pub struct RuntimeConfig {
     /// Prefix of every iceoryx2 service name.
     pub service_prefix: String,
     /// HAL backend.
+    #[serde(serialize_with = "serialize_hal")]
     pub hal: HalBackend,
     /// Lockstep with the simulator's tick instead of the monotonic clock.
     pub lockstep: bool,
@@ -111,6 +128,12 @@ pub struct RuntimeConfig {
     pub telemetry_capacity: usize,
     /// Shortest interval between two repeated warnings of the same kind, s.
     pub warn_interval_s: f64,
+    /// Record every cycle's inputs and outputs into this MCAP file (none: no recording).
+    pub record: Option<PathBuf>,
+}
+
+fn serialize_hal<S: serde::Serializer>(h: &HalBackend, s: S) -> Result<S::Ok, S::Error> {
+    s.serialize_str(h.as_str())
 }
 
 impl Default for RuntimeConfig {
@@ -132,12 +155,13 @@ impl Default for RuntimeConfig {
             lockstep_poll_s: 0.000_02,
             telemetry_capacity: 256,
             warn_interval_s: 5.0,
+            record: None,
         }
     }
 }
 
 /// The `[validation]` table: see [`Limits`].
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ValidationConfig {
     /// Largest |x|, |y| of any pose, m.
@@ -186,7 +210,7 @@ impl ValidationConfig {
 }
 
 /// The `[base]` table: differential-drive kinematics and limits (DESIGN.md §3).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BaseConfig {
     /// Wheel radius r_w, m.
@@ -212,7 +236,7 @@ impl Default for BaseConfig {
 }
 
 /// The `[box]` table: the pushed box as the controller's model sees it (DESIGN.md §3).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BoxConfig {
     /// Mass, kg.
@@ -249,6 +273,71 @@ impl BoxConfig {
     }
 }
 
+/// `[controller.approach]`: [`ApproachConfig`] lives in the task module, which has
+/// no serde; this mirror gives it a TOML form (every field optional, unknown keys
+/// rejected by name). `TaskConfig::approach` uses it through `#[serde(with)]`.
+pub mod approach_table {
+    use super::{ApproachConfig, Deserialize, Serialize};
+
+    macro_rules! mirror {
+        ($($field:ident),* $(,)?) => {
+            /// The TOML form of [`ApproachConfig`], field for field.
+            #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+            #[serde(deny_unknown_fields, default)]
+            struct Table {
+                $($field: f64,)*
+            }
+
+            impl From<ApproachConfig> for Table {
+                fn from(a: ApproachConfig) -> Self {
+                    // Exhaustive: a field added to ApproachConfig fails to compile
+                    // here until it is added to the list below.
+                    let ApproachConfig { $($field),* } = a;
+                    Self { $($field),* }
+                }
+            }
+
+            impl From<Table> for ApproachConfig {
+                fn from(t: Table) -> Self {
+                    Self { $($field: t.$field),* }
+                }
+            }
+        };
+    }
+
+    mirror!(
+        clearance,
+        orbit_margin,
+        touch_margin,
+        orbit_step,
+        v_cruise,
+        omega_cruise,
+        k_heading,
+        k_distance,
+        turn_in_place,
+        pos_tol,
+        yaw_tol,
+        v_engage,
+        k_lateral,
+    );
+
+    impl Default for Table {
+        fn default() -> Self {
+            ApproachConfig::default().into()
+        }
+    }
+
+    /// Serializes an [`ApproachConfig`] as its table.
+    pub fn serialize<S: serde::Serializer>(a: &ApproachConfig, s: S) -> Result<S::Ok, S::Error> {
+        Table::from(*a).serialize(s)
+    }
+
+    /// Deserializes an [`ApproachConfig`] from its table (missing keys: defaults).
+    pub fn deserialize<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ApproachConfig, D::Error> {
+        Table::deserialize(d).map(Into::into)
+    }
+}
+
 /// Command-line values that replace the file's (each `None` keeps the file's value).
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct Overrides {
@@ -268,6 +357,8 @@ pub struct Overrides {
     pub mlockall: Option<bool>,
     /// `runtime.status_rate_hz`.
     pub status_rate_hz: Option<f64>,
+    /// `runtime.record`.
+    pub record: Option<PathBuf>,
 }
 
 fn positive(key: &'static str, v: f64, allowed: &'static str) -> Result<(), ConfigError> {
@@ -345,6 +436,33 @@ impl Config {
         if let Some(v) = o.status_rate_hz {
             r.status_rate_hz = v;
         }
+        if let Some(v) = &o.record {
+            r.record = Some(v.clone());
+        }
+    }
+
+    /// The configuration as TOML; [`Config::from_toml_str`] of it gives `self` back.
+    pub fn to_toml(&self) -> Result<String, ConfigError> {
+        toml::to_string(self).map_err(|e| ConfigError::Serialize {
+            message: e.to_string(),
+        })
+    }
+
+    /// The controller this configuration describes: its period, the base's kinematics
+    /// and limits from `[base]`, the box from `[box]`, `[controller]` and `[mpc]`.
+    pub fn controller_config(&self) -> ControllerConfig {
+        let mut c = ControllerConfig {
+            dt: self.runtime.period_s,
+            body: self.body.params(),
+            mpc: self.mpc.clone(),
+            task: self.controller,
+            ..ControllerConfig::default()
+        };
+        c.robot.wheel_radius = self.base.wheel_radius_m;
+        c.robot.wheel_separation = self.base.wheel_separation_m;
+        c.robot.a_max = self.base.a_max;
+        c.robot.alpha_max = self.base.alpha_max;
+        c
     }
 
     /// Checks every value; the first bad one is reported by key.
@@ -479,17 +597,14 @@ impl Config {
         range("box.depth_m", x.depth_m, 0.01, 10.0, "0.01 ≤ m ≤ 10")?;
         range("box.width_m", x.width_m, 0.01, 10.0, "0.01 ≤ m ≤ 10")?;
         range("box.mu", x.mu, 0.0, 2.0, "0 ≤ μ ≤ 2")?;
-
-        // The controller's parameter types do not deserialise yet: a key here would
-        // be silently ignored, so every key is refused by name instead.
-        for (table, keys) in [("controller", &self.controller), ("mpc", &self.mpc)] {
-            if let Some(key) = keys.keys().next() {
-                return Err(ConfigError::Invalid {
-                    key: if table == "mpc" { "mpc" } else { "controller" },
-                    value: format!("{table}.{key}"),
-                    allowed: "no keys yet (the controller's defaults apply)",
-                });
-            }
+        if let Some(p) = &r.record
+            && p.as_os_str().is_empty()
+        {
+            return Err(invalid(
+                "runtime.record",
+                "\"\"",
+                "a file path (leave the key out for no recording)",
+            ));
         }
         Ok(())
     }
@@ -592,11 +707,62 @@ mod tests {
     }
 
     #[test]
-    fn controller_tables_refuse_keys_by_name_until_they_have_a_schema() {
-        let c = Config::from_toml_str("[mpc]\nhorizon = 30\n", "x").unwrap();
-        assert_eq!(c.mpc.get("horizon").and_then(|v| v.as_integer()), Some(30));
-        let e = c.validate().unwrap_err().to_string();
-        assert!(e.contains("mpc.horizon"), "{e}");
+    fn controller_and_mpc_keys_override_the_defaults_and_unknown_ones_are_named() {
+        let c = Config::from_toml_str(
+            "[mpc]\nhorizon = 12\nformulation = \"condensed\"\nprediction_k = 20.0\n\
+             [controller]\nlost_cycles = 7\n[controller.approach]\nv_cruise = 0.25\n",
+            "x",
+        )
+        .unwrap();
+        c.validate().unwrap();
+        let cc = c.controller_config();
+        assert_eq!(cc.mpc.horizon, 12);
+        assert_eq!(cc.mpc.formulation, crate::mpc::ocp::Formulation::Condensed);
+        assert_eq!(cc.mpc.prediction_k, Some(20.0));
+        assert_eq!(cc.task.lost_cycles, 7);
+        assert_eq!(cc.task.approach.v_cruise, 0.25);
+        // What was not given keeps its default.
+        assert_eq!(cc.mpc.sqp_iterations, MpcConfig::default().sqp_iterations);
+        assert_eq!(
+            cc.task.approach.clearance,
+            ApproachConfig::default().clearance
+        );
+        // The built controller runs with the override.
+        let ctrl = crate::controller::Controller::new(cc).unwrap();
+        assert_eq!(ctrl.mpc().config().horizon, 12);
+
+        for (text, key) in [
+            ("[mpc]\nhorizn = 30\n", "horizn"),
+            ("[controller]\nlost = 3\n", "lost"),
+            ("[controller.approach]\ncruise = 0.3\n", "cruise"),
+        ] {
+            let e = Config::from_toml_str(text, "x").unwrap_err().to_string();
+            assert!(e.contains(&format!("unknown field `{key}`")), "{e}");
+        }
+        let e = Config::from_toml_str("[mpc]\nformulation = \"dense\"\n", "x")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("dense") && e.contains("condensed"), "{e}");
+    }
+
+    #[test]
+    fn the_written_toml_parses_back_to_the_same_configuration() {
+        let mut c = Config::default();
+        c.runtime.record = Some(PathBuf::from("/tmp/run.mcap"));
+        c.runtime.hal = HalBackend::Tiago;
+        c.runtime.robot_pose_source = RobotPoseSource::Odometry;
+        c.mpc.phi_max = 1.0f64.next_down();
+        c.mpc.prediction_substeps = Some(3);
+        c.controller.approach.k_lateral = 0.1 + 0.2;
+        let text = c.to_toml().unwrap();
+        let back = Config::from_toml_str(&text, "written").unwrap();
+        assert_eq!(back, c);
+        assert_eq!(back.mpc.phi_max.to_bits(), c.mpc.phi_max.to_bits());
+        let d = Config::default();
+        assert_eq!(
+            Config::from_toml_str(&d.to_toml().unwrap(), "written").unwrap(),
+            d
+        );
     }
 
     #[test]

@@ -7,8 +7,9 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use anyhow::Result;
+use anyhow::{Context, Result};
 use basepush_daemon::config::{Config, HalBackend, Overrides};
+use basepush_daemon::controller::Controller;
 use basepush_daemon::runtime::daemon;
 use clap::Parser;
 
@@ -46,7 +47,12 @@ struct Args {
     /// ControllerStatus rate, Hz (overrides runtime.status_rate_hz).
     #[arg(long, value_name = "HZ")]
     status_rate: Option<f64>,
-    /// Validate the configuration, print it and exit.
+    /// Record every cycle's inputs, clock and outputs, with the configuration and
+    /// version, into this MCAP file (overrides runtime.record); `basepush replay FILE
+    /// --check` reproduces it.
+    #[arg(long, value_name = "FILE")]
+    record: Option<PathBuf>,
+    /// Validate the configuration, print it (as TOML) and exit.
     #[arg(long)]
     check_config: bool,
 }
@@ -72,18 +78,29 @@ impl Args {
             priority: self.priority,
             mlockall: self.no_mlockall.then_some(false),
             status_rate_hz: self.status_rate,
+            record: self.record.clone(),
         }
     }
 }
 
-fn load(args: &Args) -> Result<Config, basepush_daemon::config::ConfigError> {
+fn load(args: &Args) -> Result<Config> {
     let mut config = match &args.config {
         Some(path) => Config::load(path)?,
         None => Config::default(),
     };
     config.apply(&args.overrides());
     config.validate()?;
+    // The controller checks its own tables ([controller], [mpc]) when it is built:
+    // build it once here so that a bad value is a configuration error before
+    // anything moves, not a failure of the control thread.
+    Controller::new(config.controller_config())
+        .context("the [controller]/[mpc] configuration is invalid")?;
     Ok(config)
+}
+
+/// The daemon's control law: the [`Controller`] of the whole configuration.
+fn build_law(config: &Config) -> Result<Controller> {
+    Controller::new(config.controller_config()).context("cannot build the controller")
 }
 
 fn main() -> ExitCode {
@@ -99,23 +116,38 @@ fn main() -> ExitCode {
     let config = match load(&args) {
         Ok(c) => c,
         Err(e) => {
-            eprintln!("basepushd: {e}");
+            eprintln!("basepushd: {e:#}");
             return ExitCode::from(2);
         }
     };
     if args.check_config {
         use std::io::Write;
+        let text = match config.to_toml() {
+            Ok(t) => t,
+            Err(e) => {
+                eprintln!("basepushd: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
         // A closed pipe (`| head`) is not an error worth a panic.
-        let _ = writeln!(std::io::stdout(), "{config:#?}");
+        let _ = write!(std::io::stdout(), "{text}");
         return ExitCode::SUCCESS;
     }
-    match daemon::run(&config, basepush_daemon::runtime::law::build) {
+    match daemon::run(&config, build_law) {
         Ok(summary) => {
             tracing::info!(
                 cycles = summary.counters.cycles,
                 deadline_misses = summary.deadline.deadline_misses(),
                 "clean shutdown"
             );
+            if let Some(r) = summary.recording {
+                tracing::info!(
+                    cycles = r.cycles,
+                    missing_cycles = r.missing_cycles,
+                    write_errors = r.errors,
+                    "recording summary"
+                );
+            }
             ExitCode::SUCCESS
         }
         Err(e) => {

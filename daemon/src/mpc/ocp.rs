@@ -81,7 +81,8 @@ pub mod ix {
 }
 
 /// Which QP the SQP iteration builds.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
 pub enum Formulation {
     /// States and inputs are variables, the linearised dynamics equality rows: large
     /// but very sparse (banded) KKT system.
@@ -93,7 +94,8 @@ pub enum Formulation {
 
 /// The MPC's configuration: horizon, solver caps, the OCP's weights and limits.
 /// `Default` gives the documented defaults (like Clarabel's settings structs).
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct MpcConfig {
     /// Horizon N (nodes after the initial state). Default 30.
     pub horizon: usize,

@@ -276,6 +276,7 @@ impl<L: ControlLaw> LoopCore<L> {
         self.monitor.counters.missed_cycles += tick.missed;
 
         inputs.drain(&mut |s| self.offer(s));
+        self.record.read_mono_ns = os::monotonic_ns();
 
         let now = tick.now_ns;
         let st = self.settings;
@@ -369,6 +370,8 @@ impl<L: ControlLaw> LoopCore<L> {
         let r = &mut self.record;
         r.cycle = self.counters.cycles;
         r.tick = *tick;
+        r.command_mono_ns = done;
+        r.input = self.input;
         r.output = self.out;
         r.command = command;
         r.sent = send;

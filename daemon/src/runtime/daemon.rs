@@ -6,6 +6,11 @@
 //! `mlockall`, CPU pin, SCHED_FIFO → first cycle (real time; in lockstep the first
 //! cycle needs the simulator's first tick, so readiness comes once the ports are
 //! open) → `READY=1`. Each real-time request the system refuses costs one warning.
+//!
+//! With `runtime.record` (`basepushd --record FILE`) the recording file is created
+//! before either thread starts (a path that cannot be written is a start-up error),
+//! and the telemetry thread writes every cycle's record into it; SIGTERM/SIGINT end
+//! the loop, the telemetry thread drains the ring and closes the file.
 
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
@@ -22,6 +27,7 @@ use super::clock::{Clock, LockstepClock, MonotonicClock, Wait};
 use super::cycle::{CoreSettings, LoopCore, Verdict};
 use super::monitor::{DeadlineCounters, TimingStats};
 use super::ports::{self, HalSink, IoxInputs, IoxStatus, IoxTicks};
+use super::telemetry::record::{RecorderStats, RunRecorder};
 use super::telemetry::{Counters, Telemetry, TelemetryWorker};
 use super::{CommandSink, ControlLaw, os};
 use crate::config::Config;
@@ -37,6 +43,8 @@ pub struct RunSummary {
     pub stats: TimingStats,
     /// The last status published.
     pub final_status: Option<ControllerStatus>,
+    /// What the recording got and lost (with `runtime.record`).
+    pub recording: Option<RecorderStats>,
 }
 
 struct Shared {
@@ -94,6 +102,14 @@ where
         ready: AtomicBool::new(false),
         control_done: AtomicBool::new(false),
     });
+    let recorder = match &config.runtime.record {
+        Some(path) => {
+            let r = RunRecorder::create(path, config, os::monotonic_ns())?;
+            tracing::info!(file = %path.display(), "recording every cycle");
+            Some(r)
+        }
+        None => None,
+    };
     let ring = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity);
     let (mut tx, rx) = ring.split();
 
@@ -119,7 +135,7 @@ where
                         return Err(e);
                     }
                 };
-                telemetry_loop(rx, pubs, shared, status_every_ns, warn_ns, idle)
+                telemetry_loop(rx, pubs, shared, recorder, status_every_ns, warn_ns, idle)
             })
             .context("cannot spawn the telemetry thread")?;
         ready_rx
@@ -252,6 +268,7 @@ fn telemetry_loop(
     mut rx: ringbuf::HeapCons<Telemetry>,
     pubs: IoxStatus,
     shared: Arc<Shared>,
+    mut recorder: Option<RunRecorder>,
     status_every_ns: u64,
     warn_ns: u64,
     idle: Duration,
@@ -269,17 +286,27 @@ fn telemetry_loop(
         let mut any = false;
         while let Some(rec) = rx.try_pop() {
             any = true;
-            let out = worker.handle(&rec, os::monotonic_ns());
+            let now = os::monotonic_ns();
+            let out = worker.handle(&rec, now);
+            if let Some(r) = recorder.as_mut() {
+                r.cycle(&rec);
+            }
             if let Some(s) = out.status {
                 if pubs.status.send_copy(s).is_err() {
                     publish_errors += 1;
                 }
+                if let Some(r) = recorder.as_mut() {
+                    r.status(now, &s);
+                }
                 last_status = Some(s);
             }
-            if let Some(p) = out.plan
-                && pubs.plan.send_copy(p).is_err()
-            {
-                publish_errors += 1;
+            if let Some(p) = out.plan {
+                if pubs.plan.send_copy(p).is_err() {
+                    publish_errors += 1;
+                }
+                if let Some(r) = recorder.as_mut() {
+                    r.plan(now, &p);
+                }
             }
         }
         let now = os::monotonic_ns();
@@ -306,12 +333,19 @@ fn telemetry_loop(
         );
     }
     let Some(latest) = worker.latest().copied() else {
-        return Ok(RunSummary::default());
+        return Ok(RunSummary {
+            recording: recorder.map(RunRecorder::finish),
+            ..RunSummary::default()
+        });
     };
     let final_status = worker.status_of(&latest);
     if pubs.status.send_copy(final_status).is_err() {
         tracing::warn!("the final status could not be published");
     }
+    let recording = recorder.map(|mut r| {
+        r.status(os::monotonic_ns(), &final_status);
+        r.finish()
+    });
     last_status = Some(final_status).or(last_status);
     let stats = worker.stats();
     tracing::info!(
@@ -328,5 +362,6 @@ fn telemetry_loop(
         deadline: latest.deadline,
         stats,
         final_status: last_status,
+        recording,
     })
 }

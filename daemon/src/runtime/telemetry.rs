@@ -1,6 +1,9 @@
 //! Telemetry: the fixed-size record the real-time thread pushes into the SPSC ring
 //! every cycle, and the non-real-time side that turns records into
-//! ControllerStatus and Plan samples and throttled log lines.
+//! ControllerStatus and Plan samples and throttled log lines, and (with
+//! `basepushd --record`) into a recording ([`record`]).
+
+pub mod record;
 
 use basepush_hal::BaseCommand;
 use basepush_ipc_types::{CommandMode, ControllerStatus, Plan, SafeStopReason, ValidationError};
@@ -8,7 +11,7 @@ use basepush_ipc_types::{CommandMode, ControllerStatus, Plan, SafeStopReason, Va
 use super::clock::Tick;
 use super::cycle::reported_task;
 use super::monitor::{DeadlineCounters, TimingStats};
-use crate::controller::CycleOutput;
+use crate::controller::{CycleInput, CycleOutput};
 
 /// Rejections kept per record; further ones in the same cycle are only counted.
 pub const MAX_REJECTIONS: usize = 4;
@@ -65,6 +68,12 @@ pub struct Telemetry {
     pub cycle: u64,
     /// The cycle's tick.
     pub tick: Tick,
+    /// `CLOCK_MONOTONIC` once the cycle's inputs were read and validated, ns.
+    pub read_mono_ns: u64,
+    /// `CLOCK_MONOTONIC` once the command was written, ns.
+    pub command_mono_ns: u64,
+    /// What the control law was given (what a replay feeds it again).
+    pub input: CycleInput,
     /// What the control law returned.
     pub output: CycleOutput,
     /// The command written (or, in the warm-up, that would have been).
@@ -112,6 +121,9 @@ impl Default for Telemetry {
         Self {
             cycle: 0,
             tick: Tick::default(),
+            read_mono_ns: 0,
+            command_mono_ns: 0,
+            input: CycleInput::default(),
             output: CycleOutput::default(),
             command: BaseCommand {
                 stamp_ns: 0,

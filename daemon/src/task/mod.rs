@@ -37,9 +37,11 @@ use approach::{ApproachConfig, BoxView};
 pub use face::{Face, choose_face};
 
 /// Thresholds of the state machine.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(default, deny_unknown_fields)]
 pub struct TaskConfig {
     /// Approach and engage settings.
+    #[serde(with = "crate::config::approach_table")]
     pub approach: ApproachConfig,
     /// Gap at or below which contact is seen, m (covers the sensor noise).
     pub contact_gap: f64,
