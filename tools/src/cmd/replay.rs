@@ -7,21 +7,24 @@
 //! included). `solve_ns` is a wall-clock measurement and is not compared. The first
 //! divergence is printed with its cycle, field and both values; exit status 1 then,
 //! 0 when every cycle is identical.
-
+//!
+//! The replay uses the recorded clock (`now_ns`, and the solve budget the daemon
+//! had), never the wall clock, so a realtime run replays like a lockstep one.
+//! Before replaying it says so when the version or the configuration differs from the
+//! recorded one. A recording with a hole in its cycle numbers (records the daemon's
+//! telemetry ring dropped) cannot be replayed past the hole: the controller's state
+//! there is unknown. The replay then stops at the gap and says so (exit 2) instead of
+//! reporting the divergence that would follow.
 use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result, bail};
 use basepush_daemon::config::Config;
-use basepush_daemon::controller::{
-    CommandModeCode, ContactStateCode, Controller, CycleInput, CycleOutput, SafeStopReasonCode,
-    TaskStateCode,
-};
-use basepush_daemon::runtime::law::controller_config;
-use basepush_ipc_types::{CommandMode, ContactState, SafeStopReason, TaskState};
+use basepush_daemon::controller::{Controller, CycleOutput};
+use basepush_daemon::runtime::telemetry::record::{input_of, output_record};
 use basepush_recording::codec::JsonField;
-use basepush_recording::{CycleRecord, InputRecord, OutputRecord, Recording, RunInfo, Stamped};
+use basepush_recording::{CycleRecord, Recording, RunInfo, Stamped};
 use serde_json::Value;
 
 /// Arguments of `basepush replay`.
@@ -35,82 +38,6 @@ pub struct Args {
     /// Replay with this configuration instead of the recorded one.
     #[arg(long)]
     pub config: Option<PathBuf>,
-}
-
-/// The controller's input as recorded.
-pub fn input_of(r: &InputRecord) -> CycleInput {
-    CycleInput {
-        now_ns: r.now_ns,
-        robot: r.robot,
-        object: r.object,
-        goal: r.goal,
-        robot_stale: r.robot_stale,
-        object_stale: r.object_stale,
-        hal_fault: r.hal_fault,
-        rejected_input: r.rejected_input,
-        shutdown: r.shutdown,
-        solve_budget_ns: r.solve_budget_ns,
-    }
-}
-
-/// The record of a controller input (what `basepushd --record` writes).
-#[allow(dead_code)] // API for the daemon side and tests.
-pub fn input_record(i: &CycleInput) -> InputRecord {
-    InputRecord {
-        now_ns: i.now_ns,
-        robot: i.robot,
-        object: i.object,
-        goal: i.goal,
-        robot_stale: i.robot_stale,
-        object_stale: i.object_stale,
-        hal_fault: i.hal_fault,
-        rejected_input: i.rejected_input,
-        shutdown: i.shutdown,
-        solve_budget_ns: i.solve_budget_ns,
-    }
-}
-
-/// The record of a controller output, enumerations as their wire codes.
-pub fn output_record(o: &CycleOutput) -> OutputRecord {
-    OutputRecord {
-        v: o.v,
-        omega: o.omega,
-        mode: o.mode.0.code(),
-        task: o.task.0.code(),
-        contact: o.contact.0.code(),
-        safe_stop_reason: o.safe_stop_reason.0.code(),
-        solve_ns: o.solve_ns,
-        qp_iterations: o.qp_iterations,
-        cost: o.cost,
-        mpc_ok: o.mpc_ok,
-        distance_to_goal: o.distance_to_goal,
-        yaw_error: o.yaw_error,
-        contact_losses: o.contact_losses,
-        approach_touches: o.approach_touches,
-        plan: o.plan,
-    }
-}
-
-/// A controller output back from its record; `None` when a code is unknown.
-#[allow(dead_code)] // API for the daemon side and tests; replay compares records.
-pub fn output_of(r: &OutputRecord) -> Option<CycleOutput> {
-    Some(CycleOutput {
-        v: r.v,
-        omega: r.omega,
-        mode: CommandModeCode(CommandMode::from_code(r.mode)?),
-        task: TaskStateCode(TaskState::from_code(r.task)?),
-        contact: ContactStateCode(ContactState::from_code(r.contact)?),
-        safe_stop_reason: SafeStopReasonCode(SafeStopReason::from_code(r.safe_stop_reason)?),
-        solve_ns: r.solve_ns,
-        qp_iterations: r.qp_iterations,
-        cost: r.cost,
-        mpc_ok: r.mpc_ok,
-        distance_to_goal: r.distance_to_goal,
-        yaw_error: r.yaw_error,
-        contact_losses: r.contact_losses,
-        approach_touches: r.approach_touches,
-        plan: r.plan,
-    })
 }
 
 /// Output fields that are measurements, not results: never compared.
@@ -169,19 +96,50 @@ pub struct Divergence {
     pub replayed: String,
 }
 
-/// Replays `cycles` through `ctrl`; the first divergence, if any.
+/// How a replay ended.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Outcome {
+    /// Every recorded cycle replayed bit for bit.
+    Identical {
+        /// Cycles compared.
+        cycles: usize,
+    },
+    /// The first cycle whose output differs.
+    Diverged(Divergence),
+    /// The cycle numbers jump (records lost while recording): identical up to the
+    /// gap, and nothing can be said after it.
+    Gap {
+        /// Cycles compared (all identical) before the gap.
+        compared: usize,
+        /// The cycle number that should have come next.
+        expected: u64,
+        /// The one that came.
+        found: u64,
+    },
+}
+
+/// Replays `cycles` through `ctrl` until the first divergence or gap.
 pub fn replay(
     ctrl: &mut Controller,
     cycles: &[Stamped<CycleRecord>],
     progress: &mut dyn FnMut(usize),
-) -> Option<Divergence> {
+) -> Outcome {
     let mut out = CycleOutput::default();
+    let mut expected = 1u64;
     for (index, c) in cycles.iter().enumerate() {
+        if c.msg.cycle != expected {
+            return Outcome::Gap {
+                compared: index,
+                expected,
+                found: c.msg.cycle,
+            };
+        }
+        expected = expected.saturating_add(1);
         ctrl.cycle(&input_of(&c.msg.input), &mut out);
         let replayed = output_record(&out).to_json();
         let recorded = c.msg.output.to_json();
         if let Some((field, recorded, replayed)) = first_difference("", &recorded, &replayed) {
-            return Some(Divergence {
+            return Outcome::Diverged(Divergence {
                 cycle: c.msg.cycle,
                 index,
                 field,
@@ -191,25 +149,34 @@ pub fn replay(
         }
         progress(index + 1);
     }
-    None
+    Outcome::Identical {
+        cycles: cycles.len(),
+    }
 }
 
-/// Builds the controller a recording's run used (or the one `config_text` describes).
-pub fn controller_for(config_text: &str, origin: &str) -> Result<Controller> {
-    let config = if config_text.trim().is_empty() {
-        Config::default()
-    } else {
-        Config::from_toml_str(config_text, origin)?
-    };
+/// Builds the controller `config` describes.
+pub fn controller_for(config: &Config, origin: &str) -> Result<Controller> {
     config
         .validate()
         .with_context(|| format!("the configuration of {origin} is invalid"))?;
-    Controller::new(controller_config(&config)).context("cannot build the controller")
+    Controller::new(config.controller_config())
+        .with_context(|| format!("cannot build the controller of {origin}"))
+}
+
+/// The first key where two configurations differ: `(key, recorded, given)`.
+pub fn config_difference(recorded: &Config, given: &Config) -> Option<(String, String, String)> {
+    let a = serde_json::to_value(recorded).ok()?;
+    let b = serde_json::to_value(given).ok()?;
+    first_difference("", &a, &b).or_else(|| {
+        // Keys only the given one has (an option set there, absent in the recording).
+        first_difference("", &b, &a).map(|(k, given, recorded)| (k, recorded, given))
+    })
 }
 
 /// Runs `basepush replay`: exit 0 when identical, 1 at a divergence, 2 when the replay
-/// could not run (unreadable file, no per-cycle records, bad configuration), so that
-/// scripts can tell "different" from "could not compare".
+/// could not run or not to the end (unreadable file, no per-cycle records, bad
+/// configuration, a gap in the recording), so that scripts can tell "different" from
+/// "could not compare".
 pub fn run(a: Args) -> Result<ExitCode> {
     match check(a) {
         Ok(code) => Ok(code),
@@ -218,6 +185,67 @@ pub fn run(a: Args) -> Result<ExitCode> {
             Ok(ExitCode::from(2))
         }
     }
+}
+
+/// Says how the replay's version and configuration differ from the recording's and
+/// returns the configuration to replay with.
+fn choose_config(a: &Args, recorded: Option<&RunInfo>) -> Result<Config> {
+    let ours = env!("CARGO_PKG_VERSION");
+    let our_rev = option_env!("BASEPUSH_GIT_REVISION").unwrap_or_default();
+    let recorded_config = match recorded {
+        Some(info) => {
+            if info.version != ours {
+                println!(
+                    "note: recorded with basepushd {}, replaying with {ours}: differences may come from the version",
+                    info.version
+                );
+            } else if !info.git_revision.is_empty()
+                && !our_rev.is_empty()
+                && info.git_revision != our_rev
+            {
+                println!(
+                    "note: recorded at revision {}, replaying at {our_rev}: differences may come from the code",
+                    info.git_revision
+                );
+            }
+            if info.config_toml.trim().is_empty() {
+                println!("note: the recording holds no configuration: replaying with the defaults");
+                Config::default()
+            } else {
+                Config::from_toml_str(
+                    &info.config_toml,
+                    &format!("{} (recorded configuration)", a.file.display()),
+                )
+                .context("the recorded configuration does not parse with this version")?
+            }
+        }
+        None => {
+            println!(
+                "note: the recording has no run info (version, configuration): replaying with the defaults"
+            );
+            Config::default()
+        }
+    };
+    let Some(path) = &a.config else {
+        return Ok(recorded_config);
+    };
+    let given = Config::load(path)?;
+    match config_difference(&recorded_config, &given) {
+        None => println!("note: {} is the recorded configuration", path.display()),
+        Some((key, rec, giv))
+            if recorded_config.controller_config() != given.controller_config() =>
+        {
+            println!(
+                "note: replaying with {}, which differs from the recorded configuration: {key} is {giv} there, {rec} in the recording; differences may come from it",
+                path.display()
+            );
+        }
+        Some((key, rec, giv)) => println!(
+            "note: {} differs from the recorded configuration only outside the controller ({key} is {giv} there, {rec} in the recording): the replay is unaffected",
+            path.display()
+        ),
+    }
+    Ok(given)
 }
 
 fn check(a: Args) -> Result<ExitCode> {
@@ -241,40 +269,22 @@ fn check(a: Args) -> Result<ExitCode> {
             a.file.display()
         );
     }
-    let recorded = infos.first().map(|i| i.msg.clone());
-    let ours = env!("CARGO_PKG_VERSION");
-    match &recorded {
-        Some(info) if info.version != ours => println!(
-            "note: recorded with basepushd {}, replaying with {ours}: differences may come from the version",
-            info.version
-        ),
-        Some(_) => {}
-        None => println!(
-            "note: the recording has no run info (version, configuration): replaying with the defaults"
-        ),
-    }
-    let recorded_config = recorded
-        .as_ref()
-        .map(|i| i.config_toml.clone())
-        .unwrap_or_default();
-    let (config_text, origin) = match &a.config {
-        Some(path) => {
-            let text = std::fs::read_to_string(path)
-                .with_context(|| format!("cannot read {}", path.display()))?;
-            if text != recorded_config {
-                println!(
-                    "note: replaying with {} instead of the recorded configuration: differences may come from it",
-                    path.display()
-                );
-            }
-            (text, path.display().to_string())
-        }
-        None => (
-            recorded_config,
-            format!("{} (recorded configuration)", a.file.display()),
-        ),
+    let recorded = infos.first().map(|i| &i.msg);
+    let config = choose_config(&a, recorded)?;
+    let origin = match &a.config {
+        Some(p) => p.display().to_string(),
+        None => format!("{} (recorded configuration)", a.file.display()),
     };
-    let mut ctrl = controller_for(&config_text, &origin)?;
+    let mut ctrl = controller_for(&config, &origin)?;
+    if let Some(info) = recorded {
+        println!(
+            "replaying {} cycles of a {} run at {} ms (basepushd {}) on its recorded clock",
+            cycles.len(),
+            info.clock,
+            info.period_ns as f64 / 1e6,
+            info.version
+        );
+    }
 
     let bar = std::io::stdout().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(cycles.len() as u64);
@@ -284,7 +294,7 @@ fn check(a: Args) -> Result<ExitCode> {
         );
         b
     });
-    let divergence = replay(&mut ctrl, &cycles, &mut |n| {
+    let outcome = replay(&mut ctrl, &cycles, &mut |n| {
         if let Some(b) = &bar
             && n % 64 == 0
         {
@@ -294,8 +304,8 @@ fn check(a: Args) -> Result<ExitCode> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
-    match divergence {
-        Some(d) => {
+    match outcome {
+        Outcome::Diverged(d) => {
             println!(
                 "DIVERGED at cycle {} (record {} of {}): {}: recorded {}, replayed {}",
                 d.cycle,
@@ -307,11 +317,29 @@ fn check(a: Args) -> Result<ExitCode> {
             );
             Ok(ExitCode::FAILURE)
         }
-        None => {
+        Outcome::Gap {
+            compared,
+            expected,
+            found,
+        } => {
+            let why = if found > expected {
+                format!(
+                    "{} cycles missing: the daemon dropped their records",
+                    found - expected
+                )
+            } else {
+                "cycle numbers out of order".to_owned()
+            };
             println!(
-                "identical: {} cycles replayed bit for bit (solve times not compared)",
-                cycles.len()
+                "GAP: the recording jumps from cycle {} to cycle {found} ({why}); the \
+                 {compared} cycles before it replayed identical, nothing can be compared \
+                 after it",
+                expected.saturating_sub(1),
             );
+            Ok(ExitCode::from(2))
+        }
+        Outcome::Identical { cycles } => {
+            println!("identical: {cycles} cycles replayed bit for bit (solve times not compared)");
             Ok(ExitCode::SUCCESS)
         }
     }
@@ -320,8 +348,10 @@ fn check(a: Args) -> Result<ExitCode> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState};
-    use basepush_recording::{CycleRecorder, cycle_topic};
+    use basepush_daemon::controller::CycleInput;
+    use basepush_daemon::runtime::telemetry::record::input_record;
+    use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState, TaskState};
+    use basepush_recording::{CycleRecorder, OutputRecord, cycle_topic};
 
     /// A box ahead of the robot and a goal beyond it: the controller approaches,
     /// engages and pushes while the box creeps forward as if pushed.
@@ -370,7 +400,7 @@ mod tests {
             ..RunInfo::default()
         };
         let mut w = CycleRecorder::create(path, "replaytest", &info).unwrap();
-        let mut ctrl = controller_for("", "test").unwrap();
+        let mut ctrl = controller_for(&Config::default(), "test").unwrap();
         let mut out = CycleOutput::default();
         for (k, i) in inputs.iter().enumerate() {
             ctrl.cycle(i, &mut out);
@@ -415,19 +445,56 @@ mod tests {
             .collect();
         assert!(commands.len() > 10, "{}", commands.len());
 
-        let mut ctrl = controller_for("", "test").unwrap();
+        let mut ctrl = controller_for(&Config::default(), "test").unwrap();
         let mut seen = 0;
-        assert_eq!(replay(&mut ctrl, &recorded, &mut |n| seen = n), None);
+        assert_eq!(
+            replay(&mut ctrl, &recorded, &mut |n| seen = n),
+            Outcome::Identical { cycles: 80 }
+        );
         assert_eq!(seen, 80);
 
         // The same run with one input value changed at record 50.
         let mut tampered = recorded.clone();
         let r = tampered[50].msg.input.robot.as_mut().unwrap();
         r.pose.y += 0.05;
-        let mut ctrl = controller_for("", "test").unwrap();
-        let d = replay(&mut ctrl, &tampered, &mut |_| {}).expect("the change must show");
+        let mut ctrl = controller_for(&Config::default(), "test").unwrap();
+        let Outcome::Diverged(d) = replay(&mut ctrl, &tampered, &mut |_| {}) else {
+            panic!("the change must show");
+        };
         assert_eq!((d.index, d.cycle), (50, 51), "{d:?}");
         assert_ne!(d.recorded, d.replayed);
+
+        // A record missing (dropped by the daemon's ring) is a gap, not a divergence,
+        // even though the cycles after it would diverge.
+        let mut holed = recorded.clone();
+        holed.remove(30);
+        let mut ctrl = controller_for(&Config::default(), "test").unwrap();
+        assert_eq!(
+            replay(&mut ctrl, &holed, &mut |_| {}),
+            Outcome::Gap {
+                compared: 30,
+                expected: 31,
+                found: 32
+            }
+        );
+    }
+
+    #[test]
+    fn a_different_configuration_is_named_by_its_first_key() {
+        let rec = Config::default();
+        assert_eq!(config_difference(&rec, &rec.clone()), None);
+        let mut given = rec.clone();
+        given.mpc.horizon = 12;
+        let (key, a, b) = config_difference(&rec, &given).unwrap();
+        assert_eq!(
+            (key.as_str(), a.as_str(), b.as_str()),
+            ("mpc.horizon", "30", "12")
+        );
+        let mut given = rec.clone();
+        given.runtime.record = Some("x.mcap".into());
+        let (key, _, b) = config_difference(&rec, &given).unwrap();
+        assert_eq!((key.as_str(), b.as_str()), ("runtime.record", "\"x.mcap\""));
+        assert_eq!(rec.controller_config(), given.controller_config());
     }
 
     #[test]
@@ -446,21 +513,5 @@ mod tests {
         b.cost = f64::NAN;
         let (field, _, _) = first_difference("", &c.to_json(), &b.to_json()).unwrap();
         assert_eq!(field, "cost");
-    }
-
-    #[test]
-    fn records_convert_both_ways() {
-        let i = inputs(3)[2];
-        assert_eq!(input_of(&input_record(&i)), i);
-        let o = CycleOutput {
-            v: 0.2,
-            mode: CommandModeCode(CommandMode::Drive),
-            task: TaskStateCode(TaskState::Push),
-            ..CycleOutput::default()
-        };
-        assert_eq!(output_of(&output_record(&o)), Some(o));
-        let mut r = output_record(&o);
-        r.task = 99;
-        assert_eq!(output_of(&r), None);
     }
 }
