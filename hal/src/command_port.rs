@@ -8,34 +8,33 @@ use basepush_ipc_types::{CommandMode, SeqGuard, ValidationError, WheelCommand};
 
 use crate::api::{BaseCommand, HalHealth, HalStats, SendError, SendReport, StopError};
 use crate::ipc::{self, IpcPublisher};
-use crate::limits::CommandLimiter;
+use crate::limits::{ClampReport, CommandLimiter};
 
-/// A limited, sequence-checked command publisher shared by the backends.
-pub(crate) struct CommandPort {
-    publisher: IpcPublisher<WheelCommand>,
+/// What every backend does to a command before it leaves: refuse non-finite values
+/// and sequence numbers that do not increase, limit it to the base's speeds and
+/// accelerations, and turn it into the [`WheelCommand`] that goes out.
+///
+/// [`CommandPort`] publishes its output over iceoryx2; the in-process simulator link
+/// ([`crate::sim::SimLink`]) hands it to a [`SimCore`](crate::sim::SimCore) in the
+/// same process. Both therefore send the same bits for the same command stream.
+/// Neither method allocates or blocks.
+#[derive(Debug, Clone)]
+pub struct CommandShaper {
     limiter: CommandLimiter,
     seq: SeqGuard,
-    send_failed: bool,
 }
 
-impl CommandPort {
-    /// A port publishing on `publisher`, limiting with `limiter`.
-    pub(crate) fn new(publisher: IpcPublisher<WheelCommand>, limiter: CommandLimiter) -> Self {
+impl CommandShaper {
+    /// A shaper limiting with `limiter`.
+    pub fn new(limiter: CommandLimiter) -> Self {
         Self {
-            publisher,
             limiter,
             seq: SeqGuard::new(),
-            send_failed: false,
         }
     }
 
-    /// Whether the last publish failed.
-    pub(crate) fn send_failed(&self) -> bool {
-        self.send_failed
-    }
-
     /// The limiter (for its counters).
-    pub(crate) fn limiter(&self) -> &CommandLimiter {
+    pub fn limiter(&self) -> &CommandLimiter {
         &self.limiter
     }
 
@@ -47,39 +46,17 @@ impl CommandPort {
         }
     }
 
-    fn publish(
-        &mut self,
-        wheel: WheelCommand,
-        stats: &mut HalStats,
-    ) -> Result<usize, iceoryx2::port::SendError> {
-        match ipc::send(&self.publisher, wheel) {
-            Ok(n) => {
-                self.send_failed = false;
-                Ok(n)
-            }
-            Err(e) => {
-                self.send_failed = true;
-                stats.send_failures += 1;
-                Err(e)
-            }
-        }
-    }
-
-    /// Sends a drive command (a Stop-mode command goes to [`CommandPort::stop`]).
-    pub(crate) fn send(
+    /// The wheel command for a drive command, or why it is refused (counted in
+    /// `stats.refused`). A Stop-mode command goes to [`CommandShaper::stop`].
+    pub fn drive(
         &mut self,
         cmd: &BaseCommand,
         stats: &mut HalStats,
-    ) -> Result<SendReport, SendError> {
+    ) -> Result<(WheelCommand, ClampReport), SendError> {
         if cmd.mode == CommandMode::Stop {
             return self
                 .stop(cmd.stamp_ns, cmd.seq, stats)
-                .map_err(|e| match e {
-                    StopError::SeqNotIncreasing { previous, got } => {
-                        SendError::SeqNotIncreasing { previous, got }
-                    }
-                    StopError::Transport(t) => SendError::Transport(t),
-                });
+                .map_err(|(previous, got)| SendError::SeqNotIncreasing { previous, got });
         }
         for (field, value) in [("v", cmd.v), ("omega", cmd.omega)] {
             if !value.is_finite() {
@@ -100,22 +77,22 @@ impl CommandPort {
             mode: CommandMode::Drive.code(),
             reserved: 0,
         };
-        let receivers = self.publish(wheel, stats).map_err(SendError::Transport)?;
-        Ok(SendReport { clamp, receivers })
+        Ok((wheel, clamp))
     }
 
-    /// Sends a Stop: the base (simulator or bridge) ramps to rest within its limits;
-    /// the limiter follows that braking so that a later drive command is limited
-    /// against where the base then is.
-    pub(crate) fn stop(
+    /// The wheel command of a Stop: the base (simulator or bridge) ramps to rest
+    /// within its limits; the limiter follows that braking so that a later drive
+    /// command is limited against where the base then is. `Err((previous, got))`:
+    /// the sequence number did not increase (counted in `stats.refused`).
+    pub fn stop(
         &mut self,
         stamp_ns: u64,
         seq: u64,
         stats: &mut HalStats,
-    ) -> Result<SendReport, StopError> {
-        if let Err((previous, got)) = self.accept_seq(seq) {
+    ) -> Result<(WheelCommand, ClampReport), (u64, u64)> {
+        if let Err(e) = self.accept_seq(seq) {
             stats.refused += 1;
-            return Err(StopError::SeqNotIncreasing { previous, got });
+            return Err(e);
         }
         let clamp = self.limiter.limit(stamp_ns, 0.0, 0.0);
         let wheel = WheelCommand {
@@ -126,6 +103,78 @@ impl CommandPort {
             mode: CommandMode::Stop.code(),
             reserved: 0,
         };
+        Ok((wheel, clamp))
+    }
+}
+
+/// A [`CommandShaper`] publishing on an iceoryx2 port: the command path of the
+/// backends that talk to another process.
+pub(crate) struct CommandPort {
+    publisher: IpcPublisher<WheelCommand>,
+    shaper: CommandShaper,
+    send_failed: bool,
+}
+
+impl CommandPort {
+    /// A port publishing on `publisher`, limiting with `limiter`.
+    pub(crate) fn new(publisher: IpcPublisher<WheelCommand>, limiter: CommandLimiter) -> Self {
+        Self {
+            publisher,
+            shaper: CommandShaper::new(limiter),
+            send_failed: false,
+        }
+    }
+
+    /// Whether the last publish failed.
+    pub(crate) fn send_failed(&self) -> bool {
+        self.send_failed
+    }
+
+    /// The limiter (for its counters).
+    pub(crate) fn limiter(&self) -> &CommandLimiter {
+        self.shaper.limiter()
+    }
+
+    fn publish(
+        &mut self,
+        wheel: WheelCommand,
+        stats: &mut HalStats,
+    ) -> Result<usize, iceoryx2::port::SendError> {
+        match ipc::send(&self.publisher, wheel) {
+            Ok(n) => {
+                self.send_failed = false;
+                Ok(n)
+            }
+            Err(e) => {
+                self.send_failed = true;
+                stats.send_failures += 1;
+                Err(e)
+            }
+        }
+    }
+
+    /// Sends a drive command (a Stop-mode command is sent as a stop).
+    pub(crate) fn send(
+        &mut self,
+        cmd: &BaseCommand,
+        stats: &mut HalStats,
+    ) -> Result<SendReport, SendError> {
+        let (wheel, clamp) = self.shaper.drive(cmd, stats)?;
+        let receivers = self.publish(wheel, stats).map_err(SendError::Transport)?;
+        Ok(SendReport { clamp, receivers })
+    }
+
+    /// Sends a Stop (see [`CommandShaper::stop`]).
+    pub(crate) fn stop(
+        &mut self,
+        stamp_ns: u64,
+        seq: u64,
+        stats: &mut HalStats,
+    ) -> Result<SendReport, StopError> {
+        let (wheel, clamp) = self
+            .shaper
+            .stop(stamp_ns, seq, stats)
+            .map_err(|(previous, got)| StopError::SeqNotIncreasing { previous, got })?;
         let receivers = self.publish(wheel, stats).map_err(StopError::Transport)?;
         Ok(SendReport { clamp, receivers })
     }

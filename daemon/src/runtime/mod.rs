@@ -10,11 +10,14 @@
 //!
 //! The loop body ([`cycle::LoopCore::cycle`]) is generic over the control law, the
 //! input source, the command sink and the clock, so that the very same code runs
-//! over iceoryx2 in the daemon and over in-memory sources in the allocation test.
+//! over iceoryx2 in the daemon, over in-memory sources in the allocation test, and
+//! against an in-process simulator in [`harness::SimHarness`] (what `basepush eval`
+//! runs, bit-identical to the daemon in lockstep).
 
 pub mod clock;
 pub mod cycle;
 pub mod daemon;
+pub mod harness;
 pub mod law;
 pub mod monitor;
 pub mod os;

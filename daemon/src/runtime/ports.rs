@@ -118,8 +118,12 @@ pub fn hal_config(config: &Config) -> HalConfig {
 
 /// The HAL as the loop's command sink. Feedback is drained every health check so
 /// that the HAL's freshness is current.
-pub struct HalSink {
-    hal: Box<dyn Hal>,
+///
+/// `H` is the backend: `dyn Hal` as [`basepush_hal::open`] builds it in the daemon,
+/// or a concrete one such as the in-process [`SimLink`](basepush_hal::sim::SimLink)
+/// of the [harness](super::harness), which runs this very sink.
+pub struct HalSink<H: Hal + ?Sized = dyn Hal> {
+    hal: Box<H>,
     /// Feedback receive failures, since start.
     pub feedback_errors: u64,
 }
@@ -128,15 +132,27 @@ impl HalSink {
     /// Opens the configured backend (on the thread that will use it).
     pub fn open(config: &Config) -> Result<Self> {
         let hal = basepush_hal::open(&hal_config(config)).context("cannot open the HAL")?;
-        Ok(Self {
+        Ok(Self::new(hal))
+    }
+}
+
+impl<H: Hal + ?Sized> HalSink<H> {
+    /// A sink writing through `hal`.
+    pub fn new(hal: Box<H>) -> Self {
+        Self {
             hal,
             feedback_errors: 0,
-        })
+        }
     }
 
     /// The HAL.
-    pub fn hal(&self) -> &dyn Hal {
+    pub fn hal(&self) -> &H {
         self.hal.as_ref()
+    }
+
+    /// The HAL, mutably (between cycles).
+    pub fn hal_mut(&mut self) -> &mut H {
+        self.hal.as_mut()
     }
 }
 
@@ -155,7 +171,7 @@ fn stop_error(e: StopError) -> SinkError {
     })
 }
 
-impl CommandSink for HalSink {
+impl<H: Hal + ?Sized> CommandSink for HalSink<H> {
     fn send(&mut self, cmd: &BaseCommand) -> Result<(), SinkError> {
         match cmd.mode {
             CommandMode::Stop => self

@@ -31,6 +31,7 @@
 //! After construction nothing allocates: every buffer is sized for the worst tick.
 
 mod gate;
+mod link;
 mod ring;
 mod sensors;
 
@@ -42,7 +43,9 @@ use basepush_ipc_types::{
     WheelCommand,
 };
 
+pub use crate::command_port::CommandShaper;
 pub use gate::{BaseMode, CommandCounters, CommandRules, Verdict};
+pub use link::SimLink;
 pub use sensors::StreamCounters;
 
 use gate::Gate;

@@ -2,6 +2,13 @@
 //! controller, both in-process and in lockstep (see [`episode`] for the task
 //! distribution, the success definition and the violation checks).
 //!
+//! The controller side is `basepushd`'s own loop body (validation, staleness, stop
+//! ramps, the task machine and the MPC, the HAL's limiter), so an episode's command
+//! stream is the one `basepush-sim --mode lockstep` + `basepushd --lockstep` produce
+//! for the same task: `--task I --print-task` prints the flags that run task `I` of
+//! the seed through the processes, `--commands-out` writes the episode's commands in
+//! the format of `basepush-sim --commands-out`.
+//!
 //! Task `i` of a run with seed S uses the seed splitmix64(S, i), so results do not
 //! depend on `--jobs` (threads take tasks from a shared counter, results are stored
 //! by index). Solve times are wall-clock and do vary.
@@ -17,9 +24,13 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use anyhow::{Context, Result, bail};
 use basepush_daemon::controller::ControllerConfig;
 use basepush_dynamics::scenario::Scenario;
+use basepush_ipc_types::WheelCommand;
 use serde_json::json;
 
-use episode::{EpisodeResult, EpisodeSpec, draw_task, run_episode, task_seed};
+use episode::{
+    EpisodeResult, EpisodeSpec, GOAL_POS_TOL, GOAL_YAW_TOL_DEG, draw_task, process_args,
+    run_episode_logged, task_seed,
+};
 
 /// Arguments of `basepush eval`.
 #[derive(Debug, clap::Args)]
@@ -43,11 +54,70 @@ pub struct Args {
     #[arg(long, default_value_t = 90.0)]
     pub time_limit: f64,
     /// Where to write the JSON report.
-    #[arg(long)]
-    pub out: PathBuf,
+    #[arg(long, required_unless_present = "print_task")]
+    pub out: Option<PathBuf>,
     /// Print one line per task to stderr.
     #[arg(long)]
     pub verbose: bool,
+    /// Run only task I of the seed (the report covers that task alone).
+    #[arg(long, value_name = "I")]
+    pub task: Option<usize>,
+    /// With --task: print the task as JSON (its seed, poses, goal, and the
+    /// basepush-sim and basepushd flags and configuration that run it through the
+    /// processes, bit for bit) and exit without running it.
+    #[arg(long, requires = "task")]
+    pub print_task: bool,
+    /// With --task: write the episode's wheel commands, one line per tick, in the
+    /// format of `basepush-sim --commands-out`.
+    #[arg(long, requires = "task", value_name = "FILE")]
+    pub commands_out: Option<PathBuf>,
+}
+
+/// Writes wheel commands in the format of `basepush-sim --commands-out`: a header,
+/// then per command `seq stamp_ns mode left_bits right_bits left right`, the bits
+/// as 16 hex digits of the IEEE-754 doubles.
+fn write_commands(path: &std::path::Path, cmds: &[WheelCommand]) -> Result<()> {
+    let mut text = String::from("# seq stamp_ns mode left_bits right_bits left right\n");
+    for c in cmds {
+        text.push_str(&format!(
+            "{} {} {} {:016x} {:016x} {:e} {:e}\n",
+            c.seq,
+            c.stamp_ns,
+            c.mode,
+            c.left.to_bits(),
+            c.right.to_bits(),
+            c.left,
+            c.right
+        ));
+    }
+    std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
+}
+
+/// `--print-task`: the task and how to run it through the processes.
+fn print_task(args: &Args, spec: &EpisodeSpec, index: usize) -> Result<()> {
+    let task = draw_task(spec, task_seed(args.seed, index as u64));
+    let p = process_args(spec, &task, &args.scenario)?;
+    let b = task.body;
+    let v = json!({
+        "index": index,
+        "run_seed": args.seed,
+        "seed": task.seed,
+        "robot": task.robot,
+        "box_pose": task.box_pose,
+        "goal": task.goal,
+        "goal_pos_tolerance_m": GOAL_POS_TOL,
+        "goal_yaw_tolerance_deg": GOAL_YAW_TOL_DEG,
+        "box": { "mass": b.mass, "depth": b.depth, "width": b.width, "mu": b.mu },
+        "time_limit_s": args.time_limit,
+        "sim_args": p.sim,
+        "daemon_args": p.daemon,
+        "daemon_config": p.config_toml,
+    });
+    println!(
+        "{}",
+        serde_json::to_string_pretty(&v).context("serialising the task")?
+    );
+    Ok(())
 }
 
 /// Percentile by nearest rank (p in 0..=100) of sorted data; NaN when empty.
@@ -100,8 +170,23 @@ pub fn run(args: Args) -> Result<ExitCode> {
         time_limit_s: args.time_limit,
         controller: ControllerConfig::default(),
     };
+    if args.print_task {
+        if let Some(i) = args.task {
+            print_task(&args, &spec, i)?;
+        }
+        return Ok(ExitCode::SUCCESS);
+    }
+    let Some(out_path) = args.out.clone() else {
+        bail!("--out is required to run the evaluation");
+    };
+    let indices: Vec<usize> = match args.task {
+        Some(i) => vec![i],
+        None => (0..args.tasks).collect(),
+    };
+    let n_tasks = indices.len();
+    let command_log: Mutex<Vec<WheelCommand>> = Mutex::new(Vec::new());
     let bar = if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(args.tasks as u64);
+        let b = indicatif::ProgressBar::new(n_tasks as u64);
         if let Ok(style) = indicatif::ProgressStyle::with_template(
             "{elapsed_precise} [{bar:40}] {pos}/{len} tasks {msg}",
         ) {
@@ -113,18 +198,30 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<Result<EpisodeResult>>>> =
-        Mutex::new((0..args.tasks).map(|_| None).collect());
+        Mutex::new((0..n_tasks).map(|_| None).collect());
     let succeeded = AtomicUsize::new(0);
     std::thread::scope(|scope| {
-        for _ in 0..args.jobs.min(args.tasks) {
+        for _ in 0..args.jobs.min(n_tasks) {
             scope.spawn(|| {
                 loop {
-                    let i = next.fetch_add(1, Ordering::Relaxed);
-                    if i >= args.tasks {
+                    let slot = next.fetch_add(1, Ordering::Relaxed);
+                    if slot >= n_tasks {
                         break;
                     }
+                    let i = indices[slot];
                     let task = draw_task(&spec, task_seed(args.seed, i as u64));
-                    let r = run_episode(&spec, &task, None);
+                    let mut log = Vec::new();
+                    let r = run_episode_logged(
+                        &spec,
+                        &task,
+                        None,
+                        args.commands_out.is_some().then_some(&mut log),
+                    );
+                    if args.commands_out.is_some()
+                        && let Ok(mut l) = command_log.lock()
+                    {
+                        *l = log;
+                    }
                     if args.verbose
                         && let Ok(e) = &r
                     {
@@ -155,7 +252,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                         succeeded.fetch_add(1, Ordering::Relaxed);
                     }
                     if let Ok(mut v) = results.lock() {
-                        v[i] = Some(r);
+                        v[slot] = Some(r);
                     }
                     bar.inc(1);
                     let done = bar.position().max(1);
@@ -171,13 +268,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let results = results
         .into_inner()
         .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
-    let mut eps = Vec::with_capacity(args.tasks);
-    for (i, r) in results.into_iter().enumerate() {
+    let mut eps = Vec::with_capacity(n_tasks);
+    for (slot, r) in results.into_iter().enumerate() {
+        let i = indices[slot];
         match r {
             Some(Ok(e)) => eps.push(e),
             Some(Err(e)) => return Err(e.context(format!("task {i}"))),
             None => bail!("task {i} did not run"),
         }
+    }
+    if let Some(path) = &args.commands_out {
+        let log = command_log
+            .into_inner()
+            .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
+        write_commands(path, &log)?;
     }
     let n = eps.len();
     let successes = eps.iter().filter(|e| e.success).count();
@@ -225,8 +329,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "failed_seeds": failed,
     });
     let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
-    std::fs::write(&args.out, text + "\n")
-        .with_context(|| format!("writing {}", args.out.display()))?;
+    std::fs::write(&out_path, text + "\n")
+        .with_context(|| format!("writing {}", out_path.display()))?;
     println!(
         "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations} (+{release_violations} while releasing), approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
         100.0 * success_rate,
@@ -234,7 +338,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         percentile(&solve_s, 50.0),
         percentile(&solve_s, 99.0),
         solve_s.last().copied().unwrap_or(f64::NAN),
-        args.out.display()
+        out_path.display()
     );
     Ok(ExitCode::SUCCESS)
 }

@@ -1,10 +1,15 @@
 //! Lockstep mode: simulated time advances only when the controller has answered the
 //! current tick, so a closed-loop run is the same however loaded the machine is.
 //!
-//! Each tick: publish the tick's sensor samples and truth, then `LockstepTick { seq }`;
-//! feed every command that arrives to the simulator (rejections are counted there);
-//! the tick is answered by the first command whose `seq` is at least the tick's (a
-//! controller that runs ahead must not dead-lock the run); then step.
+//! Before tick 0 the simulator waits (up to `--lockstep-timeout`) until a controller
+//! is connected, so that tick 0's samples and the `--goal` reach it when they are
+//! sent: the run then does not depend on which process started first.
+//!
+//! Each tick: publish the tick's sensor samples and truth (at tick 0 also the goal),
+//! then `LockstepTick { seq }`; feed every command that arrives to the simulator
+//! (rejections are counted there); the tick is answered by the first command whose
+//! `seq` is at least the tick's (a controller that runs ahead must not dead-lock the
+//! run); then step.
 
 use std::time::{Duration, Instant};
 
@@ -15,7 +20,28 @@ use basepush_ipc_types::LockstepTick;
 
 use crate::Config;
 use crate::ports::Ports;
-use crate::report::{self, TruthFile};
+use crate::report::{self, CommandLog, TruthFile};
+
+/// Waits until a controller is connected; false if a signal came first.
+fn wait_for_controller(config: &Config, ports: &Ports) -> anyhow::Result<bool> {
+    let started = Instant::now();
+    while !ports.controller_connected() {
+        if crate::signals::requested() {
+            return Ok(false);
+        }
+        if started.elapsed() > config.lockstep_timeout {
+            bail!(
+                "lockstep: no controller connected within {:?} (nothing subscribes to \
+                 the ticks or publishes on `{}`; is it running with prefix `{}`?)",
+                config.lockstep_timeout,
+                ports.command_service,
+                config.prefix
+            );
+        }
+        std::thread::sleep(Duration::from_millis(1));
+    }
+    Ok(true)
+}
 
 /// Polls before the waiting loop starts to sleep between polls.
 const SPIN_POLLS: u32 = 200;
@@ -27,12 +53,21 @@ pub(crate) fn run(
     mut core: SimCore,
     ports: &Ports,
     mut truth: Option<TruthFile>,
+    mut commands: Option<CommandLog>,
 ) -> anyhow::Result<()> {
     let mut publisher = None;
+    if !wait_for_controller(config, ports)? {
+        report::print_summary(&core, "signal");
+        return Ok(());
+    }
+    let mut log_error = None;
     let end = loop {
         let k = core.tick_index();
         let out = core.output();
         ports.publish(out, |t| t, true)?;
+        if k == 0 {
+            ports.publish_goal(config.goal)?;
+        }
         report::write_truth(&mut truth, out)?;
         let last = config.ticks == Some(k);
         let tick = LockstepTick {
@@ -55,10 +90,16 @@ pub(crate) fn run(
                     core.reset_command_sequence();
                 }
                 publisher = Some(origin);
+                if let Err(e) = report::log_command(&mut commands, &cmd) {
+                    log_error.get_or_insert(e);
+                }
                 let verdict = core.submit(&cmd);
                 report::log_verdict(&verdict, &cmd, k, core.counters().commands.rejected);
                 answered |= cmd.seq >= k;
             })?;
+            if let Some(e) = log_error.take() {
+                return Err(e);
+            }
             if answered {
                 break;
             }
@@ -92,6 +133,9 @@ pub(crate) fn run(
     };
     if let Some(t) = truth {
         t.finish()?;
+    }
+    if let Some(c) = commands {
+        c.finish()?;
     }
     report::print_summary(&core, end);
     Ok(())

@@ -2,7 +2,13 @@
 //!
 //! It owns a [`SimCore`] (world, sensor model, the base's command rules) and moves its
 //! values over shared memory: RobotState from motion capture and odometry, ObjectState,
-//! SimTruth and, in lockstep, LockstepTick out; WheelCommand in. See `--help`.
+//! SimTruth and, in lockstep, LockstepTick out; WheelCommand in; with `--goal` also
+//! the PushGoal, issued at the run's start on the simulated clock. See `--help`.
+//!
+//! `--robot-pose`, `--box`, `--goal` and `--seed` make it run one task of
+//! `basepush eval` (`basepush eval --task I --print-task` prints the flags); with
+//! `basepushd --lockstep` the command stream is then bit-identical to the in-process
+//! episode's (`--commands-out` writes it in the format eval writes).
 //!
 //! Exit codes: 0 after the run's duration or SIGINT/SIGTERM; 1 on a run-time failure
 //! (for instance a lockstep timeout); 2 on a configuration error, before anything
@@ -18,9 +24,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::Context;
+use basepush_dynamics::BoxParams;
+use basepush_dynamics::geometry::Footprint;
 use basepush_dynamics::scenario::Scenario;
 use basepush_hal::sim::{CommandRules, SimCore, SimOptions};
-use basepush_ipc_types::{DEFAULT_PREFIX, Limits};
+use basepush_ipc_types::{DEFAULT_PREFIX, Limits, Pose2, PushGoal};
 use clap::{Parser, ValueEnum};
 
 /// How simulated time advances.
@@ -74,6 +82,25 @@ struct Args {
     /// Realtime: seconds between progress lines on stderr (0: none).
     #[arg(long, default_value_t = 5.0)]
     report_every: f64,
+    /// The robot's start pose x y θ (m, m, rad) instead of the scenario's.
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "THETA"], allow_negative_numbers = true)]
+    robot_pose: Option<Vec<f64>>,
+    /// A uniform box instead of the scenario's: mass (kg), depth and width (m), μ.
+    #[arg(long = "box", num_args = 4, value_names = ["MASS", "DEPTH", "WIDTH", "MU"])]
+    box_params: Option<Vec<f64>>,
+    /// Issues a goal for the box, x y θ (m, m, rad), as `basepush goal` would, but at
+    /// the run's start on the simulated clock: in lockstep it is published (stamp 0,
+    /// id 1) with tick 0's samples, so the controller starts on it at tick 0 whenever
+    /// it was started; the service keeps it for a controller that connects later.
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "THETA"], allow_negative_numbers = true)]
+    goal: Option<Vec<f64>>,
+    /// Tolerances of --goal: position (m) and heading (degrees).
+    #[arg(long, num_args = 2, value_names = ["M", "DEG"], default_values_t = [0.03, 3.0])]
+    goal_tolerance: Vec<f64>,
+    /// Writes every wheel command received, one line each: `seq stamp_ns mode
+    /// left_bits right_bits left right` (bits: the doubles' 16 hex digits).
+    #[arg(long, value_name = "FILE")]
+    commands_out: Option<PathBuf>,
 }
 
 /// A checked configuration: everything `run` needs, nothing left to fail on input.
@@ -91,6 +118,8 @@ pub(crate) struct Config {
     pub lockstep_timeout: std::time::Duration,
     pub hold_ns: u64,
     pub report_every: f64,
+    pub goal: Option<PushGoal>,
+    pub commands_out: Option<PathBuf>,
 }
 
 impl Config {
@@ -128,8 +157,62 @@ pub(crate) fn realtime_tick_ns(dt_ns: u64) -> u64 {
     dt_ns * (1_000_000 / dt_ns).max(1)
 }
 
+fn finite(key: &str, values: &[f64]) -> Result<(), ConfigError> {
+    match values.iter().find(|v| !v.is_finite()) {
+        Some(v) => Err(ConfigError(format!("{key}: {v} is not a finite number"))),
+        None => Ok(()),
+    }
+}
+
+/// The goal of `--goal` / `--goal-tolerance`.
+fn goal(args: &Args) -> Result<Option<PushGoal>, ConfigError> {
+    let Some(g) = &args.goal else {
+        return Ok(None);
+    };
+    finite("--goal", g)?;
+    let (pos, deg) = match args.goal_tolerance[..] {
+        [p, d] => (
+            positive("--goal-tolerance (position)", p, " m")?,
+            positive("--goal-tolerance (heading)", d, " degrees")?,
+        ),
+        _ => {
+            return Err(ConfigError(
+                "--goal-tolerance takes two values: M DEG".into(),
+            ));
+        }
+    };
+    Ok(Some(PushGoal {
+        stamp_ns: 0,
+        seq: 1,
+        id: 1,
+        pose: Pose2::new(g[0], g[1], g[2]),
+        pos_tolerance: pos,
+        yaw_tolerance: deg.to_radians(),
+    }))
+}
+
+/// Applies `--robot-pose` and `--box` to the scenario.
+fn adjust(scenario: &mut Scenario, args: &Args) -> Result<(), ConfigError> {
+    if let Some(p) = &args.robot_pose {
+        finite("--robot-pose", p)?;
+        scenario.robot_pose = [p[0], p[1], p[2]];
+    }
+    if let Some(b) = &args.box_params {
+        let mass = positive("--box MASS", b[0], " kg")?;
+        let depth = positive("--box DEPTH", b[1], " m")?;
+        let width = positive("--box WIDTH", b[2], " m")?;
+        let mu = positive("--box MU", b[3], "")?;
+        scenario.body = BoxParams::uniform(mass, depth, width, mu);
+        scenario.footprint =
+            Footprint::rectangle(depth, width).map_err(|e| ConfigError(format!("--box: {e}")))?;
+    }
+    Ok(())
+}
+
 fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
-    let scenario = Scenario::load(&args.scenario).map_err(|e| ConfigError(e.to_string()))?;
+    let mut scenario = Scenario::load(&args.scenario).map_err(|e| ConfigError(e.to_string()))?;
+    adjust(&mut scenario, &args)?;
+    let goal = goal(&args)?;
     let speed = positive("--speed", args.speed, "")?;
     let period = positive("--period", args.period, " s")?;
     let period_ns = (period * 1e9).round() as u64;
@@ -185,6 +268,8 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
         lockstep_timeout: std::time::Duration::from_secs_f64(timeout),
         hold_ns: (hold * 1e9).round() as u64,
         report_every: args.report_every,
+        goal,
+        commands_out: args.commands_out,
     };
     let tick_ns = if config.realtime {
         realtime_tick_ns(dt_ns)
@@ -205,15 +290,20 @@ fn run(config: &Config, core: SimCore) -> anyhow::Result<()> {
             cleaned.removed, cleaned.failed
         );
     }
-    let ports = ports::Ports::open(&config.prefix).context("setting up iceoryx2")?;
+    let ports =
+        ports::Ports::open(&config.prefix, config.goal.is_some()).context("setting up iceoryx2")?;
     let truth = match &config.truth_out {
         Some(p) => Some(report::TruthFile::create(p)?),
         None => None,
     };
+    let commands = match &config.commands_out {
+        Some(p) => Some(report::CommandLog::create(p)?),
+        None => None,
+    };
     if config.realtime {
-        realtime::run(config, core, &ports, truth)
+        realtime::run(config, core, &ports, truth, commands)
     } else {
-        lockstep::run(config, core, &ports, truth)
+        lockstep::run(config, core, &ports, truth, commands)
     }
 }
 

@@ -5,10 +5,11 @@ use basepush_hal::ipc::{
 };
 use basepush_hal::sim::TickOutput;
 use basepush_ipc_types::{
-    LockstepTick, ObjectState, RobotState, ServiceNames, SimTruth, WheelCommand,
+    LockstepTick, ObjectState, PushGoal, RobotState, ServiceNames, SimTruth, WheelCommand,
 };
 use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::update_connections::UpdateConnections;
+use iceoryx2::service::port_factory::PortFactory;
 
 /// Publishers and the command subscriber. Fields drop in declaration order: ports,
 /// then their services, then the node, which removes the node's resources.
@@ -19,6 +20,9 @@ pub(crate) struct Ports {
     pub truth: IpcPublisher<SimTruth>,
     pub tick: IpcPublisher<LockstepTick>,
     pub commands: IpcSubscriber<WheelCommand>,
+    /// `--goal`: the goal publisher (history one: a late controller gets the goal).
+    pub goal: Option<IpcPublisher<PushGoal>>,
+    _goal_service: Option<IpcPubSub<PushGoal>>,
     _services: Services,
     _node: IpcNode,
     pub command_service: String,
@@ -34,8 +38,9 @@ struct Services {
 }
 
 impl Ports {
-    /// Creates the node and every service under `prefix`.
-    pub(crate) fn open(prefix: &str) -> Result<Self, IpcError> {
+    /// Creates the node and every service under `prefix` (and the goal publisher if
+    /// `with_goal`).
+    pub(crate) fn open(prefix: &str, with_goal: bool) -> Result<Self, IpcError> {
         let names = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("basepush-sim-{prefix}"), false)?;
         let n = |s: String| s;
@@ -53,6 +58,13 @@ impl Ports {
         let truth_s = ipc::open_service::<SimTruth>(&node, &truth_n, StreamKind::Samples)?;
         let tick_s = ipc::open_service::<LockstepTick>(&node, &tick_n, StreamKind::Ticks)?;
         let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_n, StreamKind::Commands)?;
+        let (goal, goal_s) = if with_goal {
+            let goal_n = names.push_goal();
+            let s = ipc::open_service::<PushGoal>(&node, &goal_n, StreamKind::Samples)?;
+            (Some(ipc::publisher(&s, &goal_n)?), Some(s))
+        } else {
+            (None, None)
+        };
         Ok(Self {
             mocap: ipc::publisher(&mocap_s, &mocap_n)?,
             odometry: ipc::publisher(&odo_s, &odo_n)?,
@@ -60,6 +72,8 @@ impl Ports {
             truth: ipc::publisher(&truth_s, &truth_n)?,
             tick: ipc::publisher(&tick_s, &tick_n)?,
             commands: ipc::subscriber(&cmd_s, &cmd_n)?,
+            goal,
+            _goal_service: goal_s,
             _services: Services {
                 _mocap: mocap_s,
                 _odometry: odo_s,
@@ -106,15 +120,45 @@ impl Ports {
         Ok(())
     }
 
+    /// Publishes the `--goal`, if there is one.
+    pub(crate) fn publish_goal(&self, goal: Option<PushGoal>) -> anyhow::Result<()> {
+        if let (Some(p), Some(g)) = (&self.goal, goal) {
+            ipc::send(p, g).map_err(|e| anyhow::anyhow!("publishing push_goal: {e:?}"))?;
+        }
+        Ok(())
+    }
+
+    /// Whether a controller is connected: something subscribes to the ticks and
+    /// something publishes commands. A controller opens its sample subscriptions
+    /// before the later of the two (basepushd: inputs, HAL, then ticks), so from now
+    /// on every sample reaches it when it is sent, not later through the history.
+    pub(crate) fn controller_connected(&self) -> bool {
+        self._services
+            ._tick
+            .dynamic_config()
+            .number_of_subscribers()
+            > 0
+            && self
+                ._services
+                ._commands
+                .dynamic_config()
+                .number_of_publishers()
+                > 0
+    }
+
     /// Lets subscribers that joined since the last send receive the history (the
-    /// newest tick and samples) while the simulator waits.
+    /// newest samples, the goal, then the tick) while the simulator waits. The tick
+    /// goes last so that a controller that receives it has the samples before it.
     pub(crate) fn refresh(&self) {
         // A failed refresh only delays a late joiner; the next send retries.
-        let _ = self.tick.update_connections();
         let _ = self.mocap.update_connections();
         let _ = self.odometry.update_connections();
         let _ = self.object.update_connections();
         let _ = self.truth.update_connections();
+        if let Some(g) = &self.goal {
+            let _ = g.update_connections();
+        }
+        let _ = self.tick.update_connections();
     }
 
     /// Every pending command with the id of its publisher.

@@ -19,7 +19,7 @@ use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
 
 use crate::Config;
 use crate::ports::Ports;
-use crate::report::{self, TruthFile};
+use crate::report::{self, CommandLog, TruthFile};
 
 /// Truth is published every 10 ms of simulated time.
 const TRUTH_EVERY_NS: u64 = 10_000_000;
@@ -62,6 +62,7 @@ pub(crate) fn run(
     mut core: SimCore,
     ports: &Ports,
     mut truth: Option<TruthFile>,
+    mut commands: Option<CommandLog>,
 ) -> anyhow::Result<()> {
     let tick_ns = core.period_ns();
     let speed = config.speed;
@@ -73,6 +74,12 @@ pub(crate) fn run(
     let report_ns = (config.report_every * 1e9) as u64;
     let mut next_report = start + report_ns;
     let mut publisher = None;
+    let mut log_error = None;
+    // The goal is issued when the run starts, on the clock the samples are stamped on.
+    ports.publish_goal(config.goal.map(|mut g| {
+        g.stamp_ns = wall(0);
+        g
+    }))?;
     let reason = loop {
         let out = core.output();
         let publish_truth = out.stamp_ns % TRUTH_EVERY_NS < tick_ns;
@@ -101,9 +108,15 @@ pub(crate) fn run(
                 core.reset_command_sequence();
             }
             publisher = Some(origin);
+            if let Err(e) = report::log_command(&mut commands, &cmd) {
+                log_error.get_or_insert(e);
+            }
             let verdict = core.submit(&cmd);
             report::log_verdict(&verdict, &cmd, k, core.counters().commands.rejected);
         })?;
+        if let Some(e) = log_error.take() {
+            return Err(e);
+        }
         core.step();
         if report_ns > 0 && now >= next_report {
             next_report += report_ns;
@@ -117,6 +130,9 @@ pub(crate) fn run(
     };
     if let Some(t) = truth {
         t.finish()?;
+    }
+    if let Some(c) = commands {
+        c.finish()?;
     }
     eprintln!(
         "basepush-sim: {} speed={speed} late_commands={}",

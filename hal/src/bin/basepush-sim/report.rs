@@ -1,4 +1,5 @@
-//! What the simulator writes: the truth file, rejected commands, the final summary.
+//! What the simulator writes: the truth file, the command log, rejected commands, the
+//! final summary.
 
 use std::fs::File;
 use std::io::{BufWriter, Write};
@@ -39,6 +40,58 @@ impl TruthFile {
         self.out
             .flush()
             .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+/// The `--commands-out` file: every command received, in arrival order, one line
+/// `seq stamp_ns mode left_bits right_bits left right` (the bits as 16 hex digits of
+/// the IEEE-754 doubles), after a `#` header. `basepush eval --commands-out` writes
+/// the same format, so the two compare with `diff`.
+pub(crate) struct CommandLog {
+    path: PathBuf,
+    out: BufWriter<File>,
+}
+
+impl CommandLog {
+    pub(crate) fn create(path: &Path) -> anyhow::Result<Self> {
+        let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
+        let mut out = BufWriter::new(file);
+        writeln!(out, "# seq stamp_ns mode left_bits right_bits left right")
+            .with_context(|| format!("writing {}", path.display()))?;
+        Ok(Self {
+            path: path.to_owned(),
+            out,
+        })
+    }
+
+    /// Appends `cmd`.
+    pub(crate) fn write(&mut self, cmd: &WheelCommand) -> anyhow::Result<()> {
+        writeln!(
+            self.out,
+            "{} {} {} {:016x} {:016x} {:e} {:e}",
+            cmd.seq,
+            cmd.stamp_ns,
+            cmd.mode,
+            cmd.left.to_bits(),
+            cmd.right.to_bits(),
+            cmd.left,
+            cmd.right
+        )
+        .with_context(|| format!("writing {}", self.path.display()))
+    }
+
+    pub(crate) fn finish(mut self) -> anyhow::Result<()> {
+        self.out
+            .flush()
+            .with_context(|| format!("writing {}", self.path.display()))
+    }
+}
+
+/// Appends `cmd` to the command log if there is one.
+pub(crate) fn log_command(log: &mut Option<CommandLog>, cmd: &WheelCommand) -> anyhow::Result<()> {
+    match log {
+        Some(l) => l.write(cmd),
+        None => Ok(()),
     }
 }
 

@@ -1,6 +1,16 @@
 //! One closed-loop episode: the simulator's truth (patch friction, isotropic law,
 //! sensor noise on) against the controller, both in-process, in lockstep.
 //!
+//! The controller side is the daemon's own loop body,
+//! [`SimHarness`](basepush_daemon::runtime::harness::SimHarness): `basepushd`'s
+//! configuration (the defaults, with the task's box and the scenario's base) gives the
+//! loop settings and the control law, each cycle validates the samples, checks their
+//! age, runs the task machine and the MPC, applies the runtime's own stop ramps, and
+//! writes the command through the `sim` HAL's limiter. The goal arrives before tick 0.
+//! So the episode's command stream is, bit for bit, that of `basepush-sim --mode
+//! lockstep` + `basepushd --lockstep` started with [`process_args`]'s flags
+//! (`basepush eval --print-task`; checked by `tests/tests/lockstep_equals_eval.rs`).
+//!
 //! # Task distribution
 //!
 //! From the scenario's box pose: the robot starts 1–2 m from the box centre at a
@@ -29,28 +39,29 @@
 //! rising edge) while the controller is in approach or idle counts as an
 //! `approach_touch`.
 
-use anyhow::{Context, Result};
-use basepush_daemon::controller::{Controller, ControllerConfig, CycleInput, CycleOutput};
+use anyhow::{Context, Result, bail};
+use basepush_daemon::config::{BoxConfig, Config};
+use basepush_daemon::controller::{Controller, ControllerConfig};
 use basepush_daemon::mpc::{MpcRequest, ocp::wrap};
+use basepush_daemon::runtime::harness::SimHarness;
+use basepush_daemon::runtime::law;
 use basepush_dynamics::BoxParams;
 use basepush_dynamics::geometry::{Footprint, disk_contact};
 use basepush_dynamics::scenario::Scenario;
 use basepush_dynamics::{FrictionLaw, FrictionModel};
 use basepush_hal::sim::{SimCore, SimOptions};
-use basepush_ipc_types::{
-    CommandMode, ObjectState, Pose2, PushGoal, RobotState, TaskState, WheelCommand,
-};
+use basepush_ipc_types::{Pose2, PushGoal, TaskState, WheelCommand};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// Control period, ns.
-pub const PERIOD_NS: u64 = 100_000_000;
 /// Success tolerances.
 pub const POS_TOL: f64 = 0.05;
 /// Success heading tolerance, rad.
 pub const YAW_TOL: f64 = 5.0 * std::f64::consts::PI / 180.0;
-/// Samples older than this are stale, ns.
-const STALE_NS: u64 = 300_000_000;
+/// The goal's own position tolerance (when the controller reports done), m.
+pub const GOAL_POS_TOL: f64 = 0.03;
+/// The goal's own heading tolerance, degrees.
+pub const GOAL_YAW_TOL_DEG: f64 = 3.0;
 
 /// How episodes are drawn and run.
 #[derive(Debug, Clone)]
@@ -61,7 +72,11 @@ pub struct EpisodeSpec {
     pub randomize: bool,
     /// Simulated time limit, s.
     pub time_limit_s: f64,
-    /// The controller's configuration (box parameters are overwritten per task).
+    /// The controller's configuration. Its `dt` is the daemon's period, its MPC and
+    /// task tables are used as they are (the daemon's file cannot set them yet, so
+    /// only the defaults reproduce `basepushd`); the box comes from the task and the
+    /// base (wheels, accelerations) from the scenario, through the daemon's
+    /// configuration ([`daemon_config`]).
     pub controller: ControllerConfig,
 }
 
@@ -179,101 +194,205 @@ fn task_scenario(spec: &EpisodeSpec, task: &Task) -> Result<Scenario> {
     Ok(s)
 }
 
-/// Newest sample of a burst, if any.
-fn newest<T: Copy>(v: &[T]) -> Option<T> {
-    v.last().copied()
+/// The configuration `basepushd` runs an episode with: the defaults, in lockstep,
+/// with the spec's period, the task's box and the scenario's wheels and accelerations.
+pub fn daemon_config(spec: &EpisodeSpec, task: &Task) -> Result<Config> {
+    let mut c = Config::default();
+    c.runtime.lockstep = true;
+    c.runtime.period_s = spec.controller.dt;
+    let b: &mut BoxConfig = &mut c.body;
+    b.mass_kg = task.body.mass;
+    b.depth_m = task.body.depth;
+    b.width_m = task.body.width;
+    b.mu = task.body.mu;
+    let r = &spec.scenario.robot;
+    c.base.wheel_radius_m = r.wheel_radius;
+    c.base.wheel_separation_m = r.wheel_separation;
+    c.base.a_max = r.a_max;
+    c.base.alpha_max = r.alpha_max;
+    c.validate()
+        .context("the daemon configuration of the drawn task")?;
+    Ok(c)
 }
 
-/// Runs one episode. `record` receives every MPC request (for the benchmark).
-pub fn run_episode(
-    spec: &EpisodeSpec,
-    task: &Task,
-    mut record: Option<&mut Vec<(MpcRequest, f64)>>,
-) -> Result<EpisodeResult> {
-    let scenario = task_scenario(spec, task)?;
-    let mut cfg = spec.controller.clone();
-    cfg.body = task.body;
-    cfg.robot = scenario.robot;
-    let a_max = cfg
-        .robot
-        .a_max
-        .min(cfg.mpc.accel_friction_fraction * task.body.friction_deceleration());
-    let mut ctrl = Controller::new(cfg).context("building the controller")?;
-    let mut sim = SimCore::new(&scenario, SimOptions::lockstep(task.seed, PERIOD_NS))
-        .context("building the simulator")?;
-    let footprint = scenario.footprint.clone();
-    let radius = scenario.robot.radius;
-    let goal = PushGoal {
+/// The controller an episode runs: the daemon's, from [`daemon_config`], with the
+/// spec's MPC and task tables.
+pub fn controller_config(spec: &EpisodeSpec, config: &Config) -> ControllerConfig {
+    let mut c = law::controller_config(config);
+    c.mpc = spec.controller.mpc.clone();
+    c.task = spec.controller.task.clone();
+    c
+}
+
+/// The goal of a task, as the episode (and `basepush-sim --goal`) publishes it
+/// before tick 0.
+pub fn task_goal(task: &Task) -> PushGoal {
+    PushGoal {
         stamp_ns: 0,
         seq: 1,
         id: 1,
         pose: Pose2::new(task.goal[0], task.goal[1], task.goal[2]),
-        pos_tolerance: 0.03,
-        yaw_tolerance: 3f64.to_radians(),
-    };
+        pos_tolerance: GOAL_POS_TOL,
+        yaw_tolerance: GOAL_YAW_TOL_DEG.to_radians(),
+    }
+}
+
+/// How to run a task through the real processes.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ProcessArgs {
+    /// `basepush-sim` flags (add `--prefix`, `--duration`, outputs).
+    pub sim: Vec<String>,
+    /// `basepushd` flags (add `--prefix` and `--config FILE` with [`Self::config_toml`]).
+    pub daemon: Vec<String>,
+    /// The `basepushd` configuration file of the task.
+    pub config_toml: String,
+}
+
+/// The flags that make `basepush-sim --mode lockstep` + `basepushd --lockstep` run
+/// the episode of `task` from `scenario_path` (the spec's scenario file). Every
+/// number is printed so that it parses back to the same bits.
+pub fn process_args(
+    spec: &EpisodeSpec,
+    task: &Task,
+    scenario_path: &std::path::Path,
+) -> Result<ProcessArgs> {
+    let f = &spec.scenario.friction;
+    if f.law != FrictionLaw::Isotropic || !matches!(f.model, FrictionModel::Patch { .. }) {
+        bail!(
+            "the scenario {} does not use the episode's truth model (isotropic law, patch              friction): basepush-sim would simulate another world",
+            spec.scenario.origin
+        );
+    }
+    if spec.controller.mpc != ControllerConfig::default().mpc
+        || spec.controller.task != ControllerConfig::default().task
+    {
+        bail!("basepushd cannot be configured with this episode's MPC or task tables");
+    }
+    let config = daemon_config(spec, task)?;
+    let n = |x: f64| format!("{x}");
+    let [rx, ry, rt] = task.robot;
+    let [gx, gy, gt] = task.goal;
+    let mut sim: Vec<String> = vec![
+        "--mode".into(),
+        "lockstep".into(),
+        "--scenario".into(),
+        scenario_path.display().to_string(),
+        "--seed".into(),
+        task.seed.to_string(),
+        "--period".into(),
+        n(spec.controller.dt),
+        "--robot-pose".into(),
+        n(rx),
+        n(ry),
+        n(rt),
+        "--goal".into(),
+        n(gx),
+        n(gy),
+        n(gt),
+        "--goal-tolerance".into(),
+        n(GOAL_POS_TOL),
+        n(GOAL_YAW_TOL_DEG),
+    ];
+    if task.body != spec.scenario.body {
+        let b = task.body;
+        sim.extend(["--box".into(), n(b.mass), n(b.depth), n(b.width), n(b.mu)]);
+    }
+    if spec.scenario.box_pose != task.box_pose {
+        bail!("the task moves the box's start, which basepush-sim cannot take on its command line");
+    }
+    let config_toml = format!(
+        "# basepushd configuration of eval task seed {seed}\n\
+         [runtime]\nperiod_s = {period:?}\nlockstep = true\n\n\
+         [base]\nwheel_radius_m = {wr:?}\nwheel_separation_m = {ws:?}\na_max = {am:?}\nalpha_max = {al:?}\n\n\
+         [box]\nmass_kg = {m:?}\ndepth_m = {d:?}\nwidth_m = {w:?}\nmu = {mu:?}\n",
+        seed = task.seed,
+        period = config.runtime.period_s,
+        wr = config.base.wheel_radius_m,
+        ws = config.base.wheel_separation_m,
+        am = config.base.a_max,
+        al = config.base.alpha_max,
+        m = config.body.mass_kg,
+        d = config.body.depth_m,
+        w = config.body.width_m,
+        mu = config.body.mu,
+    );
+    Ok(ProcessArgs {
+        sim,
+        daemon: vec!["--lockstep".into()],
+        config_toml,
+    })
+}
+
+/// Runs one episode. `record` receives every MPC request (for the benchmark),
+/// `commands` every wheel command written to the simulator, in order.
+pub fn run_episode(
+    spec: &EpisodeSpec,
+    task: &Task,
+    record: Option<&mut Vec<(MpcRequest, f64)>>,
+) -> Result<EpisodeResult> {
+    run_episode_logged(spec, task, record, None)
+}
+
+/// [`run_episode`], also logging the wheel commands into `commands`.
+pub fn run_episode_logged(
+    spec: &EpisodeSpec,
+    task: &Task,
+    mut record: Option<&mut Vec<(MpcRequest, f64)>>,
+    mut commands: Option<&mut Vec<WheelCommand>>,
+) -> Result<EpisodeResult> {
+    let scenario = task_scenario(spec, task)?;
+    let config = daemon_config(spec, task)?;
+    let cfg = controller_config(spec, &config);
+    let a_max = cfg
+        .robot
+        .a_max
+        .min(cfg.mpc.accel_friction_fraction * task.body.friction_deceleration());
+    let ctrl = Controller::new(cfg).context("building the controller")?;
+    let mut harness = SimHarness::new(&config, ctrl).context("building the control loop")?;
+    let period_ns = config.period_ns();
+    let mut sim = SimCore::new(&scenario, SimOptions::lockstep(task.seed, period_ns))
+        .context("building the simulator")?;
+    let footprint = scenario.footprint.clone();
+    let radius = scenario.robot.radius;
+    let goal = task_goal(task);
     let mut res = EpisodeResult {
         seed: task.seed,
         ..Default::default()
     };
-    let mut robot: Option<RobotState> = None;
-    let mut object: Option<ObjectState> = None;
-    let mut out = CycleOutput::default();
-    let ticks = (spec.time_limit_s * 1e9 / PERIOD_NS as f64).ceil() as u64;
+    let ticks = (spec.time_limit_s * 1e9 / period_ns as f64).ceil() as u64;
     let mut prev_contact = false;
     let mut prev_v = sim.output().truth.v;
     let mut rest_ticks = 0u32;
+    let mut state_before = TaskState::Idle;
+    let mut final_state = TaskState::Idle;
     let dt = scenario.dt;
     for tick in 0..ticks {
-        let o = sim.output();
-        let now = o.stamp_ns;
-        if let Some(r) = newest(&o.robot_mocap) {
-            robot = Some(r);
-        }
-        if let Some(b) = newest(&o.object_mocap) {
-            object = Some(b);
-        }
-        let input = CycleInput {
-            now_ns: now,
-            robot,
-            object,
-            goal: Some(goal),
-            robot_stale: robot.is_none_or(|r| now.saturating_sub(r.stamp_ns) > STALE_NS),
-            object_stale: object.is_none_or(|b| now.saturating_sub(b.stamp_ns) > STALE_NS),
-            hal_fault: false,
-            rejected_input: false,
-            shutdown: false,
-            solve_budget_ns: None,
-        };
-        let state_before = out.task.0;
-        ctrl.cycle(&input, &mut out);
+        let now = sim.output().stamp_ns;
+        let c = harness.cycle(sim.output(), (tick == 0).then_some(&goal));
+        let out = c.telemetry.output;
         if out.solve_ns > 0 {
             res.solve_ns.push(out.solve_ns);
             if !out.mpc_ok {
                 res.fallbacks += 1;
             }
-            if out.solve_ns > PERIOD_NS {
+            if out.solve_ns > period_ns {
                 res.deadline_misses += 1;
             }
             if let Some(rec) = record.as_deref_mut()
-                && let Some((req, _)) = ctrl.last_mpc()
+                && let Some((req, _)) = harness.law().last_mpc()
             {
                 rec.push((*req, now as f64 * 1e-9));
             }
         }
-        if out.task.0 == TaskState::Done && res.time_to_goal_s.is_none() {
+        let state = out.task.0;
+        final_state = state;
+        if state == TaskState::Done && res.time_to_goal_s.is_none() {
             res.time_to_goal_s = Some(now as f64 * 1e-9);
         }
-        let (left, right) = scenario.robot.wheels_from_body(out.v, out.omega);
-        let cmd = WheelCommand {
-            stamp_ns: now,
-            seq: tick,
-            left,
-            right,
-            mode: out.mode.0.code(),
-            reserved: 0,
-        };
-        let state = out.task.0;
-        let o = sim.tick(Some(&cmd));
+        if let (Some(log), Some(cmd)) = (commands.as_deref_mut(), c.command) {
+            log.push(cmd);
+        }
+        let o = sim.tick(c.command.as_ref());
         let pushing = matches!(state, TaskState::Engage | TaskState::Push | TaskState::Done);
         for s in &o.steps {
             if s.in_contact {
@@ -297,6 +416,7 @@ pub fn run_episode(
             prev_contact = s.in_contact;
             prev_v = s.v;
         }
+        state_before = state;
         let t = o.truth;
         let speed = t.object_twist.vx.hypot(t.object_twist.vy) + t.object_twist.omega.abs();
         if state == TaskState::Done && speed < 1e-3 && t.v.abs() < 1e-3 {
@@ -312,12 +432,11 @@ pub fn run_episode(
     res.duration_s = sim.now_ns() as f64 * 1e-9;
     res.final_pos_err = (t.object.x - task.goal[0]).hypot(t.object.y - task.goal[1]);
     res.final_yaw_err_deg = wrap(t.object.theta - task.goal[2]).abs().to_degrees();
-    res.contact_losses = ctrl.task().contact_losses();
-    res.final_state = Some(out.task.0);
+    res.contact_losses = harness.law().task().contact_losses();
+    res.final_state = Some(final_state);
     res.success = res.final_pos_err <= POS_TOL
         && res.final_yaw_err_deg.to_radians() <= YAW_TOL
         && res.violations == 0
         && res.approach_touches == 0;
-    let _ = CommandMode::Drive;
     Ok(res)
 }
