@@ -54,7 +54,7 @@ pub struct Args {
     #[arg(long, default_value_t = 90.0)]
     pub time_limit: f64,
     /// Where to write the JSON report.
-    #[arg(long, required_unless_present = "print_task")]
+    #[arg(long, required_unless_present_any = ["print_task", "export_task"])]
     pub out: Option<PathBuf>,
     /// Print one line per task to stderr.
     #[arg(long)]
@@ -67,6 +67,12 @@ pub struct Args {
     /// processes, bit for bit) and exit without running it.
     #[arg(long, requires = "task")]
     pub print_task: bool,
+    /// With --task: write that JSON to DIR/task.json, the basepush-sim flags one per
+    /// line to DIR/sim.args and the basepushd configuration to DIR/basepushd.toml
+    /// (run `basepushd --config DIR/basepushd.toml --lockstep` and `basepush-sim
+    /// $(cat DIR/sim.args)`); then run the task if --out is given, else exit.
+    #[arg(long, requires = "task", value_name = "DIR")]
+    pub export_task: Option<PathBuf>,
     /// With --task: write the episode's wheel commands, one line per tick, in the
     /// format of `basepush-sim --commands-out`.
     #[arg(long, requires = "task", value_name = "FILE")]
@@ -93,8 +99,12 @@ fn write_commands(path: &std::path::Path, cmds: &[WheelCommand]) -> Result<()> {
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }
 
-/// `--print-task`: the task and how to run it through the processes.
-fn print_task(args: &Args, spec: &EpisodeSpec, index: usize) -> Result<()> {
+/// The task JSON of `--print-task`, and how to run the task through the processes.
+fn task_json(
+    args: &Args,
+    spec: &EpisodeSpec,
+    index: usize,
+) -> Result<(serde_json::Value, episode::ProcessArgs)> {
     let task = draw_task(spec, task_seed(args.seed, index as u64));
     let p = process_args(spec, &task, &args.scenario)?;
     let b = task.body;
@@ -113,10 +123,26 @@ fn print_task(args: &Args, spec: &EpisodeSpec, index: usize) -> Result<()> {
         "daemon_args": p.daemon,
         "daemon_config": p.config_toml,
     });
-    println!(
-        "{}",
-        serde_json::to_string_pretty(&v).context("serialising the task")?
-    );
+    Ok((v, p))
+}
+
+/// `--print-task` and `--export-task`.
+fn show_task(args: &Args, spec: &EpisodeSpec, index: usize) -> Result<()> {
+    let (v, p) = task_json(args, spec, index)?;
+    let text = serde_json::to_string_pretty(&v).context("serialising the task")? + "\n";
+    if args.print_task {
+        print!("{text}");
+    }
+    if let Some(dir) = &args.export_task {
+        std::fs::create_dir_all(dir).with_context(|| format!("creating {}", dir.display()))?;
+        let write = |name: &str, body: String| {
+            let path = dir.join(name);
+            std::fs::write(&path, body).with_context(|| format!("writing {}", path.display()))
+        };
+        write("task.json", text)?;
+        write("sim.args", p.sim.join("\n") + "\n")?;
+        write("basepushd.toml", p.config_toml)?;
+    }
     Ok(())
 }
 
@@ -170,15 +196,21 @@ pub fn run(args: Args) -> Result<ExitCode> {
         time_limit_s: args.time_limit,
         controller: ControllerConfig::default(),
     };
-    if args.print_task {
-        if let Some(i) = args.task {
-            print_task(&args, &spec, i)?;
-        }
-        return Ok(ExitCode::SUCCESS);
+    if args.print_task && args.out.is_some() {
+        bail!("--print-task prints the task and exits: leave out --out");
+    }
+    if (args.print_task || args.export_task.is_some())
+        && let Some(i) = args.task
+    {
+        show_task(&args, &spec, i)?;
     }
     let Some(out_path) = args.out.clone() else {
+        if args.print_task || args.export_task.is_some() {
+            return Ok(ExitCode::SUCCESS);
+        }
         bail!("--out is required to run the evaluation");
     };
+
     let indices: Vec<usize> = match args.task {
         Some(i) => vec![i],
         None => (0..args.tasks).collect(),
