@@ -643,6 +643,67 @@ mod tests {
         assert_eq!(c.stale_object_ns(), 300_000_000);
     }
 
+    /// `# key = value` lines of the shipped file, uncommented.
+    fn uncommented(text: &str) -> String {
+        text.lines()
+            .map(
+                |l| match l.strip_prefix("# ").and_then(|r| r.split_once(" = ")) {
+                    Some((k, _))
+                        if !k.is_empty()
+                            && k.chars().all(|c| {
+                                c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_'
+                            }) =>
+                    {
+                        &l[2..]
+                    }
+                    _ => l,
+                },
+            )
+            .collect::<Vec<_>>()
+            .join("\n")
+    }
+
+    #[test]
+    fn the_shipped_file_documents_every_controller_and_mpc_key_with_its_default() {
+        let text = uncommented(SHIPPED);
+        let c = Config::from_toml_str(&text, "basepushd.toml uncommented").unwrap();
+        assert_eq!(
+            c.runtime.record,
+            Some(PathBuf::from("/var/log/basepush/run.mcap"))
+        );
+        let d = Config::default();
+        // prediction_k/substeps are documented with the prediction model's defaults,
+        // which `None` stands for.
+        let mut mpc = c.mpc.clone();
+        mpc.prediction_k = None;
+        mpc.prediction_substeps = None;
+        assert_eq!(
+            mpc, d.mpc,
+            "the shipped file's [mpc] defaults are out of date"
+        );
+        assert_eq!(
+            c.controller, d.controller,
+            "the shipped file's [controller] defaults are out of date"
+        );
+        let p = basepush_dynamics::prediction::PredictionConfig::paper_default();
+        assert_eq!(
+            (Some(p.friction.k), Some(p.substeps)),
+            (c.mpc.prediction_k, c.mpc.prediction_substeps),
+            "the documented prediction defaults are out of date"
+        );
+        // Every key is documented: the uncommented file, written back, has no key the
+        // file lacks (a field added to the types shows up here).
+        let written = c.to_toml().unwrap();
+        for line in written.lines() {
+            if let Some((k, _)) = line.split_once(" = ") {
+                assert!(
+                    text.lines().any(|l| l.starts_with(&format!("{k} = "))),
+                    "`{k}` is not documented in config/basepushd.toml"
+                );
+            }
+        }
+    }
+
     #[test]
     fn unknown_keys_are_rejected_by_name() {
         let e = Config::from_toml_str("[runtime]\nperiod = 0.1\n", "x").unwrap_err();
