@@ -220,7 +220,7 @@ pub fn daemon_config(spec: &EpisodeSpec, task: &Task) -> Result<Config> {
 pub fn controller_config(spec: &EpisodeSpec, config: &Config) -> ControllerConfig {
     let mut c = law::controller_config(config);
     c.mpc = spec.controller.mpc.clone();
-    c.task = spec.controller.task.clone();
+    c.task = spec.controller.task;
     c
 }
 
@@ -439,4 +439,81 @@ pub fn run_episode_logged(
         && res.violations == 0
         && res.approach_touches == 0;
     Ok(res)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn spec() -> EpisodeSpec {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/scenarios/tiago-box.toml"
+        );
+        EpisodeSpec {
+            scenario: Scenario::load(path).unwrap(),
+            randomize: false,
+            time_limit_s: 1.0,
+            controller: ControllerConfig::default(),
+        }
+    }
+
+    #[test]
+    fn the_daemon_configuration_gives_the_controller_eval_ran_before() {
+        let spec = spec();
+        let task = draw_task(&spec, task_seed(1, 0));
+        let config = daemon_config(&spec, &task).unwrap();
+        let mut old = spec.controller.clone();
+        old.body = task.body;
+        old.robot = spec.scenario.robot;
+        assert_eq!(controller_config(&spec, &config), old);
+        assert_eq!(config.period_ns(), 100_000_000);
+    }
+
+    #[test]
+    fn process_flags_parse_back_to_the_same_bits() {
+        let mut spec = spec();
+        spec.randomize = true;
+        let task = draw_task(&spec, task_seed(3, 5));
+        let p = process_args(&spec, &task, std::path::Path::new("s.toml")).unwrap();
+        let after = |flag: &str, n: usize| -> Vec<f64> {
+            let i = p.sim.iter().position(|a| a == flag).unwrap();
+            p.sim[i + 1..=i + n]
+                .iter()
+                .map(|s| s.parse().unwrap())
+                .collect()
+        };
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+        assert_eq!(bits(&after("--robot-pose", 3)), bits(&task.robot));
+        assert_eq!(bits(&after("--goal", 3)), bits(&task.goal));
+        let b = task.body;
+        assert_eq!(
+            bits(&after("--box", 4)),
+            bits(&[b.mass, b.depth, b.width, b.mu])
+        );
+        let c = Config::from_toml_str(&p.config_toml, "test").unwrap();
+        assert_eq!(c, daemon_config(&spec, &task).unwrap());
+    }
+
+    #[test]
+    fn an_episode_starts_with_the_runtimes_stop_and_repeats_bit_for_bit() {
+        let spec = spec();
+        let task = draw_task(&spec, task_seed(1, 22));
+        let run = || {
+            let mut log = Vec::new();
+            run_episode_logged(&spec, &task, None, Some(&mut log)).unwrap();
+            log
+        };
+        let a = run();
+        assert_eq!(a.len(), 10);
+        // Nothing has arrived at tick 0: the runtime, not the law, stops the base.
+        assert_eq!(a[0].mode, basepush_ipc_types::CommandMode::Stop.code());
+        assert!(a.iter().enumerate().all(|(k, c)| c.seq == k as u64));
+        let bits = |v: &[WheelCommand]| -> Vec<(u64, u64)> {
+            v.iter()
+                .map(|c| (c.left.to_bits(), c.right.to_bits()))
+                .collect()
+        };
+        assert_eq!(bits(&a), bits(&run()));
+    }
 }
