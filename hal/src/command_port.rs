@@ -14,7 +14,7 @@ use crate::limits::{ClampReport, CommandLimiter};
 /// and sequence numbers that do not increase, limit it to the base's speeds and
 /// accelerations, and turn it into the [`WheelCommand`] that goes out.
 ///
-/// [`CommandPort`] publishes its output over iceoryx2; the in-process simulator link
+/// The iceoryx2 backends ([`crate::SimHal`], [`crate::TiagoHal`]) publish its output; the in-process simulator link
 /// ([`crate::sim::SimLink`]) hands it to a [`SimCore`](crate::sim::SimCore) in the
 /// same process. Both therefore send the same bits for the same command stream.
 /// Neither method allocates or blocks.

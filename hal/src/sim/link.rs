@@ -18,7 +18,12 @@ use crate::api::{
 use crate::command_port::{CommandShaper, feedback_health};
 use crate::limits::CommandLimiter;
 
-/// The in-process simulator link. See the [module documentation](self).
+/// The in-process simulator link: [`SimHal`](crate::SimHal) without the shared
+/// memory. It runs the same [`CommandShaper`] (refusals, sequence check, the base's
+/// limits, the conversion to wheel speeds) and the same feedback-age health, so a
+/// command stream written through it leaves with the bits `SimHal` would publish.
+/// The caller moves the values: [`SimLink::deliver_feedback`] with the odometry a
+/// tick delivered, [`SimLink::take_command`] for the command to submit.
 #[derive(Debug, Clone)]
 pub struct SimLink {
     shaper: CommandShaper,

@@ -29,6 +29,10 @@
 //! ```
 //!
 //! After construction nothing allocates: every buffer is sized for the worst tick.
+//!
+//! [`SimLink`] is the `sim` HAL backend for a `SimCore` in the same process: the
+//! command path of `SimHal` (the shared [`CommandShaper`]) without the shared memory,
+//! which `basepushd`'s loop body runs against in `basepush eval`.
 
 mod gate;
 mod link;

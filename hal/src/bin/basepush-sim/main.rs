@@ -45,7 +45,7 @@ enum Mode {
 #[derive(Debug, Parser)]
 #[command(name = "basepush-sim", version, about, long_about = None)]
 struct Args {
-    /// The scenario file (the rollout's format, plus an optional [sensors] table).
+    /// The scenario file (the rollout's format, plus an optional `[sensors]` table).
     #[arg(long, default_value = "config/scenarios/tiago-box.toml")]
     scenario: PathBuf,
     /// lockstep: tick by tick with the controller; realtime: paced on the clock.
