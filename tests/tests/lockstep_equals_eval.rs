@@ -244,3 +244,39 @@ fn lockstep_processes_give_the_in_process_episodes_command_stream_bit_for_bit() 
     }
     Ok(())
 }
+
+#[test]
+fn bad_task_flags_exit_2_naming_the_flag() -> anyhow::Result<()> {
+    let sim = sim_binary()?;
+    for (args, named) in [
+        (&["--goal", "1", "nan", "0"][..], "--goal"),
+        (
+            &["--goal", "1", "0", "0", "--goal-tolerance", "0", "3"][..],
+            "--goal-tolerance",
+        ),
+        (&["--robot-pose", "-1", "inf", "0"][..], "--robot-pose"),
+        (&["--box", "-1", "0.5", "0.5", "0.4"][..], "--box MASS"),
+    ] {
+        let out = std::process::Command::new(&sim)
+            .current_dir(workspace_root())
+            .args(args)
+            .args(["--prefix", &unique_prefix("badflags")])
+            .output()?;
+        let err = String::from_utf8_lossy(&out.stderr);
+        ensure!(
+            out.status.code() == Some(2),
+            "{args:?}: {:?} {err}",
+            out.status
+        );
+        ensure!(err.contains(named), "{args:?}: {err}");
+    }
+    let out = std::process::Command::new(binary("basepush-tools", "basepush")?)
+        .current_dir(workspace_root())
+        .args(["eval", "--print-task"])
+        .output()?;
+    ensure!(
+        out.status.code() == Some(2),
+        "eval --print-task without --task"
+    );
+    Ok(())
+}

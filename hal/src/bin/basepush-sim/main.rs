@@ -86,7 +86,12 @@ struct Args {
     #[arg(long, num_args = 3, value_names = ["X", "Y", "THETA"], allow_negative_numbers = true)]
     robot_pose: Option<Vec<f64>>,
     /// A uniform box instead of the scenario's: mass (kg), depth and width (m), μ.
-    #[arg(long = "box", num_args = 4, value_names = ["MASS", "DEPTH", "WIDTH", "MU"])]
+    #[arg(
+        long = "box",
+        num_args = 4,
+        value_names = ["MASS", "DEPTH", "WIDTH", "MU"],
+        allow_negative_numbers = true
+    )]
     box_params: Option<Vec<f64>>,
     /// Issues a goal for the box, x y θ (m, m, rad), as `basepush goal` would, but at
     /// the run's start on the simulated clock: in lockstep it is published (stamp 0,
