@@ -109,7 +109,8 @@ json_struct!(OutputRecord, "basepush::CycleOutput", {
 });
 
 /// One control cycle as the daemon saw it: when it woke and read, what it read, what
-/// the controller answered, and the wheel command that went out.
+/// the controller answered, and the command that went out. `cycle` counts from 1
+/// without holes; a hole in a recording means records were dropped there.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct CycleRecord {
     /// Cycle number since start, from 0.
@@ -124,7 +125,9 @@ pub struct CycleRecord {
     pub input: InputRecord,
     /// The controller's output.
     pub output: OutputRecord,
-    /// The wheel command written through the HAL.
+    /// The command the cycle handed to the HAL (after the runtime's own safe-stop
+    /// and deadline overrides), as wheel speeds of the configured kinematics; the
+    /// HAL's velocity and acceleration limiter may still clamp what reaches the base.
     pub command: WheelCommand,
 }
 
