@@ -103,6 +103,7 @@ code_wrapper!(
 use basepush_dynamics::{BoxParams, RobotParams};
 use thiserror::Error;
 
+use crate::mpc::ocp::wrap;
 use crate::mpc::{
     CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, State, Target,
 };
@@ -270,9 +271,13 @@ impl Controller {
                 };
                 let orientation = face.orientation();
                 let box_pose = [o.pose.x, o.pose.y, face.heading(o.pose.theta)];
+                // Headings arrive unwrapped (odometry and motion capture may count
+                // turns): φ = θ_r − θ_o must be the angle between the two, not that
+                // plus whole turns, or the MPC spins the robot to "undo" them.
+                let robot_heading = box_pose[2] + wrap(r.pose.theta - box_pose[2]);
                 let x0: State = self.mpc.contact_state(
                     orientation,
-                    [r.pose.x, r.pose.y, r.pose.theta],
+                    [r.pose.x, r.pose.y, robot_heading],
                     self.last_v,
                     self.last_omega,
                     box_pose,
