@@ -379,9 +379,9 @@ fn a_recorded_realtime_run_replays_identical_on_its_recorded_clock() -> anyhow::
         "basepush goal exited {goal_status}:\n{}",
         goal.stderr_text()
     );
-    // Run until the MPC has pushed for 2 s (the approach takes about 9 s), so that
+    // Run until the MPC has pushed for 3 s (the approach takes about 9 s), so that
     // cycles with a wall-clock solve budget are in the recording.
-    let pushing = wait_for_push(&status, Duration::from_secs(2), Duration::from_secs(40))?;
+    let pushing = wait_for_push(&status, Duration::from_secs(3), Duration::from_secs(40))?;
     stop(&mut daemon, "basepushd")?;
     sim.signal(Signal::SIGTERM)?;
     let _ = sim.wait(Duration::from_secs(10));

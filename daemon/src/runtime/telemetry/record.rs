@@ -168,12 +168,12 @@ pub enum StartError {
     #[error(transparent)]
     Config(#[from] crate::config::ConfigError),
     /// The file could not be created or its header written.
-    #[error("cannot start the recording {path}: {source}")]
+    #[error("cannot start the recording {}: {message}", path.display())]
     Write {
         /// The file.
         path: PathBuf,
-        /// Why.
-        source: WriteError,
+        /// Why (the writer's message, which names the file and the OS error).
+        message: String,
     },
 }
 
@@ -191,12 +191,13 @@ impl RunRecorder {
     /// Creates `path` and writes the run's [`RunInfo`] (from `config`, at `stamp_ns`).
     pub fn create(path: &Path, config: &Config, stamp_ns: u64) -> Result<Self, StartError> {
         let info = run_info(config, stamp_ns)?;
-        let inner = CycleRecorder::create(path, &config.runtime.service_prefix, &info).map_err(
-            |source| StartError::Write {
-                path: path.to_path_buf(),
-                source,
-            },
-        )?;
+        let inner =
+            CycleRecorder::create(path, &config.runtime.service_prefix, &info).map_err(|e| {
+                StartError::Write {
+                    path: path.to_path_buf(),
+                    message: e.to_string(),
+                }
+            })?;
         Ok(Self {
             inner: Some(inner),
             path: path.to_path_buf(),
