@@ -91,7 +91,22 @@ pub fn face_terms<T: Real>(
     qd: [T; 3],
     robot: &RobotMotion<T>,
 ) -> ContactTerms<T> {
-    let (s, co) = q[2].sin_cos();
+    face_terms_sc(normal_o, offset, radius, q[2].sin_cos(), q, qd, robot)
+}
+
+/// [`face_terms`] with `(sin θ_o, cos θ_o)` of the box heading q\[2\] given, for
+/// callers that have them already (the World computes them once per stage for the
+/// friction and the contact together).
+#[inline]
+pub fn face_terms_sc<T: Real>(
+    normal_o: Vec2,
+    offset: f64,
+    radius: f64,
+    (s, co): (T, T),
+    q: [T; 3],
+    qd: [T; 3],
+    robot: &RobotMotion<T>,
+) -> ContactTerms<T> {
     let n = rot(s, co, normal_o);
     let n_perp = [-n[1], n[0]];
     let delta = [robot.pos[0] - q[0], robot.pos[1] - q[1]];
@@ -119,7 +134,19 @@ pub fn corner_terms<T: Real>(
     qd: [T; 3],
     robot: &RobotMotion<T>,
 ) -> ContactTerms<T> {
-    let (s, co) = q[2].sin_cos();
+    corner_terms_sc(corner_o, radius, q[2].sin_cos(), q, qd, robot)
+}
+
+/// [`corner_terms`] with `(sin θ_o, cos θ_o)` of the box heading q\[2\] given.
+#[inline]
+pub fn corner_terms_sc<T: Real>(
+    corner_o: Vec2,
+    radius: f64,
+    (s, co): (T, T),
+    q: [T; 3],
+    qd: [T; 3],
+    robot: &RobotMotion<T>,
+) -> ContactTerms<T> {
     let r = rot(s, co, corner_o);
     let w = qd[2];
     let u = [robot.pos[0] - q[0] - r[0], robot.pos[1] - q[1] - r[1]];

@@ -28,9 +28,14 @@
 //!
 #![doc = include_str!("../docs/patch-convergence.md")]
 
+mod fast;
+
+pub use fast::{LANES, expm1_neg, tanh_fast, tanh_over_s_fast};
+
 use crate::geometry::{Footprint, Vec2};
 use crate::params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY};
 use crate::real::{Real, c};
+use fast::FastPoints;
 
 /// The points at which friction is evaluated, with their normal loads: built once
 /// from a footprint, then evaluated any number of times without allocating.
@@ -41,16 +46,9 @@ pub struct FrictionPoints {
     law: FrictionLaw,
     k: f64,
     mu: f64,
-    /// The points in lanes of [`LANES`] for [`FrictionPoints::wrench_f64`]: x, y and
-    /// −μ × load, padded with zero-load points.
-    lanes: Vec<[[f64; LANES]; 3]>,
-    /// Whether the CPU has AVX2 (the lanes then run in one register).
-    avx2: bool,
+    /// The points in the fast path's layout, for [`FrictionPoints::wrench_f64`].
+    fast: FastPoints,
 }
-
-/// Width of the fixed accumulation lanes of the fast f64 path. The sums always run in
-/// this lane order, so the result does not depend on the machine's SIMD width.
-pub const LANES: usize = 4;
 
 impl FrictionPoints {
     /// Evaluation points for `friction` over `footprint`, with the load of `body`.
@@ -66,27 +64,14 @@ impl FrictionPoints {
                 patch_points(footprint, resolution.max(1), weight)
             }
         };
-        let mut lanes = Vec::with_capacity(points.len().div_ceil(LANES));
-        for (pts, lds) in points.chunks(LANES).zip(loads.chunks(LANES)) {
-            let mut lane = [[0.0; LANES]; 3];
-            for (l, (p, &load)) in pts.iter().zip(lds).enumerate() {
-                lane[0][l] = p[0];
-                lane[1][l] = p[1];
-                lane[2][l] = -body.mu * load;
-            }
-            lanes.push(lane);
-        }
-        // A single lane group is latency bound: inlined, it overlaps with the caller's
-        // work, which beats the wider registers of the out-of-line AVX2 call.
-        let avx2 = has_avx2() && lanes.len() > 1;
+        let fast = FastPoints::new(&points, &loads, body.mu);
         Self {
             points,
             loads,
             law: friction.law,
             k: friction.k,
             mu: body.mu,
-            lanes,
-            avx2,
+            fast,
         }
     }
 
@@ -113,7 +98,7 @@ impl FrictionPoints {
             let vy = twist[1] + twist[2] * rx;
             let scale = c::<T>(-self.mu * load);
             let (px, py) = match self.law {
-                FrictionLaw::Componentwise => ((vx * half_k).tanh(), (vy * half_k).tanh()),
+                FrictionLaw::Componentwise => (tanh_sat(vx * half_k), tanh_sat(vy * half_k)),
                 FrictionLaw::Isotropic => {
                     let g = tanh_over_s(vx * vx + vy * vy, half_k);
                     (g * vx, g * vy)
@@ -150,172 +135,12 @@ impl FrictionPoints {
                 // object-frame velocity of the centroid
                 let ux = co * twist[0] + s * twist[1];
                 let uy = -s * twist[0] + co * twist[1];
-                let args = (ux, uy, twist[2], h);
-                #[cfg(target_arch = "x86_64")]
-                let acc = if self.avx2 {
-                    // SAFETY: `avx2` is set only when the CPU reports AVX2.
-                    unsafe { isotropic_lanes_avx2(&self.lanes, args) }
-                } else {
-                    isotropic_lanes(&self.lanes, args)
-                };
-                #[cfg(not(target_arch = "x86_64"))]
-                let acc = isotropic_lanes(&self.lanes, args);
-                let (fx, fy, tau) = (lane_sum(acc[0]), lane_sum(acc[1]), lane_sum(acc[2]));
+                let [fx, fy, tau] = self.fast.isotropic((ux, uy, twist[2], h));
                 [co * fx - s * fy, s * fx + co * fy, tau]
             }
-            FrictionLaw::Componentwise => {
-                let args = (s, co, twist, h);
-                #[cfg(target_arch = "x86_64")]
-                let acc = if self.avx2 {
-                    // SAFETY: `avx2` is set only when the CPU reports AVX2.
-                    unsafe { componentwise_lanes_avx2(&self.lanes, args) }
-                } else {
-                    componentwise_lanes(&self.lanes, args)
-                };
-                #[cfg(not(target_arch = "x86_64"))]
-                let acc = componentwise_lanes(&self.lanes, args);
-                [lane_sum(acc[0]), lane_sum(acc[1]), lane_sum(acc[2])]
-            }
+            FrictionLaw::Componentwise => self.fast.componentwise((s, co, twist, h)),
         }
     }
-}
-
-type Lanes = [[f64; LANES]; 3];
-
-/// The isotropic law in the object frame, lane by lane: `(ux, uy, ω, k/2)`.
-#[inline(always)]
-fn isotropic_lanes(lanes: &[Lanes], (ux, uy, w, h): (f64, f64, f64, f64)) -> Lanes {
-    let mut acc = [[0.0; LANES]; 3];
-    for lane in lanes {
-        for l in 0..LANES {
-            let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
-            let vx = ux - w * py;
-            let vy = uy + w * px;
-            let g = ml * tanh_over_s_fast(vx * vx + vy * vy, h);
-            let (fx, fy) = (g * vx, g * vy);
-            acc[0][l] += fx;
-            acc[1][l] += fy;
-            acc[2][l] += px * fy - py * fx;
-        }
-    }
-    acc
-}
-
-/// The componentwise law in the world frame, lane by lane: `(sin θ, cos θ, twist, k/2)`.
-#[inline(always)]
-fn componentwise_lanes(lanes: &[Lanes], (s, co, t, h): (f64, f64, [f64; 3], f64)) -> Lanes {
-    let mut acc = [[0.0; LANES]; 3];
-    for lane in lanes {
-        for l in 0..LANES {
-            let (px, py, ml) = (lane[0][l], lane[1][l], lane[2][l]);
-            let rx = co * px - s * py;
-            let ry = s * px + co * py;
-            let vx = t[0] - t[2] * ry;
-            let vy = t[1] + t[2] * rx;
-            let fx = ml * tanh_fast(vx * h);
-            let fy = ml * tanh_fast(vy * h);
-            acc[0][l] += fx;
-            acc[1][l] += fy;
-            acc[2][l] += rx * fy - ry * fx;
-        }
-    }
-    acc
-}
-
-// The same code compiled for AVX2 (one lane group per register). No FMA is enabled
-// and Rust never contracts a·b + c, so the results are bit-identical to the SSE2 ones.
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn isotropic_lanes_avx2(lanes: &[Lanes], args: (f64, f64, f64, f64)) -> Lanes {
-    isotropic_lanes(lanes, args)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2")]
-fn componentwise_lanes_avx2(lanes: &[Lanes], args: (f64, f64, [f64; 3], f64)) -> Lanes {
-    componentwise_lanes(lanes, args)
-}
-
-fn has_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
-#[inline(always)]
-fn lane_sum(a: [f64; LANES]) -> f64 {
-    (a[0] + a[1]) + (a[2] + a[3])
-}
-
-/// e^y − 1 for y ≤ 0, branch-free (vectorisable) and accurate to a few ulp relative,
-/// also near 0 where e^y − 1 would cancel.
-///
-/// y = n ln 2 + r with |r| ≤ ln 2 / 2 (Cody–Waite split of ln 2), e^r − 1 by its
-/// Taylor series to r¹³ (remainder below 1.3e-17 relative) evaluated by Estrin's
-/// scheme, then
-/// e^y − 1 = 2ⁿ (e^r − 1) + (2ⁿ − 1) with 2ⁿ built from the exponent bits. Arguments
-/// below −700 are clamped (e^y − 1 = −1 to double precision long before).
-#[inline(always)]
-pub fn expm1_neg(y: f64) -> f64 {
-    const MAGIC: f64 = 6755399441055744.0; // 1.5 × 2⁵²: adding it rounds to an integer
-    // ln 2 = LN2_HI + LN2_LO, LN2_HI with 32 significant bits so n LN2_HI is exact
-    const LN2_HI: f64 = f64::from_bits(0x3FE6_2E42_FEE0_0000);
-    const LN2_LO: f64 = f64::from_bits(0x3DEA_39EF_3579_3C76);
-    let y = y.max(-700.0);
-    let kf = y * std::f64::consts::LOG2_E + MAGIC;
-    let n = kf - MAGIC;
-    let r = (y - n * LN2_HI) - n * LN2_LO;
-    // Estrin's scheme on the Taylor coefficients c_k = 1/(k+1)!, e^r − 1 = r Σ c_k r^k:
-    // a short dependency chain, which matters for the four-point corners model where
-    // there is no other work to overlap with.
-    const C: [f64; 13] = [
-        1.0,
-        1.0 / 2.0,
-        1.0 / 6.0,
-        1.0 / 24.0,
-        1.0 / 120.0,
-        1.0 / 720.0,
-        1.0 / 5_040.0,
-        1.0 / 40_320.0,
-        1.0 / 362_880.0,
-        1.0 / 3_628_800.0,
-        1.0 / 39_916_800.0,
-        1.0 / 479_001_600.0,
-        1.0 / 6_227_020_800.0,
-    ];
-    let r2 = r * r;
-    let r4 = r2 * r2;
-    let r8 = r4 * r4;
-    let s0 = (C[0] + C[1] * r) + (C[2] + C[3] * r) * r2;
-    let s1 = (C[4] + C[5] * r) + (C[6] + C[7] * r) * r2;
-    let s2 = (C[8] + C[9] * r) + (C[10] + C[11] * r) * r2;
-    let p = (s0 + s1 * r4) + (s2 + C[12] * r4) * r8;
-    let em = r * p;
-    // 2ⁿ: the low bits of kf hold n (two's complement, MAGIC's low 12 bits are zero);
-    // the clamp at −700 keeps n + 1023 ∈ [13, 1023], a normal exponent.
-    let scale = f64::from_bits(kf.to_bits().wrapping_add(1023) << 52);
-    scale * em + (scale - 1.0)
-}
-
-/// tanh(x), branch-free: tanh(|x|) = −m / (2 + m) with m = e^{−2|x|} − 1, sign restored.
-#[inline(always)]
-pub fn tanh_fast(x: f64) -> f64 {
-    let m = expm1_neg(-2.0 * x.abs());
-    (-m / (2.0 + m)).copysign(x)
-}
-
-/// tanh(h s) / s for s = √s2 ≥ 0, branch-free; h at s = 0 (s is floored at a tiny
-/// value where tanh(h s) / s = h exactly in double precision).
-#[inline(always)]
-pub fn tanh_over_s_fast(s2: f64, h: f64) -> f64 {
-    let x = (s2.sqrt() * h).max(1e-200);
-    let m = expm1_neg(-2.0 * x);
-    h * (-m / (x * (2.0 + m)))
 }
 
 /// tanh(h s) / s for s = √s2 ≥ 0, smooth through s = 0.
@@ -329,7 +154,27 @@ pub fn tanh_over_s<T: Real>(s2: T, h: f64) -> T {
         series * h
     } else {
         let s = s2.sqrt();
-        (s * h).tanh() / s
+        tanh_sat(s * h) / s
+    }
+}
+
+/// Beyond this |x| tanh(x) rounds to ±1 in double precision (1 − tanh 20 ≈ 8.5e-18,
+/// below half an ulp of 1) and its derivative 1 − tanh² ≈ 1.7e-17 is negligible.
+const TANH_SATURATION: f64 = 20.0;
+
+/// tanh(x) that saturates instead of overflowing: num-dual's `tanh` is sinh / cosh,
+/// NaN on dual numbers once |x| > ~710 (both overflow). Past ±[`TANH_SATURATION`] the
+/// result is the constant ±1 (zero derivative, wrong by < 2e-17); below it this is
+/// num-dual's tanh unchanged, so f64 results are bit-identical to libm's.
+#[inline]
+pub fn tanh_sat<T: Real>(x: T) -> T {
+    let r = x.re();
+    if r > TANH_SATURATION {
+        T::one()
+    } else if r < -TANH_SATURATION {
+        -T::one()
+    } else {
+        x.tanh()
     }
 }
 
@@ -528,29 +373,75 @@ mod tests {
         }
     }
 
-    /// The AVX2 and the baseline builds of the lanes give bit-identical wrenches: the
-    /// results do not depend on the machine the simulator runs on.
+    /// Every build of the kernels this CPU runs (baseline, AVX2, AVX-512) gives
+    /// bit-identical wrenches: the results do not depend on the machine.
     #[test]
     fn simd_width_does_not_change_a_bit() {
+        let kernels = fast::Kernel::available();
         for law in [FrictionLaw::Isotropic, FrictionLaw::Componentwise] {
             for model in [
                 FrictionModel::Corners,
                 FrictionModel::Patch { resolution: 16 },
                 FrictionModel::Patch { resolution: 5 },
+                FrictionModel::Patch { resolution: 3 },
             ] {
                 let mut p = setup(law, model, 50.0);
-                if !p.avx2 {
-                    continue; // one lane group, or no AVX2 on this CPU
-                }
                 for twist in [[0.3, 0.1, 0.8], [1e-4, 0.0, -0.2], [-0.7, 0.4, 0.0]] {
-                    p.avx2 = true;
-                    let a = p.wrench_f64(0.4, twist);
-                    p.avx2 = false;
-                    let b = p.wrench_f64(0.4, twist);
-                    assert_eq!(
-                        a.map(f64::to_bits),
-                        b.map(f64::to_bits),
-                        "{law:?} {model:?}"
+                    let bits: Vec<_> = kernels
+                        .iter()
+                        .map(|&k| {
+                            p.fast.kernel = k;
+                            p.wrench_f64(0.4, twist).map(f64::to_bits)
+                        })
+                        .collect();
+                    assert!(
+                        bits.windows(2).all(|w| w[0] == w[1]),
+                        "{law:?} {model:?} {kernels:?}: {bits:?}"
+                    );
+                }
+            }
+        }
+    }
+
+    /// The generic path on dual numbers stays finite where num-dual's own tanh
+    /// (sinh / cosh) overflows to NaN, |k v / 2| > 710, and its derivatives there
+    /// match central finite differences of the f64 wrench.
+    #[test]
+    fn dual_wrench_is_finite_at_large_k_v() {
+        use num_dual::{Dual64, DualNum};
+        let raw = Dual64::new(800.0, 1.0).tanh();
+        assert!(
+            raw.eps.is_nan(),
+            "num-dual's tanh no longer overflows: {raw:?}"
+        );
+        let t = tanh_sat(Dual64::new(800.0, 1.0));
+        assert_eq!((t.re, t.eps), (1.0, 0.0));
+        let t = tanh_sat(Dual64::new(-800.0, 1.0));
+        assert_eq!((t.re, t.eps), (-1.0, 0.0));
+        // below the saturation the values are libm's, bit for bit
+        assert_eq!(tanh_sat(Dual64::new(3.0, 1.0)).re, 3.0_f64.tanh());
+        let k = 1e5;
+        for law in [FrictionLaw::Isotropic, FrictionLaw::Componentwise] {
+            let p = setup(law, FrictionModel::Patch { resolution: 6 }, k);
+            // |k v / 2| up to 5e4 at the points
+            let (th, twist) = (0.3, [0.8, -0.4, 1.5]);
+            for j in 0..3 {
+                let mut dual = twist.map(Dual64::from);
+                dual[j].eps = 1.0;
+                let w = p.wrench(Dual64::from(th), dual);
+                let e = 1e-6;
+                let (mut up, mut down) = (twist, twist);
+                up[j] += e;
+                down[j] -= e;
+                let (a, b) = (p.wrench(th, up), p.wrench(th, down));
+                for i in 0..3 {
+                    assert!(w[i].re.is_finite() && w[i].eps.is_finite(), "{law:?} {w:?}");
+                    let fd = (a[i] - b[i]) / (2.0 * e);
+                    let tol = 1e-6 * (1.0 + fd.abs());
+                    assert!(
+                        (w[i].eps - fd).abs() < tol,
+                        "{law:?} d{i}/d{j}: {} vs {fd}",
+                        w[i].eps
                     );
                 }
             }
