@@ -13,23 +13,15 @@ impl ControlLaw for Controller {
     }
 }
 
-/// The controller configuration that matches the daemon's: its period, the base's
-/// kinematics and limits from `[base]`, the box from `[box]`, the controller's
-/// defaults for the rest.
+/// The controller configuration of the daemon: [`Config::controller_config`] (its
+/// period, the base's kinematics and limits from `[base]`, the box from `[box]`,
+/// `[controller]` and `[mpc]`).
 pub fn controller_config(config: &Config) -> ControllerConfig {
-    let mut c = ControllerConfig {
-        dt: config.runtime.period_s,
-        body: config.body.params(),
-        ..ControllerConfig::default()
-    };
-    c.robot.wheel_radius = config.base.wheel_radius_m;
-    c.robot.wheel_separation = config.base.wheel_separation_m;
-    c.robot.a_max = config.base.a_max;
-    c.robot.alpha_max = config.base.alpha_max;
-    c
+    config.controller_config()
 }
 
-/// Builds the daemon's control law from a validated configuration.
+/// Builds the daemon's control law from a validated configuration (what `basepushd`
+/// and the in-process [harness](super::harness) run).
 pub fn build(config: &Config) -> Result<Controller> {
     Controller::new(controller_config(config)).context("cannot build the controller")
 }

@@ -72,11 +72,10 @@ pub struct EpisodeSpec {
     pub randomize: bool,
     /// Simulated time limit, s.
     pub time_limit_s: f64,
-    /// The controller's configuration. Its `dt` is the daemon's period, its MPC and
-    /// task tables are used as they are (the daemon's file cannot set them yet, so
-    /// only the defaults reproduce `basepushd`); the box comes from the task and the
-    /// base (wheels, accelerations) from the scenario, through the daemon's
-    /// configuration ([`daemon_config`]).
+    /// The controller's configuration: its `dt` becomes the daemon's period, its MPC
+    /// and task tables the daemon's `[mpc]` and `[controller]`; the box comes from the
+    /// task and the base (wheels, accelerations) from the scenario, all through the
+    /// daemon's configuration ([`daemon_config`]).
     pub controller: ControllerConfig,
 }
 
@@ -195,11 +194,14 @@ fn task_scenario(spec: &EpisodeSpec, task: &Task) -> Result<Scenario> {
 }
 
 /// The configuration `basepushd` runs an episode with: the defaults, in lockstep,
-/// with the spec's period, the task's box and the scenario's wheels and accelerations.
+/// with the spec's period and controller tables, the task's box and the scenario's
+/// wheels and accelerations.
 pub fn daemon_config(spec: &EpisodeSpec, task: &Task) -> Result<Config> {
     let mut c = Config::default();
     c.runtime.lockstep = true;
     c.runtime.period_s = spec.controller.dt;
+    c.mpc = spec.controller.mpc.clone();
+    c.controller = spec.controller.task;
     let b: &mut BoxConfig = &mut c.body;
     b.mass_kg = task.body.mass;
     b.depth_m = task.body.depth;
@@ -215,13 +217,9 @@ pub fn daemon_config(spec: &EpisodeSpec, task: &Task) -> Result<Config> {
     Ok(c)
 }
 
-/// The controller an episode runs: the daemon's, from [`daemon_config`], with the
-/// spec's MPC and task tables.
-pub fn controller_config(spec: &EpisodeSpec, config: &Config) -> ControllerConfig {
-    let mut c = law::controller_config(config);
-    c.mpc = spec.controller.mpc.clone();
-    c.task = spec.controller.task;
-    c
+/// The controller an episode runs: the daemon's, from [`daemon_config`].
+pub fn controller_config(config: &Config) -> ControllerConfig {
+    law::controller_config(config)
 }
 
 /// The goal of a task, as the episode (and `basepush-sim --goal`) publishes it
@@ -263,11 +261,6 @@ pub fn process_args(
             spec.scenario.origin
         );
     }
-    if spec.controller.mpc != ControllerConfig::default().mpc
-        || spec.controller.task != ControllerConfig::default().task
-    {
-        bail!("basepushd cannot be configured with this episode's MPC or task tables");
-    }
     let config = daemon_config(spec, task)?;
     let n = |x: f64| format!("{x}");
     let [rx, ry, rt] = task.robot;
@@ -301,20 +294,11 @@ pub fn process_args(
         bail!("the task moves the box's start, which basepush-sim cannot take on its command line");
     }
     let config_toml = format!(
-        "# basepushd configuration of eval task seed {seed}\n\
-         [runtime]\nperiod_s = {period:?}\nlockstep = true\n\n\
-         [base]\nwheel_radius_m = {wr:?}\nwheel_separation_m = {ws:?}\na_max = {am:?}\nalpha_max = {al:?}\n\n\
-         [box]\nmass_kg = {m:?}\ndepth_m = {d:?}\nwidth_m = {w:?}\nmu = {mu:?}\n",
-        seed = task.seed,
-        period = config.runtime.period_s,
-        wr = config.base.wheel_radius_m,
-        ws = config.base.wheel_separation_m,
-        am = config.base.a_max,
-        al = config.base.alpha_max,
-        m = config.body.mass_kg,
-        d = config.body.depth_m,
-        w = config.body.width_m,
-        mu = config.body.mu,
+        "# basepushd configuration of eval task seed {} (basepush eval --print-task)\n{}",
+        task.seed,
+        config
+            .to_toml()
+            .context("writing the daemon configuration of the task")?
     );
     Ok(ProcessArgs {
         sim,
@@ -342,7 +326,7 @@ pub fn run_episode_logged(
 ) -> Result<EpisodeResult> {
     let scenario = task_scenario(spec, task)?;
     let config = daemon_config(spec, task)?;
-    let cfg = controller_config(spec, &config);
+    let cfg = controller_config(&config);
     let a_max = cfg
         .robot
         .a_max
@@ -466,7 +450,7 @@ mod tests {
         let mut old = spec.controller.clone();
         old.body = task.body;
         old.robot = spec.scenario.robot;
-        assert_eq!(controller_config(&spec, &config), old);
+        assert_eq!(controller_config(&config), old);
         assert_eq!(config.period_ns(), 100_000_000);
     }
 
