@@ -75,6 +75,14 @@ impl CycleRecorder {
         self.w.write(self.plan, log_time_ns, p)
     }
 
+    /// Closes the current chunk and writes it to the file now (normally done at
+    /// least once a second by [`CycleRecorder::cycle`]).
+    pub fn flush(&mut self) -> Result<(), WriteError> {
+        self.w.flush()?;
+        self.last_flush_ns = monotonic_ns();
+        Ok(())
+    }
+
     /// Finishes the file; returns the number of messages.
     pub fn finish(self) -> Result<u64, WriteError> {
         self.w.finish()

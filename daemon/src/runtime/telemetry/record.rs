@@ -157,7 +157,7 @@ pub struct RecorderStats {
     pub missing_cycles: u64,
     /// Write errors (the first one stops the recording).
     pub errors: u64,
-    /// Cycle records not written because the recording had stopped.
+    /// Cycle records lost to a write error: the one that failed and every later one.
     pub lost_after_error: u64,
 }
 
@@ -253,7 +253,10 @@ impl RunRecorder {
         };
         match w.cycle(&cycle_record(t, &self.robot)) {
             Ok(()) => self.stats.cycles += 1,
-            Err(e) => self.failed("cycle", &e),
+            Err(e) => {
+                self.stats.lost_after_error += 1;
+                self.failed("cycle", &e);
+            }
         }
     }
 
@@ -272,6 +275,16 @@ impl RunRecorder {
             && let Err(e) = w.plan(log_time_ns, p)
         {
             self.failed("plan", &e);
+        }
+    }
+
+    /// Writes what is buffered to the file now (a write error stops the recording
+    /// as in [`RunRecorder::cycle`]).
+    pub fn flush(&mut self) {
+        if let Some(w) = self.inner.as_mut()
+            && let Err(e) = w.flush()
+        {
+            self.failed("flush", &e);
         }
     }
 
@@ -372,26 +385,15 @@ mod tests {
     }
 
     #[test]
-    fn a_write_error_stops_the_recording_and_is_counted() {
-        // /dev/full accepts the open and fails every write with ENOSPC.
-        let full = Path::new("/dev/full");
-        if !full.exists() {
-            eprintln!("skipped: no /dev/full");
-            return;
-        }
-        match RunRecorder::create(full, &Config::default(), 0) {
-            // The header may already fail (buffered writes reach the file on flush).
-            Err(StartError::Write { .. }) => {}
-            Err(e) => panic!("unexpected {e}"),
-            Ok(mut rec) => {
-                for c in 1..=2000 {
-                    rec.cycle(&telemetry(c));
-                }
-                assert!(!rec.is_recording());
-                let s = rec.finish();
-                assert_eq!(s.errors, 1);
-                assert!(s.lost_after_error > 0);
-            }
-        }
+    fn a_file_that_cannot_be_written_is_a_start_up_error() {
+        // /dev/full accepts the open and fails every write with ENOSPC: the header
+        // (flushed at once so that the run info survives a crash) fails already.
+        // Write errors in mid-run: tests/record_write_error.rs.
+        let e = RunRecorder::create(Path::new("/dev/full"), &Config::default(), 0).unwrap_err();
+        assert!(matches!(e, StartError::Write { .. }), "{e}");
+        assert!(e.to_string().contains("/dev/full"), "{e}");
+        let e = RunRecorder::create(Path::new("/nonexistent/x.mcap"), &Config::default(), 0)
+            .unwrap_err();
+        assert!(e.to_string().contains("/nonexistent/x.mcap"), "{e}");
     }
 }
