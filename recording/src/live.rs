@@ -1,6 +1,6 @@
 //! Recording live iceoryx2 services: what `basepush record` runs.
 //!
-//! Every service of [`all_services`](crate::all_services) is opened with the quality of
+//! Every service of [`crate::all_services`] is opened with the quality of
 //! service that `basepush_hal::ipc` gives it everywhere (so the recorder may start
 //! before or after the other processes); a service somebody created with other
 //! settings is opened without requirements instead, and one that cannot be opened at
