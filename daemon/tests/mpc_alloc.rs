@@ -4,7 +4,7 @@
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 
-use basepush_daemon::mpc::{Input, Mpc, MpcConfig, MpcRequest, Target};
+use basepush_daemon::mpc::{Formulation, Input, Mpc, MpcConfig, MpcRequest, Target};
 use basepush_dynamics::{BoxParams, RobotParams};
 
 struct Counting;
@@ -32,10 +32,26 @@ unsafe impl GlobalAlloc for Counting {
 #[global_allocator]
 static A: Counting = Counting;
 
+/// One test at a time: the counter is global.
+static SERIAL: std::sync::Mutex<()> = std::sync::Mutex::new(());
+
 #[test]
 fn mpc_solve_does_not_allocate() {
+    solve_does_not_allocate(Formulation::MultipleShooting);
+}
+
+#[test]
+fn condensed_mpc_solve_does_not_allocate() {
+    solve_does_not_allocate(Formulation::Condensed);
+}
+
+fn solve_does_not_allocate(formulation: Formulation) {
+    let _one = SERIAL.lock().unwrap_or_else(|e| e.into_inner());
     let mut m = Mpc::new(
-        MpcConfig::default(),
+        MpcConfig {
+            formulation,
+            ..MpcConfig::default()
+        },
         BoxParams::paper(),
         RobotParams::pmb2(),
     )
@@ -76,5 +92,5 @@ fn mpc_solve_does_not_allocate() {
     }
     ON.store(false, Ordering::Relaxed);
     let n = COUNT.load(Ordering::Relaxed);
-    assert_eq!(n, 0, "{n} allocations in 5 MPC solves");
+    assert_eq!(n, 0, "{n} allocations in 5 MPC solves ({formulation:?})");
 }

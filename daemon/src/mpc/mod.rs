@@ -24,6 +24,7 @@
 //! consecutive cycles; after that a **braking** command, a = −min(a_max, v/dt),
 //! α = −clamp(ω/dt, ±α_max), which brings the base to rest within its limits.
 
+pub mod condensed;
 pub mod linearisation;
 pub mod ocp;
 mod pattern;
@@ -42,10 +43,11 @@ use basepush_dynamics::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, R
 use clarabel::solver::SolverStatus;
 use thiserror::Error;
 
+use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
 pub use ocp::{Formulation, Limits, MpcConfig, Target};
 use ocp::{ix, wrap};
-use sparse::{MultipleShootingQp, QpData};
+use sparse::QpData;
 
 /// Why the MPC could not be built or refilled.
 #[derive(Debug, Error)]
@@ -147,7 +149,7 @@ pub struct Mpc {
     limits: [Limits; 2],
     hz: Horizon,
     step_lin: prediction::Linearisation,
-    qp: MultipleShootingQp,
+    qp: Qp,
     u_plan: Vec<Input>,
     u_work: Vec<Input>,
     have_plan: bool,
@@ -239,11 +241,6 @@ impl Mpc {
             cfg.accel_friction_fraction > 0.0 && cfg.accel_friction_fraction < 1.0,
             "0 < f < 1 (Eq. 1: a_max below mu g)",
         )?;
-        if cfg.formulation != Formulation::MultipleShooting {
-            return Err(MpcError::Solver(
-                "only the multiple-shooting formulation is built".into(),
-            ));
-        }
         let models = [
             prediction_model(&cfg, &body, &robot, false)?,
             prediction_model(&cfg, &body, &robot, true)?,
@@ -272,7 +269,7 @@ impl Mpc {
             u_prev: Input::zeros(),
             limits: limits[0],
         };
-        let qp = MultipleShootingQp::new(&cfg, &data, deadline.clone(), epoch)?;
+        let qp = Qp::new(&cfg, &data, deadline.clone(), epoch)?;
         Ok(Self {
             cfg,
             models,
@@ -308,6 +305,11 @@ impl Mpc {
     /// QP size (variables, rows) and non-zeros (P upper, A).
     pub fn qp_size(&self) -> ((usize, usize), (usize, usize)) {
         (self.qp.size(), self.qp.nnz())
+    }
+
+    /// Where the QP solves' time went since start-up (see [`sparse::QpTiming`]).
+    pub fn qp_timing(&self) -> sparse::QpTiming {
+        self.qp.timing()
     }
 
     /// Forgets the plan: the next call starts from zero inputs.

@@ -69,7 +69,11 @@ impl Layout {
 const YC_BLOCK: [usize; 5] = [ix::XR, ix::YR, ix::XO, ix::YO, ix::TO];
 
 /// The node cost Hessian Q_k (symmetric), for the given y_c gradient.
-fn node_hessian(cfg: &MpcConfig, terminal: bool, g: &[(usize, f64); 5]) -> SMatrix<f64, NX, NX> {
+pub(super) fn node_hessian(
+    cfg: &MpcConfig,
+    terminal: bool,
+    g: &[(usize, f64); 5],
+) -> SMatrix<f64, NX, NX> {
     let mut q = SMatrix::<f64, NX, NX>::zeros();
     let (wp, wy) = if terminal {
         (
@@ -136,7 +140,7 @@ fn assemble_p(s: &mut impl Sink, lay: &Layout, cfg: &MpcConfig, lin: &Horizon) {
 
 /// Which state columns row `i` of the dynamics Jacobian can depend on: the robot's
 /// rows only on the robot (the box does not push it back).
-fn a_cols(i: usize) -> std::ops::Range<usize> {
+pub(super) fn a_cols(i: usize) -> std::ops::Range<usize> {
     if i < 5 { 0..5 } else { 0..NX }
 }
 
@@ -232,29 +236,36 @@ pub struct QpData<'a> {
     pub limits: Limits,
 }
 
+/// The state part of the cost's gradient at node k (`terminal`: k = N), for the
+/// linearisation state `xb`: q_k with ½ xᵀQ_k x + q_kᵀx the node's cost up to a constant.
+pub(super) fn node_gradient(cfg: &MpcConfig, terminal: bool, target: &Target, xb: &State) -> State {
+    let mut q = State::zeros();
+    let (wp, wy) = if terminal {
+        (
+            cfg.w_pos + cfg.w_pos_terminal,
+            cfg.w_yaw + cfg.w_yaw_terminal,
+        )
+    } else {
+        (cfg.w_pos, cfg.w_yaw)
+    };
+    q[ix::XO] -= wp * target.x;
+    q[ix::YO] -= wp * target.y;
+    q[ix::TO] -= wy * target.theta;
+    // y_c ≈ ȳ_c + g·(x − x̄) = g·x + c0
+    let (yc, g) = contact_coordinate(xb.as_slice());
+    let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>();
+    for &(i, gi) in &g {
+        q[i] += cfg.w_yc * c0 * gi;
+    }
+    q
+}
+
 fn fill_q(q: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
     q.fill(0.0);
     for k in 1..=lay.n {
         let o = lay.x(k);
-        let terminal = k == lay.n;
-        let (wp, wy) = if terminal {
-            (
-                cfg.w_pos + cfg.w_pos_terminal,
-                cfg.w_yaw + cfg.w_yaw_terminal,
-            )
-        } else {
-            (cfg.w_pos, cfg.w_yaw)
-        };
-        q[o + ix::XO] -= wp * d.target.x;
-        q[o + ix::YO] -= wp * d.target.y;
-        q[o + ix::TO] -= wy * d.target.theta;
-        // y_c ≈ ȳ_c + g·(x − x̄) = g·x + c0
-        let xb = &d.lin.x[k];
-        let (yc, g) = contact_coordinate(xb.as_slice());
-        let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>();
-        for &(i, gi) in &g {
-            q[o + i] += cfg.w_yc * c0 * gi;
-        }
+        let qk = node_gradient(cfg, k == lay.n, &d.target, &d.lin.x[k]);
+        q[o..o + NX].copy_from_slice(qk.as_slice());
     }
     let u0 = lay.u(0);
     q[u0] -= cfg.w_da * d.u_prev[ix::A];
@@ -333,6 +344,7 @@ pub struct MultipleShootingQp {
     q: Vec<f64>,
     b: Vec<f64>,
     solver: DefaultSolver<f64>,
+    timing: QpTiming,
     deadline: Arc<AtomicU64>,
     epoch: Instant,
 }
@@ -377,6 +389,61 @@ pub(crate) fn deadline_callback(
     }
 }
 
+/// Where the QP solves' time went, summed over every solve since start-up (take the
+/// difference of two readings for one MPC step).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct QpTiming {
+    /// QP solves.
+    pub solves: u64,
+    /// Interior-point iterations.
+    pub iterations: u64,
+    /// Building the QP's data in place (condensing included), ns.
+    pub refill_ns: u64,
+    /// Clarabel's `update_*` and `solve()`, ns.
+    pub clarabel_ns: u64,
+    /// Of which Clarabel's KKT updates (numeric LDL factorisations), ns.
+    pub factor_ns: u64,
+    /// Of which Clarabel's KKT solves (triangular solves, iterative refinement), ns.
+    pub kkt_solve_ns: u64,
+    /// Non-zeros of the KKT matrix and of its LDL factor L (last solve; not summed).
+    pub kkt_nnz: (usize, usize),
+}
+
+impl QpTiming {
+    /// `self − earlier`, field by field.
+    pub fn since(&self, earlier: &Self) -> Self {
+        Self {
+            solves: self.solves - earlier.solves,
+            iterations: self.iterations - earlier.iterations,
+            refill_ns: self.refill_ns - earlier.refill_ns,
+            clarabel_ns: self.clarabel_ns - earlier.clarabel_ns,
+            factor_ns: self.factor_ns - earlier.factor_ns,
+            kkt_solve_ns: self.kkt_solve_ns - earlier.kkt_solve_ns,
+            kkt_nnz: self.kkt_nnz,
+        }
+    }
+
+    /// Adds one solve: `refill` and `clarabel` wall times, and the split Clarabel's own
+    /// timers recorded for it.
+    pub(super) fn add(&mut self, solver: &DefaultSolver<f64>, refill_ns: u64, clarabel_ns: u64) {
+        let ns = |path: &[&str]| {
+            solver
+                .timers
+                .as_ref()
+                .and_then(|t| t.elapsed_of(path))
+                .map_or(0, |d| d.as_nanos() as u64)
+        };
+        self.solves += 1;
+        self.iterations += u64::from(solver.solution.iterations);
+        self.refill_ns += refill_ns;
+        self.clarabel_ns += clarabel_ns;
+        self.factor_ns += ns(&["solve", "IP iteration", "kkt update"]);
+        self.kkt_solve_ns += ns(&["solve", "IP iteration", "kkt solve"]);
+        let ls = &solver.info.linsolver;
+        self.kkt_nnz = (ls.nnzA, ls.nnzL);
+    }
+}
+
 /// Interprets a Clarabel status: can its iterate be used?
 pub(crate) fn usable(status: SolverStatus) -> bool {
     matches!(
@@ -399,6 +466,17 @@ impl MultipleShootingQp {
         deadline: Arc<AtomicU64>,
         epoch: Instant,
     ) -> Result<Self, MpcError> {
+        Self::with_settings(cfg, d, settings(cfg)?, deadline, epoch)
+    }
+
+    /// [`Self::new`] with other Clarabel settings (tests: tight tolerances).
+    pub(super) fn with_settings(
+        cfg: &MpcConfig,
+        d: &QpData<'_>,
+        settings: DefaultSettings<f64>,
+        deadline: Arc<AtomicU64>,
+        epoch: Instant,
+    ) -> Result<Self, MpcError> {
         let lay = Layout {
             n: d.lin.n,
             n_lambda: d.lin.n_lambda,
@@ -417,7 +495,7 @@ impl MultipleShootingQp {
             SupportedConeT::ZeroConeT(lay.eq_rows()),
             SupportedConeT::NonnegativeConeT(lay.rows() - lay.eq_rows()),
         ];
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings(cfg)?)
+        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
             .map_err(|e| MpcError::Solver(format!("setup: {e}")))?;
         solver.set_termination_callback(deadline_callback(deadline.clone(), epoch));
         let p_vals = p.nzval.clone();
@@ -432,6 +510,7 @@ impl MultipleShootingQp {
             q,
             b,
             solver,
+            timing: QpTiming::default(),
             deadline,
             epoch,
         })
@@ -447,8 +526,14 @@ impl MultipleShootingQp {
         (self.p_vals.len(), self.a_vals.len())
     }
 
+    /// Where the solves' time went since start-up.
+    pub fn timing(&self) -> QpTiming {
+        self.timing
+    }
+
     /// Refills the QP for `d` and solves it; the inputs land in `u_out`.
     pub fn solve(&mut self, d: &QpData<'_>, u_out: &mut [Input]) -> Result<QpOutcome, MpcError> {
+        let t0 = Instant::now();
         let lay = self.lay;
         let mut fp = Filler::new(&self.p_slots, &mut self.p_vals);
         assemble_p(&mut fp, &lay, &self.cfg, d.lin);
@@ -458,6 +543,7 @@ impl MultipleShootingQp {
         debug_assert_eq!(fa.count(), self.a_slots.len());
         fill_q(&mut self.q, &lay, &self.cfg, d);
         fill_b(&mut self.b, &lay, &self.cfg, d);
+        let t1 = Instant::now();
         let err = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
         self.solver.update_P(&self.p_vals).map_err(err)?;
         self.solver.update_A(&self.a_vals).map_err(err)?;
@@ -465,6 +551,11 @@ impl MultipleShootingQp {
         self.solver.update_b(&self.b).map_err(err)?;
         let _ = (&self.deadline, &self.epoch);
         self.solver.solve();
+        self.timing.add(
+            &self.solver,
+            t1.duration_since(t0).as_nanos() as u64,
+            t1.elapsed().as_nanos() as u64,
+        );
         let sol = &self.solver.solution;
         let ok = usable(sol.status) && sol.x.iter().all(|v| v.is_finite());
         if ok {

@@ -1,24 +1,38 @@
-//! `basepush bench mpc`: per-solve time of our MPC at the default horizon (N = 30,
-//! 2 SQP iterations) on states recorded in closed-loop eval episodes.
+//! `basepush bench mpc`: per-step time of our MPC at the default horizon (N = 30,
+//! 2 SQP iterations) on states recorded in closed-loop eval episodes, for the sparse
+//! multiple-shooting and the condensed QP, with a breakdown of where the time goes.
 //!
 //! The requests (initial state, goal, previous input) of every push cycle of a few
-//! `basepush eval` episodes are recorded, then replayed in order through a fresh MPC
-//! per episode (so the shifted-plan initial guess is what it was in the loop), and each
-//! solve is timed. Figures are printed, never asserted.
+//! `basepush eval` episodes are recorded once, then replayed in order through a fresh
+//! MPC per episode and formulation (so the shifted-plan initial guess is what it was in
+//! the loop), without a time budget (every step runs its full SQP iterations), and each
+//! step is timed. Figures are printed, never asserted.
 //!
-//! `--peers` is the extension point for the peer benchmarks (CasADi + IPOPT,
-//! CasADi sqpmethod, OpEn): they are to be run on the same recorded requests, whose
-//! OCP is defined in `basepush_daemon::mpc::ocp`.
+//! Breakdown per step: rollout with linearisation (Jacobians, push-force gradients),
+//! QP refill (assembly; condensing for the condensed QP), and Clarabel's share split by
+//! its own timers into KKT factorisations, KKT solves (triangular solves with iterative
+//! refinement) and the rest (data updates, cone scaling, line search, residuals).
 
 use std::process::ExitCode;
 use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use basepush_daemon::controller::ControllerConfig;
-use basepush_daemon::mpc::{CommandSource, Mpc};
+use basepush_daemon::mpc::{CommandSource, Formulation, Mpc, MpcRequest};
 use basepush_dynamics::scenario::Scenario;
 
-use super::eval::episode::{EpisodeSpec, draw_task, run_episode, task_seed};
+use super::eval::episode::{EpisodeSpec, Task, draw_task, run_episode, task_seed};
+
+/// Which QP formulations to measure.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Which {
+    /// The sparse multiple-shooting QP.
+    Sparse,
+    /// The condensed (inputs and slacks only) QP.
+    Condensed,
+    /// Both, on the same recorded states.
+    Both,
+}
 
 /// Arguments of `basepush bench mpc`.
 #[derive(Debug, clap::Args)]
@@ -32,7 +46,10 @@ pub struct Args {
     /// Base scenario.
     #[arg(long, default_value = "config/scenarios/tiago-box.toml")]
     pub scenario: std::path::PathBuf,
-    /// Run the peer solvers too (not built yet: the peer benchmarks are a later step).
+    /// QP formulation(s) to measure.
+    #[arg(long, value_enum, default_value_t = Which::Both)]
+    pub formulation: Which,
+    /// The peer solvers are benchmarked by `basepush bench peers`.
     #[arg(long)]
     pub peers: bool,
 }
@@ -45,23 +62,116 @@ fn pct(sorted: &[f64], p: f64) -> f64 {
     sorted[rank.clamp(1, sorted.len()) - 1]
 }
 
-fn line(name: &str, mut v: Vec<f64>) -> String {
+fn line(name: &str, unit: &str, mut v: Vec<f64>) -> String {
     v.sort_by(f64::total_cmp);
     format!(
-        "{name:>28}: p50 {:9.1} us  p99 {:9.1} us  max {:9.1} us  (n = {})",
+        "{name:>30}: p50 {:9.1}  p99 {:9.1}  max {:9.1} {unit}",
         pct(&v, 50.0),
         pct(&v, 99.0),
         v.last().copied().unwrap_or(f64::NAN),
-        v.len()
     )
+}
+
+/// Per-step samples of one formulation.
+#[derive(Debug, Default)]
+struct Samples {
+    total: Vec<f64>,
+    lin: Vec<f64>,
+    refill: Vec<f64>,
+    clarabel: Vec<f64>,
+    factor: Vec<f64>,
+    kkt_solve: Vec<f64>,
+    clarabel_rest: Vec<f64>,
+    iters_step: Vec<f64>,
+    iters_qp: Vec<f64>,
+    us_per_iter: Vec<f64>,
+    fallbacks: usize,
+    rejected: usize,
+}
+
+fn measure(
+    formulation: Formulation,
+    cfg: &ControllerConfig,
+    robot: basepush_dynamics::RobotParams,
+    episodes: &[(Task, Vec<MpcRequest>)],
+) -> Result<(Samples, Mpc)> {
+    let us = |ns: u64| ns as f64 / 1e3;
+    let mut s = Samples::default();
+    let mpc_cfg = basepush_daemon::mpc::MpcConfig {
+        formulation,
+        ..cfg.mpc.clone()
+    };
+    let mut last = None;
+    for (task, reqs) in episodes {
+        let mut mpc = Mpc::new(mpc_cfg.clone(), task.body, robot)?;
+        for req in reqs {
+            let before = mpc.qp_timing();
+            let t0 = Instant::now();
+            let r = mpc.solve(req);
+            s.total.push(us(t0.elapsed().as_nanos() as u64));
+            let t = mpc.qp_timing().since(&before);
+            s.lin.push(us(r.linearise_ns));
+            s.refill.push(us(t.refill_ns));
+            s.clarabel.push(us(t.clarabel_ns));
+            s.factor.push(us(t.factor_ns));
+            s.kkt_solve.push(us(t.kkt_solve_ns));
+            s.clarabel_rest.push(us(t
+                .clarabel_ns
+                .saturating_sub(t.factor_ns + t.kkt_solve_ns)));
+            s.iters_step.push(t.iterations as f64);
+            if t.solves > 0 {
+                s.iters_qp.push(t.iterations as f64 / t.solves as f64);
+            }
+            if t.iterations > 0 {
+                s.us_per_iter
+                    .push(us(t.factor_ns + t.kkt_solve_ns) / t.iterations as f64);
+            }
+            if r.source != CommandSource::Solved {
+                s.fallbacks += 1;
+            }
+            if r.sqp_accepted < mpc_cfg.sqp_iterations {
+                s.rejected += 1;
+            }
+        }
+        last = Some(mpc);
+    }
+    let mpc = last.context("no episode to measure")?;
+    Ok((s, mpc))
+}
+
+fn report(name: &str, mpc: &Mpc, s: Samples) {
+    let ((nv, nr), (pnz, anz)) = mpc.qp_size();
+    let (knz, lnz) = mpc.qp_timing().kkt_nnz;
+    println!(
+        "{name}: QP {nv} variables x {nr} rows, nnz P {pnz}, A {anz}; KKT nnz {knz}, LDL factor nnz {lnz}"
+    );
+    let n = s.total.len();
+    println!("{}", line("per MPC step", "us", s.total));
+    println!("{}", line("rollout + linearisation", "us", s.lin));
+    println!("{}", line("QP refill (+ condensing)", "us", s.refill));
+    println!("{}", line("Clarabel update + solve", "us", s.clarabel));
+    println!("{}", line("  KKT factorisations", "us", s.factor));
+    println!("{}", line("  KKT solves (+ refinement)", "us", s.kkt_solve));
+    println!(
+        "{}",
+        line("  rest of the IP iterations", "us", s.clarabel_rest)
+    );
+    println!("{}", line("IP iterations per step", "", s.iters_step));
+    println!("{}", line("IP iterations per QP", "", s.iters_qp));
+    println!(
+        "{}",
+        line("factor + solves per IP iter", "us", s.us_per_iter)
+    );
+    println!(
+        "{:>30}: {n} steps, {} fell back, {} with an SQP iteration rejected",
+        "steps", s.fallbacks, s.rejected
+    );
 }
 
 /// Runs the benchmark.
 pub fn run(args: Args) -> Result<ExitCode> {
     if args.peers {
-        bail!(
-            "--peers: the peer benchmarks (CasADi + IPOPT, CasADi sqpmethod, OpEn) are not built yet"
-        );
+        bail!("--peers: the peer benchmarks run with `basepush bench peers`");
     }
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
@@ -72,48 +182,45 @@ pub fn run(args: Args) -> Result<ExitCode> {
         controller: ControllerConfig::default(),
     };
     let cfg = ControllerConfig::default();
-    let mut total = Vec::new();
-    let mut lin = Vec::new();
-    let mut qp = Vec::new();
-    let mut iters = Vec::new();
-    let mut fallbacks = 0usize;
+    let mut episodes = Vec::new();
     for i in 0..args.episodes {
         let task = draw_task(&spec, task_seed(args.seed, i as u64));
         let mut rec = Vec::new();
-        run_episode(&spec, &task, Some(&mut rec))?;
-        let mut mpc = Mpc::new(cfg.mpc.clone(), task.body, spec.scenario.robot)?;
-        for (req, _) in &rec {
-            let t0 = Instant::now();
-            let r = mpc.solve(req);
-            total.push(t0.elapsed().as_nanos() as f64 / 1e3);
-            lin.push(r.linearise_ns as f64 / 1e3);
-            qp.push(r.qp_ns as f64 / 1e3);
-            iters.push(r.qp_iterations as f64);
-            if r.source != CommandSource::Solved {
-                fallbacks += 1;
-            }
-        }
+        run_episode(&spec, &task, Some(&mut rec))
+            .with_context(|| format!("recording episode {i}"))?;
+        let reqs: Vec<MpcRequest> = rec
+            .into_iter()
+            .map(|(req, _)| MpcRequest {
+                budget_ns: None,
+                ..req
+            })
+            .collect();
+        episodes.push((task, reqs));
     }
-    if total.is_empty() {
+    if episodes.iter().all(|(_, r)| r.is_empty()) {
         bail!("the episodes recorded no push cycle");
     }
-    let m = Mpc::new(cfg.mpc.clone(), spec.scenario.body, spec.scenario.robot)?;
-    let ((nv, nr), (pnz, anz)) = m.qp_size();
     println!(
-        "MPC, multiple shooting: N = {}, {} SQP iterations, QP {nv} variables x {nr} rows, nnz P {pnz}, A {anz}",
-        cfg.mpc.horizon, cfg.mpc.sqp_iterations
+        "MPC: N = {}, {} SQP iterations, qp_max_iter {}, default formulation {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
+        cfg.mpc.horizon,
+        cfg.mpc.sqp_iterations,
+        cfg.mpc.qp_max_iter,
+        cfg.mpc.formulation,
+        episodes.iter().map(|(_, r)| r.len()).sum::<usize>(),
+        args.episodes,
+        args.seed
     );
-    println!("{}", line("per MPC step", total));
-    println!("{}", line("rollout + linearisation", lin));
-    println!("{}", line("QP refill + Clarabel", qp));
-    iters.sort_by(f64::total_cmp);
-    println!(
-        "{:>28}: p50 {} p99 {} max {} (both SQP iterations); fallbacks {fallbacks}",
-        "interior-point iterations",
-        pct(&iters, 50.0),
-        pct(&iters, 99.0),
-        iters.last().copied().unwrap_or(f64::NAN)
-    );
-    println!("condensed formulation: not built (see the report); --peers: not built yet");
+    let which: &[(Formulation, &str)] = match args.formulation {
+        Which::Sparse => &[(Formulation::MultipleShooting, "sparse multiple shooting")],
+        Which::Condensed => &[(Formulation::Condensed, "condensed")],
+        Which::Both => &[
+            (Formulation::MultipleShooting, "sparse multiple shooting"),
+            (Formulation::Condensed, "condensed"),
+        ],
+    };
+    for &(f, name) in which {
+        let (s, m) = measure(f, &cfg, spec.scenario.robot, &episodes)?;
+        report(name, &m, s);
+    }
     Ok(ExitCode::SUCCESS)
 }

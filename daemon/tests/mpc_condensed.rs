@@ -1,0 +1,121 @@
+//! The condensed QP is the multiple-shooting QP with the states eliminated: through the
+//! public `Mpc`, at the MPC's own (loose, SQP-step) solver tolerances, both must give the
+//! same plan on the same linearisation, and in closed loop the condensed MPC must push
+//! as well. (The tight-tolerance equality of the two QPs is a unit test of
+//! `mpc::condensed`.)
+
+use basepush_daemon::mpc::{
+    CommandSource, Formulation, Input, Mpc, MpcConfig, MpcRequest, State, Target,
+};
+use basepush_dynamics::{BoxParams, RobotParams};
+
+fn mpc(formulation: Formulation, sqp_iterations: usize) -> Mpc {
+    Mpc::new(
+        MpcConfig {
+            formulation,
+            sqp_iterations,
+            qp_max_iter: 50,
+            ..MpcConfig::default()
+        },
+        BoxParams::paper(),
+        RobotParams::pmb2(),
+    )
+    .unwrap()
+}
+
+/// States along a closed-loop push of the multiple-shooting MPC, with the request of each.
+fn requests(target: Target, cycles: usize) -> Vec<MpcRequest> {
+    let mut m = mpc(Formulation::MultipleShooting, 2);
+    let mut x: State = m
+        .model(0)
+        .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
+    let mut u_prev = Input::zeros();
+    let mut out = Vec::new();
+    for _ in 0..cycles {
+        let req = MpcRequest {
+            orientation: 0,
+            x0: x,
+            target,
+            u_prev,
+            budget_ns: None,
+        };
+        out.push(req);
+        let r = m.solve(&req);
+        u_prev = r.input;
+        x = m.model(0).step(&x, &r.input);
+    }
+    out
+}
+
+#[test]
+fn condensed_and_multiple_shooting_qps_agree_on_the_same_linearisation() {
+    let target = Target {
+        x: 2.0,
+        y: 0.6,
+        theta: 0.5,
+    };
+    let reqs = requests(target, 40);
+    let (mut du_max, mut dcost_max) = (0.0f64, 0.0f64);
+    for (i, req) in reqs.iter().enumerate().step_by(3) {
+        // one SQP iteration from a fresh plan: both linearise around the same rollout
+        let mut ms = mpc(Formulation::MultipleShooting, 1);
+        let mut cd = mpc(Formulation::Condensed, 1);
+        let a = ms.solve(req);
+        let b = cd.solve(req);
+        assert_eq!(a.source, CommandSource::Solved, "request {i}");
+        assert_eq!(b.source, CommandSource::Solved, "request {i}");
+        let mut du = 0.0f64;
+        for (ua, ub) in ms.plan_inputs().iter().zip(cd.plan_inputs()) {
+            du = du.max((ua - ub).amax());
+        }
+        let dc = (a.cost - b.cost).abs() / a.cost.abs().max(1.0);
+        du_max = du_max.max(du);
+        dcost_max = dcost_max.max(dc);
+        // the QPs stop at a 1e-4 duality gap: inputs agree to a few 1e-3 m/s², rad/s²
+        assert!(du < 1.5e-2, "request {i}: inputs differ by {du:e}");
+        assert!(
+            dc < 2e-5,
+            "request {i}: objectives {} vs {}",
+            a.cost,
+            b.cost
+        );
+        assert!(
+            (a.max_slack - b.max_slack).abs() < 1e-3,
+            "request {i}: slacks {} vs {}",
+            a.max_slack,
+            b.max_slack
+        );
+    }
+    eprintln!("largest input difference {du_max:e}, relative objective difference {dcost_max:e}");
+}
+
+#[test]
+fn the_condensed_mpc_pushes_straight_to_the_goal() {
+    let mut m = mpc(Formulation::Condensed, 2);
+    let target = Target {
+        x: 1.5,
+        y: 0.0,
+        theta: 0.0,
+    };
+    let mut x: State = m
+        .model(0)
+        .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
+    let mut u_prev = Input::zeros();
+    for c in 0..150 {
+        let r = m.solve(&MpcRequest {
+            orientation: 0,
+            x0: x,
+            target,
+            u_prev,
+            budget_ns: None,
+        });
+        assert_eq!(r.source, CommandSource::Solved, "cycle {c}");
+        u_prev = r.input;
+        x = m.model(0).step(&x, &r.input);
+        assert!(x[3] >= -1e-9, "cycle {c}: reversed, v = {}", x[3]);
+    }
+    let err = (x[5] - 1.5).hypot(x[6]);
+    assert!(err < 0.03, "box {err:.3} m from the goal");
+    assert!(x[7].abs() < 0.02, "heading {:.4}", x[7]);
+    assert!(x[3].abs() < 0.02, "the robot came to rest: v = {}", x[3]);
+}
