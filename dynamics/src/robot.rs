@@ -65,14 +65,48 @@ impl RobotStep {
     /// [`RobotStep::motion`] and [`RobotStep::at`] from one evaluation.
     #[inline]
     pub fn motion_and_state(&self, tau: f64) -> (RobotMotion<f64>, RobotKinematics) {
+        let (m, k, _) = self.motion_state_sc(tau);
+        (m, k)
+    }
+
+    /// [`RobotStep::motion_and_state`] with (sin θ(τ), cos θ(τ)) too, for a caller that
+    /// keeps them for the next step's [`RobotStep::motion_at_start`].
+    #[inline]
+    pub fn motion_state_sc(&self, tau: f64) -> (RobotMotion<f64>, RobotKinematics, (f64, f64)) {
         let (k, st, ct) = self.eval(tau);
+        (self.motion_from(&k, st, ct), k, (st, ct))
+    }
+
+    /// The motion at τ = 0 given `sc` = (sin θ, cos θ) of the start heading: the same
+    /// as `motion(0.0)` (θ(0) is the start heading exactly) without its sin_cos.
+    #[inline]
+    pub fn motion_at_start(&self, (st, ct): (f64, f64)) -> RobotMotion<f64> {
+        let k = self.eval_with(0.0, st, ct);
+        self.motion_from(&k, st, ct)
+    }
+
+    /// The motion at `tau` with (sin θ(τ), cos θ(τ)) = `sc` supplied by the caller (for
+    /// instance rotated from the start heading by `world::trig::rotate`).
+    #[inline]
+    pub fn motion_sc(&self, tau: f64, (st, ct): (f64, f64)) -> RobotMotion<f64> {
+        let k = self.eval_with(tau, st, ct);
+        self.motion_from(&k, st, ct)
+    }
+
+    /// The heading θ(τ) at `tau` into the step.
+    #[inline]
+    pub fn heading(&self, tau: f64) -> f64 {
+        self.start.pose[2] + (self.start.omega + 0.5 * self.alpha * tau) * tau
+    }
+
+    #[inline(always)]
+    fn motion_from(&self, k: &RobotKinematics, st: f64, ct: f64) -> RobotMotion<f64> {
         let vw = k.v * k.omega;
-        let m = RobotMotion {
+        RobotMotion {
             pos: [k.pose[0], k.pose[1]],
             vel: [k.v * ct, k.v * st],
             acc: [self.a * ct - vw * st, self.a * st + vw * ct],
-        };
-        (m, k)
+        }
     }
 
     /// The state at `tau` with sin θ(τ), cos θ(τ). One sin_cos for the usual small
@@ -80,11 +114,17 @@ impl RobotStep {
     /// θ(τ) with the series of sin and cos of Δ/2.
     #[inline]
     fn eval(&self, tau: f64) -> (RobotKinematics, f64, f64) {
+        let (st, ct) = sin_cos(self.heading(tau));
+        (self.eval_with(tau, st, ct), st, ct)
+    }
+
+    /// [`RobotStep::eval`]'s state with (sin θ(τ), cos θ(τ)) given.
+    #[inline(always)]
+    fn eval_with(&self, tau: f64, st: f64, ct: f64) -> RobotKinematics {
         let s = &self.start;
         let v_mean = s.v + 0.5 * self.a * tau;
         let delta = (s.omega + 0.5 * self.alpha * tau) * tau;
         let theta = s.pose[2] + delta;
-        let (st, ct) = sin_cos(theta);
         let u = 0.5 * delta;
         let (su, cu, sinc_u) = if u.abs() < 0.025 {
             // truncation below u⁹/9! < 1e-20 (sin), u¹⁰/10! < 3e-23 (cos)
@@ -98,12 +138,11 @@ impl RobotStep {
         };
         let chord = v_mean * tau * sinc_u;
         let (sm, cm) = (st * cu - ct * su, ct * cu + st * su);
-        let k = RobotKinematics {
+        RobotKinematics {
             pose: [s.pose[0] + chord * cm, s.pose[1] + chord * sm, theta],
             v: s.v + self.a * tau,
             omega: s.omega + self.alpha * tau,
-        };
-        (k, st, ct)
+        }
     }
 }
 

@@ -5,10 +5,11 @@
 //! friction wrench w_g of [`FrictionPoints`] (its fast f64 path
 //! [`FrictionPoints::wrench_f64`]) and the contact of the robot's disk with the
 //! closest face or corner of the footprint (the feature [`disk_contact`] finds,
-//! re-found at every integrator stage, with [`face_terms`] or [`corner_terms`]).
-//! While contact is closed λ comes from [`solve_unilateral`]
-//! (λ = max(0, λ_kkt), the exact complementarity solution for one frictionless
-//! contact), with Baumgarte terms against drift. At the end of a step:
+//! re-found at every integrator stage, with [`face_terms_sc`] or [`corner_terms_sc`]).
+//! While contact is closed λ comes from the closed-form KKT solve of
+//! [`crate::contact::solve_unilateral`] (λ = max(0, λ_kkt), the exact complementarity
+//! solution for one frictionless contact; here with the inverse masses precomputed),
+//! with Baumgarte terms against drift. At the end of a step:
 //!
 //! * a closed contact **opens** when the step's push force vanished (λ_kkt < 0 at every
 //!   stage) and the bodies separate (ḣ < 0);
@@ -20,15 +21,18 @@
 //! The robot is not pushed back (it is velocity controlled, see [`crate::robot`]).
 //! The reported push force is the step's mean, the impulse over the step divided by
 //! dt, weighted as the integrator weights its stages. `step` does not allocate (a
-//! counting-allocator test checks it); sines and cosines on its path come from
-//! [`trig::sin_cos`].
+//! counting-allocator test checks it). Its sines and cosines: one [`trig::sin_cos`]
+//! of the box heading per step, rotated to each stage's heading by [`trig::rotate`]
+//! (a series in the stage's small turn) and shared by the friction and the contact;
+//! one of the robot's end heading, kept for the next step's start. A free box at rest
+//! is not integrated (nothing acts on it).
 
 use thiserror::Error;
 
 pub mod trig;
 
 use crate::contact::{
-    Baumgarte, ContactTerms, RobotMotion, corner_terms, face_terms, mass_diag, solve_unilateral,
+    Baumgarte, ContactTerms, RobotMotion, corner_terms_sc, face_terms_sc, mass_diag,
 };
 use crate::friction::FrictionPoints;
 use crate::geometry::{DiskContact, Feature, Footprint, disk_contact};
@@ -143,7 +147,14 @@ pub struct World {
     config: WorldConfig,
     friction: FrictionPoints,
     mass: [f64; 3],
+    /// 1 / mass, per axis: the KKT solve multiplies instead of dividing.
+    inv_mass: [f64; 3],
+    /// Baumgarte's 2α and β², the constraint-acceleration terms of γ̃.
+    two_alpha: f64,
+    beta2: f64,
     robot: Robot,
+    /// (sin, cos) of the robot's heading, kept from the last step's end.
+    robot_sc: (f64, f64),
     q: [f64; 3],
     qd: [f64; 3],
     closed: bool,
@@ -280,9 +291,15 @@ impl World {
                 depth: -contact.gap,
             });
         }
+        let mass = mass_diag(config.body.mass, config.body.inertia);
+        let bg = config.baumgarte;
         Ok(World {
-            mass: mass_diag(config.body.mass, config.body.inertia),
+            mass,
+            inv_mass: mass.map(|m| 1.0 / m),
+            two_alpha: 2.0 * bg.alpha,
+            beta2: bg.beta * bg.beta,
             robot: Robot::new(config.robot, robot_pose, config.dt),
+            robot_sc: trig::sin_cos(robot_pose[2]),
             friction,
             q: box_pose,
             qd: [0.0; 3],
@@ -325,30 +342,48 @@ impl World {
         let d = [motion.pos[0] - q[0], motion.pos[1] - q[1]];
         let local = [co * d[0] + s * d[1], -s * d[0] + co * d[1]];
         match closest_feature(fp, local) {
-            Feature::Face(i) => face_terms(fp.normal(i), fp.offset(i), radius, q, qd, motion),
-            Feature::Corner(i) => corner_terms(fp.vertices()[i], radius, q, qd, motion),
+            Feature::Face(i) => {
+                face_terms_sc(fp.normal(i), fp.offset(i), radius, (s, co), q, qd, motion)
+            }
+            Feature::Corner(i) => corner_terms_sc(fp.vertices()[i], radius, (s, co), q, qd, motion),
         }
     }
 
     /// Box accelerations and push force at the box state (q, q̇) with the robot
-    /// moving as `motion`.
+    /// moving as `motion`; `sc` = (sin q\[2\], cos q\[2\]).
     #[inline]
     fn rhs(
         &self,
         motion: &RobotMotion<f64>,
         closed: bool,
+        sc: (f64, f64),
         q: [f64; 3],
         qd: [f64; 3],
     ) -> ([f64; 3], f64) {
-        let sc = trig::sin_cos(q[2]);
         let w = self.friction.wrench_f64_sc(sc.0, sc.1, qd);
+        let im = &self.inv_mass;
+        let free = [w[0] * im[0], w[1] * im[1], w[2] * im[2]];
         if !closed {
-            let m = &self.mass;
-            return ([w[0] / m[0], w[1] / m[1], w[2] / m[2]], 0.0);
+            return (free, 0.0);
         }
-        let terms = self.terms(sc, q, qd, motion);
-        let sol = solve_unilateral(self.mass, w, &terms, self.config.baumgarte);
-        (sol.qdd, sol.lambda)
+        let t = self.terms(sc, q, qd, motion);
+        // The KKT solve of Eq. 5 in closed form (see `contact::solve_kkt`), unilateral
+        // as `contact::solve_unilateral`: λ = (C M⁻¹ w + γ̃) / (C M⁻¹ Cᵀ), kept if ≥ 0.
+        let j = t.jac;
+        let cm = [j[0] * im[0], j[1] * im[1], j[2] * im[2]];
+        let schur = cm[0] * j[0] + cm[1] * j[1] + cm[2] * j[2];
+        let gamma = t.gamma + t.rate * self.two_alpha + t.depth * self.beta2;
+        let lambda = (cm[0] * w[0] + cm[1] * w[1] + cm[2] * w[2] + gamma) / schur;
+        if lambda >= 0.0 {
+            let qdd = [
+                free[0] - cm[0] * lambda,
+                free[1] - cm[1] * lambda,
+                free[2] - cm[2] * lambda,
+            ];
+            (qdd, lambda)
+        } else {
+            (free, 0.0)
+        }
     }
 
     /// Advances the world by one step dt. Does not allocate.
@@ -359,13 +394,26 @@ impl World {
         // The integrators evaluate at τ = 0, dt/2 and dt only: the robot's motion at
         // those times is computed once per step (dt/2 only for RK4).
         let half = 0.5 * dt;
-        let (m_end, robot_end) = rs.motion_and_state(dt);
-        let m_start = rs.motion(0.0);
-        let m_half = match self.config.integrator {
-            Integrator::Rk4 => rs.motion(half),
-            Integrator::SemiImplicitEuler => m_start,
-        };
-        let ((q, mut qd), lambda) =
+        let (m_end, robot_end, robot_sc_end) = rs.motion_state_sc(dt);
+        // One sin_cos per step: the stages' headings differ from the step's by at most
+        // dt |θ̇|, a rotation `trig::rotate` applies by its series.
+        let theta0 = self.q[2];
+        let sc0 = trig::sin_cos(theta0);
+        let ((q, mut qd), lambda) = if !closed && self.qd == [0.0; 3] {
+            // At rest and free: no friction, no force, nothing moves (what the
+            // integrator would compute, without the work).
+            ((self.q, self.qd), 0.0)
+        } else {
+            // the start heading's sin/cos are the last step's end's; the half step's
+            // are rotated from them
+            let m_start = rs.motion_at_start(self.robot_sc);
+            let m_half = match self.config.integrator {
+                Integrator::Rk4 => {
+                    let th = rs.start.pose[2];
+                    rs.motion_sc(half, trig::rotate(self.robot_sc, th, rs.heading(half)))
+                }
+                Integrator::SemiImplicitEuler => m_start,
+            };
             self.config
                 .integrator
                 .step(dt, self.q, self.qd, |tau, q, qd| {
@@ -378,17 +426,25 @@ impl World {
                     } else {
                         rs.motion(tau)
                     };
-                    self.rhs(&m, closed, q, qd)
-                });
+                    let sc = trig::rotate(sc0, theta0, q[2]);
+                    self.rhs(&m, closed, sc, q, qd)
+                })
+        };
         self.robot.finish_at(robot_end);
+        self.robot_sc = robot_sc_end;
         if closed {
             // A positive mean force means some stage pushed: the contact holds, and
             // the end-of-step terms are not needed.
-            if lambda <= 0.0 && self.terms(trig::sin_cos(q[2]), q, qd, &m_end).rate < 0.0 {
+            if lambda <= 0.0
+                && self
+                    .terms(trig::rotate(sc0, theta0, q[2]), q, qd, &m_end)
+                    .rate
+                    < 0.0
+            {
                 self.closed = false;
             }
         } else {
-            let terms = self.terms(trig::sin_cos(q[2]), q, qd, &m_end);
+            let terms = self.terms(trig::rotate(sc0, theta0, q[2]), q, qd, &m_end);
             if terms.depth >= 0.0 && terms.rate > 0.0 {
                 let j = terms.jac;
                 let m = &self.mass;
@@ -498,6 +554,32 @@ mod tests {
             }
             assert!(counts[0] > 1000 && counts[1] > 1000, "{counts:?}");
         }
+    }
+
+    /// A free box at rest is skipped, not integrated: it stays exactly where it is
+    /// while the robot approaches, and the contact still closes when the robot arrives.
+    #[test]
+    fn resting_free_box_waits_for_the_robot() {
+        let c = WorldConfig::paper_default();
+        let mut w = World::new(c, [-0.6, 0.0, 0.0], [0.0; 3]).unwrap();
+        assert!(!w.state().in_contact);
+        w.set_body_command(0.2, 0.0);
+        let mut closed_at = None;
+        for i in 0..2000 {
+            w.step();
+            let s = w.state();
+            if s.in_contact {
+                closed_at = Some(i);
+                break;
+            }
+            assert_eq!(s.object, [0.0; 3]);
+            assert_eq!(s.object_twist, [0.0; 3]);
+        }
+        // 4.75 cm at a ramp of 0.5 m/s² towards 0.2 m/s: about 0.3 s
+        let i = closed_at.expect("the contact never closed");
+        assert!((250..450).contains(&i), "closed at step {i}");
+        w.step();
+        assert!(w.state().object_twist[0] > 0.0);
     }
 
     #[test]

@@ -67,6 +67,30 @@ pub fn sin_cos(x: f64) -> (f64, f64) {
     }
 }
 
+/// Below this |δ| [`rotate`] uses its series (truncation below δ⁸/8! < 2.5e-21).
+const ROTATE_SERIES: f64 = 0.01;
+
+/// (sin θ, cos θ) from `(sin θ₀, cos θ₀)` = `sc0` by the rotation through δ = θ − θ₀:
+/// sin θ = sin θ₀ cos δ + cos θ₀ sin δ, cos θ = cos θ₀ cos δ − sin θ₀ sin δ, with sin δ
+/// and cos δ by their series for the small δ of one step (a few multiplications
+/// instead of a [`sin_cos`]); exact `sc0` at δ = 0, [`sin_cos`] for |δ| ≥ 0.01.
+#[inline(always)]
+pub fn rotate(sc0: (f64, f64), theta0: f64, theta: f64) -> (f64, f64) {
+    let d = theta - theta0;
+    if d == 0.0 {
+        return sc0;
+    }
+    if d.is_nan() || d.abs() >= ROTATE_SERIES {
+        return sin_cos(theta);
+    }
+    let d2 = d * d;
+    // sin δ to δ⁷ and cos δ to δ⁶: the next terms are below 2.5e-21 here
+    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
+    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+    let (s0, c0) = sc0;
+    (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,6 +121,24 @@ mod tests {
         assert_eq!(sin_cos(0.0), (0.0, 1.0));
         assert_eq!(sin_cos(2e5), 2e5_f64.sin_cos());
         assert!(sin_cos(f64::NAN).0.is_nan());
+    }
+
+    /// The series rotation agrees with sin_cos of the rotated angle to about an ulp,
+    /// on both sides of the switch to sin_cos.
+    #[test]
+    fn rotation_by_small_angles_matches_sin_cos() {
+        let mut worst: f64 = 0.0;
+        for i in 0..2000 {
+            let theta0 = -7.0 + 0.007 * i as f64;
+            let sc0 = sin_cos(theta0);
+            for d in [0.0, 1e-12, -3e-7, 5e-4, -0.0099999, 0.0100001, 0.3] {
+                let (s, c) = rotate(sc0, theta0, theta0 + d);
+                let (ls, lc) = (theta0 + d).sin_cos();
+                worst = worst.max((s - ls).abs()).max((c - lc).abs());
+            }
+        }
+        assert!(worst <= 4.5e-16, "worst absolute error {worst}");
+        assert_eq!(rotate((0.25, 0.5), 1.0, 1.0), (0.25, 0.5));
     }
 
     #[test]
