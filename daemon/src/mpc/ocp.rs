@@ -106,7 +106,11 @@ pub struct MpcConfig {
     /// QP formulation. Default multiple shooting.
     pub formulation: Formulation,
     /// Friction steepness k inside the prediction model, s/m (`None`: the prediction
-    /// model's default). The simulator keeps the stiff truth.
+    /// model's default, 50). Default 15: with the stiff k of the truth the
+    /// linearisation about a box at rest is a near-rigid viscous damper, and the QP
+    /// sees almost no motion for a push (the robot stalls short of the goal); the
+    /// simulator keeps the stiff truth. `basepush eval --tasks 20 --seed 1`: 75 % with
+    /// k = 50, 95 % with 15 (both with the heading weights below).
     pub prediction_k: Option<f64>,
     /// Integrator sub-steps of the prediction model (`None`: its default).
     pub prediction_substeps: Option<usize>,
@@ -116,7 +120,8 @@ pub struct MpcConfig {
     pub lookahead: f64,
     /// Weight on the box position error along the horizon, 1/m².
     pub w_pos: f64,
-    /// Weight on the box heading error along the horizon, 1/rad².
+    /// Weight on the box heading error along the horizon, 1/rad². Default 5 (with 50
+    /// at the end): the final heading is what most often misses the 5° tolerance.
     pub w_yaw: f64,
     /// Extra weight on the box position error at the horizon's end.
     pub w_pos_terminal: f64,
@@ -171,13 +176,13 @@ impl Default for MpcConfig {
             sqp_iterations: 2,
             qp_max_iter: 20,
             formulation: Formulation::MultipleShooting,
-            prediction_k: None,
+            prediction_k: Some(15.0),
             prediction_substeps: None,
             lookahead: 0.8,
             w_pos: 2.0,
-            w_yaw: 1.0,
+            w_yaw: 5.0,
             w_pos_terminal: 20.0,
-            w_yaw_terminal: 10.0,
+            w_yaw_terminal: 50.0,
             w_twist_terminal: 2.0,
             w_yc: 0.5,
             w_phi: 0.05,

@@ -11,7 +11,8 @@
 //!   [`face::choose_face`] ([`approach`]); a touch seen here is counted
 //!   (`approach_touches`);
 //! * **engage** creeps forward until contact is seen: the measured gap is at most
-//!   `contact_gap`, or the box moves faster than `moving_speed`;
+//!   `contact_gap`, or the box moves faster than `moving_speed` while the gap is
+//!   within `lost_gap` (a box moving on its own, or velocity noise, is not contact);
 //! * **push** hands the cycle to the MPC; contact is lost when the gap exceeds
 //!   `lost_gap` for `lost_cycles` cycles in a row (counted, back to approach); a push
 //!   whose commanded speed stays below `stall_speed` for `stall_cycles`, or whose
@@ -379,7 +380,10 @@ impl TaskMachine {
                 }
                 TaskState::Engage => {
                     let speed = twist.vx.hypot(twist.vy);
-                    if self.gap <= self.cfg.contact_gap || speed > self.cfg.moving_speed {
+                    // a moving box only counts when the robot is close enough to be
+                    // what moves it: velocity noise alone must not start a push
+                    let near = self.gap <= self.cfg.lost_gap;
+                    if self.gap <= self.cfg.contact_gap || (near && speed > self.cfg.moving_speed) {
                         self.enter(TaskState::Push);
                         return Action::Push { face: self.face };
                     }

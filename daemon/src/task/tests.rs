@@ -117,12 +117,17 @@ fn approach_engage_push_done() {
 }
 
 #[test]
-fn a_moving_box_counts_as_contact_in_engage() {
+fn a_moving_box_counts_as_contact_in_engage_only_when_the_robot_is_near() {
     let mut m = machine();
     let g = Some(goal(2.0, 0.0, 0.0));
     m.update(&input(pre_push(), object(0.0, 0.0, 0.0, 0.0), g));
     assert_eq!(m.state(), TaskState::Engage);
+    // at the pre-push pose (gap = clearance) a moving box is noise or drift, not contact
     m.update(&input(pre_push(), object(0.0, 0.0, 0.0, 0.1), g));
+    assert_eq!(m.state(), TaskState::Engage);
+    // 3 cm away (within lost_gap, beyond contact_gap): the robot is what moves it
+    let near = robot(-0.2825 - R - 0.03, 0.0, 0.0);
+    m.update(&input(near, object(0.0, 0.0, 0.0, 0.1), g));
     assert_eq!(m.state(), TaskState::Push);
 }
 
