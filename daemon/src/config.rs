@@ -672,10 +672,9 @@ mod tests {
             Some(PathBuf::from("/var/log/basepush/run.mcap"))
         );
         let d = Config::default();
-        // prediction_k/substeps are documented with the prediction model's defaults,
-        // which `None` stands for.
+        // prediction_substeps is documented with the prediction model's default, which
+        // `None` stands for (prediction_k has its own default, softer than the model's).
         let mut mpc = c.mpc.clone();
-        mpc.prediction_k = None;
         mpc.prediction_substeps = None;
         assert_eq!(
             mpc, d.mpc,
@@ -687,9 +686,9 @@ mod tests {
         );
         let p = basepush_dynamics::prediction::PredictionConfig::paper_default();
         assert_eq!(
-            (Some(p.friction.k), Some(p.substeps)),
-            (c.mpc.prediction_k, c.mpc.prediction_substeps),
-            "the documented prediction defaults are out of date"
+            Some(p.substeps),
+            c.mpc.prediction_substeps,
+            "the documented prediction sub-steps default is out of date"
         );
         // Every key is documented: the uncommented file, written back, has no key the
         // file lacks (a field added to the types shows up here).
