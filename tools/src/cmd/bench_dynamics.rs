@@ -54,6 +54,16 @@ pub struct RolloutArgs {
     /// Repetitions of each rollout; the fastest is reported.
     #[arg(long, default_value_t = 1)]
     pub repeat: usize,
+    /// Period of the steering set-points, s: they are held in between, as the rows of
+    /// a `basepush rollout` commands file are (0: a new set-point every step).
+    #[arg(long, default_value_t = 0.01)]
+    pub command_period: f64,
+    /// Only these friction models (`patch`, `corners`); default both.
+    #[arg(long, value_delimiter = ',')]
+    pub models: Vec<String>,
+    /// Only these integrators (`rk4`, `semi-implicit-euler`); default both.
+    #[arg(long, value_delimiter = ',')]
+    pub integrators: Vec<String>,
 }
 
 fn parse_law(s: &str) -> anyhow::Result<FrictionLaw> {
@@ -169,25 +179,29 @@ struct Timing {
 
 /// One rollout: a push from the centre of the pushed face at `speed` along a slowly
 /// weaving path, steered by a proportional law on the contact offset so the contact
-/// stays closed (open loop it would be lost within seconds). Returns the wall time and
+/// stays closed (open loop it would be lost within seconds), its set-points held for
+/// `--command-period` as a commands file holds its rows. Returns the wall time and
 /// the fraction of steps in contact.
 fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<Timing> {
     let touch = -(config.body.depth / 2.0 + config.robot.radius);
     let mut world = World::new(config.clone(), [touch, 0.0, 0.0], [0.0; 3])
         .context("building the benchmark world")?;
     let steps = (args.seconds / config.dt).round() as u64;
+    let every = ((args.command_period / config.dt).round() as u64).max(1);
     let mut closed = 0u64;
     let cpu0 = thread_cpu_seconds();
     let start = Instant::now();
-    for _ in 0..steps {
-        let s = world.state();
-        let (sn, cs) = s.object[2].sin_cos();
-        let offset = -sn * (s.robot[0] - s.object[0]) + cs * (s.robot[1] - s.object[1]);
-        let weave = args.turn * (0.4 * s.t).sin();
-        world.set_body_command(
-            args.speed,
-            weave - offset + 2.0 * (s.object[2] - s.robot[2]),
-        );
+    for i in 0..steps {
+        if i % every == 0 {
+            let s = world.state();
+            let (sn, cs) = s.object[2].sin_cos();
+            let offset = -sn * (s.robot[0] - s.object[0]) + cs * (s.robot[1] - s.object[1]);
+            let weave = args.turn * (0.4 * s.t).sin();
+            world.set_body_command(
+                args.speed,
+                weave - offset + 2.0 * (s.object[2] - s.robot[2]),
+            );
+        }
         world.step();
         closed += u64::from(world.state().in_contact);
     }
@@ -215,9 +229,29 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
     if args.resolution < 1 || args.repeat < 1 {
         bail!("--resolution and --repeat must be at least 1");
     }
+    if !(args.command_period.is_finite() && args.command_period >= 0.0) {
+        bail!(
+            "--command-period must be finite and >= 0, got {}",
+            args.command_period
+        );
+    }
+    for m in &args.models {
+        if m != "patch" && m != "corners" {
+            bail!("--models takes `patch` and `corners`, got `{m}`");
+        }
+    }
+    let integrators: Vec<Integrator> = [Integrator::Rk4, Integrator::SemiImplicitEuler]
+        .into_iter()
+        .filter(|i| args.integrators.is_empty() || args.integrators.iter().any(|n| n == i.name()))
+        .collect();
+    for n in &args.integrators {
+        if n != "rk4" && n != "semi-implicit-euler" {
+            bail!("--integrators takes `rk4` and `semi-implicit-euler`, got `{n}`");
+        }
+    }
     println!(
-        "{} s rollouts, dt = {} s, push {} m/s with a ±{} rad/s weave; best of {}",
-        args.seconds, args.dt, args.speed, args.turn, args.repeat
+        "{} s rollouts, dt = {} s, push {} m/s with a ±{} rad/s weave, set-points every {} s; best of {}",
+        args.seconds, args.dt, args.speed, args.turn, args.command_period, args.repeat
     );
     println!();
     println!(
@@ -233,7 +267,15 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
         ),
         ("corners".to_string(), FrictionModel::Corners),
     ] {
-        for integrator in [Integrator::Rk4, Integrator::SemiImplicitEuler] {
+        let kind = if name == "corners" {
+            "corners"
+        } else {
+            "patch"
+        };
+        if !(args.models.is_empty() || args.models.iter().any(|m| m == kind)) {
+            continue;
+        }
+        for &integrator in &integrators {
             let mut config = WorldConfig::paper_default();
             config.friction.model = model;
             config.integrator = integrator;
