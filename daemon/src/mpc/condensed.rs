@@ -116,12 +116,16 @@ impl Work {
     }
 }
 
-/// The cost residuals of node k: (weight, sparse functional φ, its length).
+/// A cost residual of a node: weight w_r, sparse functional φ_r (up to 5 terms) and its
+/// length.
+type Residual = (f64, [(usize, f64); 5], usize);
+
+/// The cost residuals of node k, and how many there are.
 fn residuals(
     cfg: &MpcConfig,
     terminal: bool,
     g: &[(usize, f64); 5],
-) -> ([(f64, [(usize, f64); 5], usize); MAX_RESIDUALS], usize) {
+) -> ([Residual; MAX_RESIDUALS], usize) {
     let (wp, wy) = if terminal {
         (
             cfg.w_pos + cfg.w_pos_terminal,
@@ -494,9 +498,9 @@ impl CondensedQp {
 #[derive(Debug)]
 pub enum Qp {
     /// States, inputs and slacks as variables ([`super::sparse`]).
-    MultipleShooting(MultipleShootingQp),
+    MultipleShooting(Box<MultipleShootingQp>),
     /// Inputs and slacks only (this module).
-    Condensed(CondensedQp),
+    Condensed(Box<CondensedQp>),
 }
 
 impl Qp {
@@ -509,10 +513,10 @@ impl Qp {
     ) -> Result<Self, MpcError> {
         Ok(match cfg.formulation {
             super::Formulation::MultipleShooting => {
-                Self::MultipleShooting(MultipleShootingQp::new(cfg, d, deadline, epoch)?)
+                Self::MultipleShooting(Box::new(MultipleShootingQp::new(cfg, d, deadline, epoch)?))
             }
             super::Formulation::Condensed => {
-                Self::Condensed(CondensedQp::new(cfg, d, deadline, epoch)?)
+                Self::Condensed(Box::new(CondensedQp::new(cfg, d, deadline, epoch)?))
             }
         })
     }

@@ -373,6 +373,12 @@ pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError
         .tol_gap_rel(1e-4)
         .tol_feas(1e-5)
         .tol_ktratio(1e-5)
+        // iterative refinement re-solves every KKT system up to 10 times (a KKT product
+        // and two triangular solves each) to reach 1e-13: about half of the solve time
+        // here (`basepush bench mpc`: 9.3 → 4.8 ms p50 per step, same iteration counts;
+        // eval --tasks 20 --seed 1: same success). The static and dynamic
+        // regularisation (1e-8, 2e-7) perturb the step far below the SQP's needs.
+        .iterative_refinement_enable(false)
         .build()
         .map_err(|e| MpcError::Solver(format!("settings: {e}")))
 }
