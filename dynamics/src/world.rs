@@ -146,6 +146,8 @@ pub enum WorldError {
 pub struct World {
     config: WorldConfig,
     friction: FrictionPoints,
+    /// The footprint's faces for [`closest_feature`].
+    faces: Vec<Face>,
     mass: [f64; 3],
     /// 1 / mass, per axis: the KKT solve multiplies instead of dividing.
     inv_mass: [f64; 3],
@@ -233,23 +235,18 @@ fn validate(c: &WorldConfig, robot_pose: [f64; 3], box_pose: [f64; 3]) -> Result
 /// the projection falls strictly inside the edge; for a convex polygon these strips are
 /// disjoint), else it is the nearest vertex.
 #[inline]
-fn closest_feature(fp: &Footprint, p: [f64; 2]) -> Feature {
-    let n = fp.len();
-    let v = fp.vertices();
+fn closest_feature(faces: &[Face], p: [f64; 2]) -> Feature {
     let mut best = 0;
     let mut best_d = f64::NEG_INFINITY;
-    for i in 0..n {
-        let nr = fp.normal(i);
-        let d = nr[0] * p[0] + nr[1] * p[1] - fp.offset(i);
+    for (i, f) in faces.iter().enumerate() {
+        let d = f.normal[0] * p[0] + f.normal[1] * p[1] - f.offset;
         if d > best_d {
             best_d = d;
             best = i;
         }
         if d > 0.0 {
-            let (a, b) = (v[i], v[(i + 1) % n]);
-            let e = [b[0] - a[0], b[1] - a[1]];
-            let t = (p[0] - a[0]) * e[0] + (p[1] - a[1]) * e[1];
-            if t > 0.0 && t < e[0] * e[0] + e[1] * e[1] {
+            let t = (p[0] - f.start[0]) * f.edge[0] + (p[1] - f.start[1]) * f.edge[1];
+            if t > 0.0 && t < f.edge2 {
                 return Feature::Face(i);
             }
         }
@@ -259,7 +256,8 @@ fn closest_feature(fp: &Footprint, p: [f64; 2]) -> Feature {
     }
     let mut corner = 0;
     let mut best_d2 = f64::INFINITY;
-    for (j, c) in v.iter().enumerate() {
+    for (j, f) in faces.iter().enumerate() {
+        let c = f.start;
         let d2 = (p[0] - c[0]).powi(2) + (p[1] - c[1]).powi(2);
         if d2 < best_d2 {
             best_d2 = d2;
@@ -267,6 +265,36 @@ fn closest_feature(fp: &Footprint, p: [f64; 2]) -> Feature {
         }
     }
     Feature::Corner(corner)
+}
+
+/// One face of the footprint as [`closest_feature`] reads it, precomputed: the face
+/// from vertex i (`start`) along `edge` to vertex i + 1, its outward normal and offset.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Face {
+    normal: [f64; 2],
+    offset: f64,
+    start: [f64; 2],
+    edge: [f64; 2],
+    /// |edge|².
+    edge2: f64,
+}
+
+fn faces_of(fp: &Footprint) -> Vec<Face> {
+    let v = fp.vertices();
+    let n = fp.len();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (v[i], v[(i + 1) % n]);
+            let e = [b[0] - a[0], b[1] - a[1]];
+            Face {
+                normal: fp.normal(i),
+                offset: fp.offset(i),
+                start: a,
+                edge: e,
+                edge2: e[0] * e[0] + e[1] * e[1],
+            }
+        })
+        .collect()
 }
 
 impl World {
@@ -294,6 +322,7 @@ impl World {
         let mass = mass_diag(config.body.mass, config.body.inertia);
         let bg = config.baumgarte;
         Ok(World {
+            faces: faces_of(&config.footprint),
             mass,
             inv_mass: mass.map(|m| 1.0 / m),
             two_alpha: 2.0 * bg.alpha,
@@ -341,7 +370,7 @@ impl World {
         // the robot centre in the object frame (geometry::to_frame without its sin_cos)
         let d = [motion.pos[0] - q[0], motion.pos[1] - q[1]];
         let local = [co * d[0] + s * d[1], -s * d[0] + co * d[1]];
-        match closest_feature(fp, local) {
+        match closest_feature(&self.faces, local) {
             Feature::Face(i) => {
                 face_terms_sc(fp.normal(i), fp.offset(i), radius, (s, co), q, qd, motion)
             }
@@ -548,7 +577,7 @@ mod tests {
                 for j in 0..120 {
                     let p = [-1.2 + 0.02 * i as f64 + 1e-4, -1.2 + 0.02 * j as f64 + 3e-4];
                     let want = f.closest(p).feature;
-                    assert_eq!(closest_feature(&f, p), want, "{p:?}");
+                    assert_eq!(closest_feature(&faces_of(&f), p), want, "{p:?}");
                     counts[matches!(want, Feature::Corner(_)) as usize] += 1;
                 }
             }
