@@ -32,6 +32,11 @@ pub struct CycleInput {
     /// Wall-clock budget for the MPC this cycle, ns; `None` in lockstep, where only
     /// iteration caps bound the solver so that runs are deterministic.
     pub solve_budget_ns: Option<u64>,
+    /// Replay only: stop the MPC where the recorded cycle's solve stopped
+    /// ([`CycleOutput::solve_stops`]) instead of at `solve_budget_ns`, so that a
+    /// budget-limited realtime cycle repeats bit for bit without the wall clock.
+    /// `None` in live runs.
+    pub solve_stops: Option<SolveStops>,
 }
 
 /// What the controller returns each cycle. Pre-allocated by the runtime and
@@ -58,6 +63,9 @@ pub struct CycleOutput {
     pub cost: f64,
     /// Whether the MPC's result was used (false: the fallback command was sent).
     pub mpc_ok: bool,
+    /// Where the MPC stopped (QPs started, a QP cut by the deadline); default when the
+    /// MPC did not run.
+    pub solve_stops: SolveStops,
     /// Box distance to the goal, m (NaN without goal or object).
     pub distance_to_goal: f64,
     /// Box heading error to the goal, rad (NaN without goal or object).
@@ -105,7 +113,8 @@ use thiserror::Error;
 
 use crate::mpc::ocp::wrap;
 use crate::mpc::{
-    CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, State, Target,
+    CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, SolveStops, State,
+    Target,
 };
 use crate::task::{Action, TaskConfig, TaskMachine};
 
@@ -235,6 +244,7 @@ impl Controller {
         out.qp_iterations = 0;
         out.cost = f64::NAN;
         out.mpc_ok = false;
+        out.solve_stops = SolveStops::default();
         out.plan.len = 0;
         match action {
             Action::Stop => {
@@ -293,6 +303,7 @@ impl Controller {
                     },
                     u_prev: self.last_u,
                     budget_ns: input.solve_budget_ns,
+                    stops: input.solve_stops,
                 };
                 let res = self.mpc.solve(&req);
                 let dt = self.cfg.dt;
@@ -309,6 +320,7 @@ impl Controller {
                 out.qp_iterations = res.qp_iterations;
                 out.cost = res.cost;
                 out.mpc_ok = res.source == CommandSource::Solved;
+                out.solve_stops = res.stops;
                 self.last_v = v;
                 self.last_omega = omega;
                 self.last_u = res.input;

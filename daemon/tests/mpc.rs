@@ -29,6 +29,7 @@ fn closed_loop(m: &mut Mpc, target: Target, cycles: usize) -> (State, f64, f64, 
             target,
             u_prev,
             budget_ns: None,
+            stops: None,
         };
         let r = m.solve(&req);
         if r.source == CommandSource::Solved {
@@ -98,6 +99,7 @@ fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
         },
         u_prev: Input::zeros(),
         budget_ns: None,
+        stops: None,
     };
     let r = m.solve(&good);
     assert_eq!(r.source, CommandSource::Solved);
@@ -144,13 +146,85 @@ fn a_zero_budget_stops_before_the_first_iteration_after_one_measured() {
         },
         u_prev: Input::zeros(),
         budget_ns: None,
+        stops: None,
     };
     m.solve(&req);
     let r = m.solve(&MpcRequest {
         budget_ns: Some(0),
+        stops: None,
         ..req
     });
     assert!(r.out_of_time);
     assert_eq!(r.sqp_accepted, 0);
     assert_eq!(r.source, CommandSource::ShiftedPlan);
+}
+
+/// A solve the wall-clock budget cut short repeats bit for bit from its recorded stop
+/// points (`basepush replay` of a realtime recording): budgets from 1 µs (the first
+/// QP cut at once) up to ones no solve reaches, over a short closed loop; each live
+/// solve is repeated on a twin MPC with the same history, given only the stops.
+#[test]
+fn a_budget_limited_solve_repeats_bit_for_bit_from_its_stop_points() {
+    let target = Target {
+        x: 1.5,
+        y: 0.2,
+        theta: 0.3,
+    };
+    let mut cuts = 0;
+    for budget_us in [1u64, 300, 1_000, 3_000, 10_000, 1_000_000] {
+        let (mut live, mut twin) = (mpc(), mpc());
+        let mut x = live
+            .model(0)
+            .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
+        let mut u_prev = Input::zeros();
+        for cycle in 0..8 {
+            let req = MpcRequest {
+                orientation: 0,
+                x0: x,
+                target,
+                u_prev,
+                budget_ns: Some(budget_us * 1_000),
+                stops: None,
+            };
+            let a = live.solve(&req);
+            let b = twin.solve(&MpcRequest {
+                budget_ns: None,
+                stops: Some(a.stops),
+                ..req
+            });
+            let what = format!("budget {budget_us} µs, cycle {cycle}");
+            assert_eq!(a.input[0].to_bits(), b.input[0].to_bits(), "{what}: a");
+            assert_eq!(a.input[1].to_bits(), b.input[1].to_bits(), "{what}: α");
+            assert_eq!(a.cost.to_bits(), b.cost.to_bits(), "{what}: cost");
+            assert_eq!(
+                (
+                    a.source,
+                    a.sqp_accepted,
+                    a.qp_iterations,
+                    a.out_of_time,
+                    a.stops
+                ),
+                (
+                    b.source,
+                    b.sqp_accepted,
+                    b.qp_iterations,
+                    b.out_of_time,
+                    b.stops
+                ),
+                "{what}"
+            );
+            for (p, q) in live.predicted_states().iter().zip(twin.predicted_states()) {
+                assert!(
+                    p.iter()
+                        .zip(q.iter())
+                        .all(|(u, v)| u.to_bits() == v.to_bits())
+                );
+            }
+            cuts += usize::from(a.stops.cut);
+            u_prev = a.input;
+            x = live.model(0).step(&x, &a.input);
+        }
+    }
+    // 1 µs cannot cover a rollout with Jacobians: the first QP is cut at least once
+    assert!(cuts > 0, "no solve was cut by its budget");
 }

@@ -73,6 +73,7 @@ fn solve_does_not_allocate(formulation: Formulation) {
             target,
             u_prev: u,
             budget_ns: None,
+            stops: None,
         });
         u = r.input;
         x = m.model(0).step(&x, &u);
@@ -86,6 +87,7 @@ fn solve_does_not_allocate(formulation: Formulation) {
             target,
             u_prev: u,
             budget_ns: Some(1_000_000_000),
+            stops: None,
         });
         u = r.input;
         x = m.model(0).step(&x, &u);

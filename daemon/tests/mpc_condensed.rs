@@ -38,6 +38,7 @@ fn requests(target: Target, cycles: usize) -> Vec<MpcRequest> {
             target,
             u_prev,
             budget_ns: None,
+            stops: None,
         };
         out.push(req);
         let r = m.solve(&req);
@@ -108,6 +109,7 @@ fn the_condensed_mpc_pushes_straight_to_the_goal() {
             target,
             u_prev,
             budget_ns: None,
+            stops: None,
         });
         assert_eq!(r.source, CommandSource::Solved, "cycle {c}");
         u_prev = r.input;

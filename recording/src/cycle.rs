@@ -91,6 +91,12 @@ pub struct OutputRecord {
     pub cost: f64,
     /// The MPC's result was used.
     pub mpc_ok: bool,
+    /// QPs the MPC started (where its budget stopped it, for replay).
+    pub qps_started: u32,
+    /// The deadline cut the last started QP.
+    pub qp_cut: bool,
+    /// Interior-point iterations of that QP when it was cut.
+    pub qp_cut_at: u32,
     /// Box distance to the goal, m.
     pub distance_to_goal: f64,
     /// Box heading error, rad.
@@ -105,7 +111,8 @@ pub struct OutputRecord {
 
 json_struct!(OutputRecord, "basepush::CycleOutput", {
     v, omega, mode, task, contact, safe_stop_reason, solve_ns, qp_iterations, cost,
-    mpc_ok, distance_to_goal, yaw_error, contact_losses, approach_touches, plan
+    mpc_ok, qps_started, qp_cut, qp_cut_at, distance_to_goal, yaw_error, contact_losses,
+    approach_touches, plan
 });
 
 /// One control cycle as the daemon saw it: when it woke and read, what it read, what

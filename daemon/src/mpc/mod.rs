@@ -115,6 +115,42 @@ pub struct MpcRequest {
     pub u_prev: Input,
     /// Wall-clock budget, ns; `None`: only the iteration caps bound the solve.
     pub budget_ns: Option<u64>,
+    /// Stop where a recorded solve stopped instead of at the budget (replay): the
+    /// solve then depends on no clock. Overrides `budget_ns`.
+    pub stops: Option<SolveStops>,
+}
+
+/// Where a solve stopped, in iterations: enough to repeat a budget-limited solve bit
+/// for bit without the wall clock (`basepush replay`).
+///
+/// The budget can end a solve in two places only: before an SQP iteration (the time
+/// used plus the last iteration's time would pass it), or inside the QP running when
+/// the deadline passes (Clarabel's termination callback, checked at the top of each
+/// interior-point iteration). A QP that the deadline cut is always the last one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SolveStops {
+    /// QPs started (SQP iterations that passed the budget check).
+    pub qps: u32,
+    /// The deadline cut the last started QP.
+    pub cut: bool,
+    /// Interior-point iterations of that QP when it was cut (0 unless `cut`).
+    pub cut_at: u32,
+}
+
+/// The word the QP's termination callback reads: `u64::MAX` none; bit 63 set: an
+/// interior-point iteration cap in the low bits (replay); else a deadline in ns since
+/// the MPC's epoch. One atomic word, so that the callback stays a plain load.
+const CAP_FLAG: u64 = 1 << 63;
+
+/// Whether the QP's termination callback should stop the solver (see [`CAP_FLAG`]).
+pub(crate) fn stop_now(word: u64, epoch: Instant, iterations: u32) -> bool {
+    if word == u64::MAX {
+        false
+    } else if word & CAP_FLAG != 0 {
+        u64::from(iterations) >= word & !CAP_FLAG
+    } else {
+        epoch.elapsed().as_nanos() as u64 >= word
+    }
 }
 
 /// The result of one MPC call.
@@ -136,6 +172,8 @@ pub struct MpcResult {
     pub solve_ns: u64,
     /// The budget stopped the SQP loop or a QP early.
     pub out_of_time: bool,
+    /// Where the solve stopped (for a replay of a budget-limited solve).
+    pub stops: SolveStops,
     /// Time spent in the rollouts with linearisation, ns.
     pub linearise_ns: u64,
     /// Time spent refilling and solving the QPs, ns.
@@ -361,9 +399,14 @@ impl Mpc {
         let o = req.orientation.min(1);
         let lim = self.limits[o];
         let start_ns = t0.duration_since(self.epoch).as_nanos() as u64;
-        let deadline = req.budget_ns.map(|b| start_ns.saturating_add(b));
-        self.deadline
-            .store(deadline.unwrap_or(u64::MAX), Ordering::Relaxed);
+        let budget = if req.stops.is_some() {
+            None
+        } else {
+            req.budget_ns
+        };
+        let deadline = budget.map(|b| start_ns.saturating_add(b));
+        let word = deadline.unwrap_or(u64::MAX);
+        self.deadline.store(word, Ordering::Relaxed);
 
         if self.have_plan {
             self.u_plan.rotate_left(1);
@@ -383,18 +426,33 @@ impl Mpc {
         );
         let mut result = MpcResult::default();
         let finite = req.x0.iter().all(|v| v.is_finite());
-        for _ in 0..self.cfg.sqp_iterations {
+        for i in 0..self.cfg.sqp_iterations {
             if !finite {
                 break;
             }
             let it0 = Instant::now();
-            if let Some(budget) = req.budget_ns {
+            if let Some(budget) = budget {
                 let used = it0.duration_since(t0).as_nanos() as u64;
                 if used + self.last_iter_ns > budget {
                     result.out_of_time = true;
                     break;
                 }
             }
+            if let Some(st) = req.stops {
+                // a recorded solve that started fewer QPs stopped at the budget check
+                if i as u32 >= st.qps {
+                    result.out_of_time = true;
+                    break;
+                }
+                let last = i as u32 + 1 == st.qps;
+                let w = if last && st.cut {
+                    CAP_FLAG | u64::from(st.cut_at)
+                } else {
+                    u64::MAX
+                };
+                self.deadline.store(w, Ordering::Relaxed);
+            }
+            result.stops.qps += 1;
             rollout(
                 &self.models[o],
                 &req.x0,
@@ -425,6 +483,8 @@ impl Mpc {
                 SolverStatus::CallbackTerminated | SolverStatus::MaxTime
             ) {
                 result.out_of_time = true;
+                result.stops.cut = true;
+                result.stops.cut_at = outcome.iterations;
             }
             if !outcome.ok {
                 break;

@@ -383,16 +383,13 @@ pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError
         .map_err(|e| MpcError::Solver(format!("settings: {e}")))
 }
 
-/// A termination callback that stops the solver at the deadline stored in `deadline`
-/// (ns since `epoch`; `u64::MAX`: none).
+/// A termination callback that stops the solver at the deadline or iteration cap
+/// stored in `deadline` (see `super::stop_now`).
 pub(crate) fn deadline_callback(
     deadline: Arc<AtomicU64>,
     epoch: Instant,
 ) -> impl FnMut(&clarabel::solver::DefaultInfo<f64>) -> bool + Send + Sync + 'static {
-    move |_| {
-        let d = deadline.load(Ordering::Relaxed);
-        d != u64::MAX && epoch.elapsed().as_nanos() as u64 >= d
-    }
+    move |info| super::stop_now(deadline.load(Ordering::Relaxed), epoch, info.iterations)
 }
 
 /// Where the QP solves' time went, summed over every solve since start-up (take the

@@ -298,6 +298,7 @@ impl<L: ControlLaw> LoopCore<L> {
             rejected_input: self.record.rejections_this_cycle > 0,
             shutdown,
             solve_budget_ns,
+            solve_stops: None,
         };
         self.law.cycle(&self.input, &mut self.out);
         let after_law = os::monotonic_ns();

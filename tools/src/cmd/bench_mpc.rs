@@ -192,6 +192,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             .into_iter()
             .map(|(req, _)| MpcRequest {
                 budget_ns: None,
+                stops: None,
                 ..req
             })
             .collect();

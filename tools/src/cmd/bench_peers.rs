@@ -143,6 +143,7 @@ impl Pusher for Ours {
             target: *goal,
             u_prev: *u_prev,
             budget_ns: None,
+            stops: None,
         });
         Ok((r.input, r.solve_ns))
     }
@@ -353,6 +354,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     target: s.goal,
                     u_prev: s.u_prev,
                     budget_ns: None,
+                    stops: None,
                 });
                 if seg.contains(&i) {
                     ours_seg_times.push(r.solve_ns);

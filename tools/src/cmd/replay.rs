@@ -10,9 +10,9 @@
 //!
 //! The replay uses the recorded clock (`now_ns`), never the wall clock, so a realtime
 //! run replays like a lockstep one. The wall-clock solve budget a realtime daemon
-//! gives the MPC is left out ([`replay_input`]): a solve it did not cut short is the
-//! same without it, and one it cut short cannot be reproduced from the recording, so
-//! it shows as a divergence with a note saying how much of its budget it used.
+//! gives the MPC is replaced by where the recorded solve stopped ([`replay_input`]):
+//! QPs started and the interior-point iteration at which the deadline cut the last
+//! one, so a budget-limited solve stops at the same place without any clock.
 //! Before replaying it says so when the version or the configuration differs from the
 //! recorded one. A recording with a hole in its cycle numbers (records the daemon's
 //! telemetry ring dropped) cannot be replayed past the hole: the controller's state
@@ -25,9 +25,10 @@ use std::process::ExitCode;
 use anyhow::{Context, Result, bail};
 use basepush_daemon::config::Config;
 use basepush_daemon::controller::{Controller, CycleInput, CycleOutput};
+use basepush_daemon::mpc::SolveStops;
 use basepush_daemon::runtime::telemetry::record::{input_of, output_record};
 use basepush_recording::codec::JsonField;
-use basepush_recording::{CycleRecord, InputRecord, Recording, RunInfo, Stamped};
+use basepush_recording::{CycleRecord, Recording, RunInfo, Stamped};
 use serde_json::Value;
 
 /// Arguments of `basepush replay`.
@@ -121,15 +122,24 @@ pub enum Outcome {
     },
 }
 
-/// The controller input a replay feeds for a recorded one: the same, without the
-/// wall-clock solve budget. A budget bounds the MPC by the wall clock; given to the
-/// replay it would make the replay depend on the desk's clock and load. A solve the
-/// budget did not cut short is the same without it, so every such cycle replays bit
-/// for bit; one the budget cut short in the daemon shows as a divergence (with a note).
-pub fn replay_input(r: &InputRecord) -> CycleInput {
+/// The controller input a replay feeds for a recorded cycle: the same, with the
+/// wall-clock solve budget replaced by where the recorded solve stopped. A budget
+/// bounds the MPC by the wall clock; given to the replay it would make the replay
+/// depend on the desk's clock and load. The recorded stop points (QPs started, the
+/// interior-point iteration at which the deadline cut the last one) make the replayed
+/// solve stop at exactly the same place, so budget-limited realtime cycles replay bit
+/// for bit too. Lockstep cycles (no budget) replay as they are.
+pub fn replay_input(c: &CycleRecord) -> CycleInput {
+    let recorded = input_of(&c.input);
+    let stops = recorded.solve_budget_ns.map(|_| SolveStops {
+        qps: c.output.qps_started,
+        cut: c.output.qp_cut,
+        cut_at: c.output.qp_cut_at,
+    });
     CycleInput {
         solve_budget_ns: None,
-        ..input_of(r)
+        solve_stops: stops,
+        ..recorded
     }
 }
 
@@ -150,7 +160,7 @@ pub fn replay(
             };
         }
         expected = expected.saturating_add(1);
-        ctrl.cycle(&replay_input(&c.msg.input), &mut out);
+        ctrl.cycle(&replay_input(&c.msg), &mut out);
         let replayed = output_record(&out).to_json();
         let recorded = c.msg.output.to_json();
         if let Some((field, recorded, replayed)) = first_difference("", &recorded, &replayed) {
@@ -186,34 +196,6 @@ pub fn config_difference(recorded: &Config, given: &Config) -> Option<(String, S
         // Keys only the given one has (an option set there, absent in the recording).
         first_difference("", &b, &a).map(|(k, given, recorded)| (k, recorded, given))
     })
-}
-
-/// What to say about a diverging cycle that ran with a wall-clock solve budget.
-///
-/// With a budget the MPC stops its SQP loop, or a QP, when the wall clock says so; the
-/// replay runs without it (see [`replay_input`]). A cycle whose recorded solve used
-/// most of its budget was most likely cut short in the daemon: that is a limit of
-/// what a realtime recording holds, not necessarily a change of the controller.
-fn budget_note(c: &CycleRecord) -> Option<String> {
-    let budget = c.input.solve_budget_ns?;
-    let solve = c.output.solve_ns;
-    let ms = |ns: u64| ns as f64 / 1e6;
-    if solve.saturating_mul(10) >= budget.saturating_mul(8) {
-        Some(format!(
-            "note: this cycle's solve took {:.3} ms of its {:.3} ms wall-clock budget in the \
-             daemon: the budget most likely cut it short there (a replay runs without the \
-             budget; a realtime run replays bit for bit up to the first cycle a budget cut)",
-            ms(solve),
-            ms(budget)
-        ))
-    } else {
-        Some(format!(
-            "note: this cycle ran with a {:.3} ms wall-clock budget in the daemon and its \
-             solve took {:.3} ms: the budget did not obviously cut it",
-            ms(budget),
-            ms(solve)
-        ))
-    }
 }
 
 /// Runs `basepush replay`: exit 0 when identical, 1 at a divergence, 2 when the replay
@@ -358,9 +340,6 @@ fn check(a: Args) -> Result<ExitCode> {
                 d.recorded,
                 d.replayed
             );
-            if let Some(note) = budget_note(&cycles[d.index].msg) {
-                println!("{note}");
-            }
             Ok(ExitCode::FAILURE)
         }
         Outcome::Gap {

@@ -30,6 +30,7 @@ use crate::config::Config;
 use crate::controller::{
     CommandModeCode, ContactStateCode, CycleInput, CycleOutput, SafeStopReasonCode, TaskStateCode,
 };
+use crate::mpc::SolveStops;
 
 /// The record of a controller input (what `basepushd --record` writes).
 pub fn input_record(i: &CycleInput) -> InputRecord {
@@ -60,6 +61,7 @@ pub fn input_of(r: &InputRecord) -> CycleInput {
         rejected_input: r.rejected_input,
         shutdown: r.shutdown,
         solve_budget_ns: r.solve_budget_ns,
+        solve_stops: None,
     }
 }
 
@@ -76,6 +78,9 @@ pub fn output_record(o: &CycleOutput) -> OutputRecord {
         qp_iterations: o.qp_iterations,
         cost: o.cost,
         mpc_ok: o.mpc_ok,
+        qps_started: o.solve_stops.qps,
+        qp_cut: o.solve_stops.cut,
+        qp_cut_at: o.solve_stops.cut_at,
         distance_to_goal: o.distance_to_goal,
         yaw_error: o.yaw_error,
         contact_losses: o.contact_losses,
@@ -97,6 +102,11 @@ pub fn output_of(r: &OutputRecord) -> Option<CycleOutput> {
         qp_iterations: r.qp_iterations,
         cost: r.cost,
         mpc_ok: r.mpc_ok,
+        solve_stops: SolveStops {
+            qps: r.qps_started,
+            cut: r.qp_cut,
+            cut_at: r.qp_cut_at,
+        },
         distance_to_goal: r.distance_to_goal,
         yaw_error: r.yaw_error,
         contact_losses: r.contact_losses,
