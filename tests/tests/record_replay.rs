@@ -337,15 +337,39 @@ fn a_recorded_lockstep_run_replays_identical_and_a_changed_input_is_caught_at_it
 
 #[test]
 fn a_recorded_realtime_run_replays_identical_on_its_recorded_clock() -> anyhow::Result<()> {
-    let prefix = unique_prefix("recrt");
-    let dir = scratch_dir("record-realtime")?;
+    let cycles = realtime_run("0.1", "recrt")?;
+    let pushed = cycles
+        .iter()
+        .filter(|c| c.msg.output.task == TaskState::Push.code() && c.msg.output.mpc_ok)
+        .count();
+    ensure!(pushed >= 5, "too few MPC cycles in the recording");
+    Ok(())
+}
+
+/// At 10 ms the MPC's wall-clock budget cuts solves short (always in a debug build):
+/// the replay must stop each one where the daemon's stopped, from the recorded stop
+/// points, and still be identical.
+#[test]
+fn a_realtime_run_whose_solves_the_budget_cut_replays_identical() -> anyhow::Result<()> {
+    let cycles = realtime_run("0.01", "recrt10")?;
+    let cut = cycles.iter().filter(|c| c.msg.output.qp_cut).count();
+    println!("{cut} cycles with a QP cut by the deadline");
+    ensure!(cut >= 1, "no solve was cut by its budget at 10 ms");
+    Ok(())
+}
+
+/// A realtime run at `period` s recorded through `runtime.record`, replayed with
+/// `--check` (must be identical); returns the recorded cycles.
+fn realtime_run(period: &str, tag: &str) -> anyhow::Result<Vec<Stamped<CycleRecord>>> {
+    let prefix = unique_prefix(tag);
+    let dir = scratch_dir(&format!("record-realtime-{tag}"))?;
     let file = dir.join("run.mcap");
     // This time the recording is asked for in the configuration file.
     let config: PathBuf = dir.join("basepushd.toml");
     std::fs::write(
         &config,
         format!(
-            "[runtime]\nrecord = {:?}\nperiod_s = 0.1\nmlockall = false\n",
+            "[runtime]\nrecord = {:?}\nperiod_s = {period}\nmlockall = false\n",
             file.display().to_string()
         ),
     )?;
@@ -360,7 +384,7 @@ fn a_recorded_realtime_run_replays_identical_on_its_recorded_clock() -> anyhow::
             "--prefix",
             &prefix,
             "--period",
-            "0.1",
+            period,
             "--report-every",
             "0",
         ],
@@ -396,14 +420,14 @@ fn a_recorded_realtime_run_replays_identical_on_its_recorded_clock() -> anyhow::
         cycles.last().is_some_and(|c| c.msg.input.shutdown),
         "the shutdown cycles were not recorded (file not closed cleanly?)"
     );
-    let pushed = cycles
-        .iter()
-        .filter(|c| c.msg.output.task == TaskState::Push.code() && c.msg.output.mpc_ok)
-        .count();
-    println!("{pushed} MPC cycles recorded (push seen live: {pushing})");
-    ensure!(pushed >= 5, "too few MPC cycles in the recording");
+    let mpc = cycles.iter().filter(|c| c.msg.output.qps_started > 0).count();
+    println!("{mpc} MPC cycles recorded at {period} s (push seen live: {pushing})");
     let same = replay(&file, &[])?;
-    ensure!(same.code == Some(0), "the realtime replay differs");
+    ensure!(
+        same.code == Some(0),
+        "the realtime replay differs:\n{}",
+        same.stdout
+    );
     ensure!(same.stdout.contains("realtime run"), "{}", same.stdout);
-    Ok(())
+    Ok(cycles)
 }
