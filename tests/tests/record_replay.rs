@@ -420,7 +420,10 @@ fn realtime_run(period: &str, tag: &str) -> anyhow::Result<Vec<Stamped<CycleReco
         cycles.last().is_some_and(|c| c.msg.input.shutdown),
         "the shutdown cycles were not recorded (file not closed cleanly?)"
     );
-    let mpc = cycles.iter().filter(|c| c.msg.output.qps_started > 0).count();
+    let mpc = cycles
+        .iter()
+        .filter(|c| c.msg.output.qps_started > 0)
+        .count();
     println!("{mpc} MPC cycles recorded at {period} s (push seen live: {pushing})");
     let same = replay(&file, &[])?;
     ensure!(
