@@ -346,15 +346,24 @@ fn a_recorded_realtime_run_replays_identical_on_its_recorded_clock() -> anyhow::
     Ok(())
 }
 
-/// At 10 ms the MPC's wall-clock budget cuts solves short (always in a debug build):
-/// the replay must stop each one where the daemon's stopped, from the recorded stop
-/// points, and still be identical.
+/// At 10 ms the MPC's wall-clock budget limits solves (in a debug build nearly every
+/// one): it skips SQP iterations or cuts a QP short, and the replay must stop each
+/// solve where the daemon's stopped, from the recorded stop points, and still be
+/// identical. How many solves the budget limited depends on the machine, so it is
+/// printed, not asserted (`daemon/tests/mpc.rs` forces cuts with tiny budgets).
 #[test]
 fn a_realtime_run_whose_solves_the_budget_cut_replays_identical() -> anyhow::Result<()> {
     let cycles = realtime_run("0.01", "recrt10")?;
+    let mpc = cycles.iter().filter(|c| c.msg.output.qps_started > 0);
+    let limited = mpc
+        .clone()
+        .filter(|c| c.msg.output.qp_cut || c.msg.output.qps_started < 2)
+        .count();
     let cut = cycles.iter().filter(|c| c.msg.output.qp_cut).count();
-    println!("{cut} cycles with a QP cut by the deadline");
-    ensure!(cut >= 1, "no solve was cut by its budget at 10 ms");
+    println!(
+        "{} MPC cycles, {limited} limited by the budget ({cut} with a QP cut short)",
+        mpc.count()
+    );
     Ok(())
 }
 
