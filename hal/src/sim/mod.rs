@@ -34,6 +34,7 @@
 //! command path of `SimHal` (the shared [`CommandShaper`]) without the shared memory,
 //! which `basepushd`'s loop body runs against in `basepush eval`.
 
+pub mod command_log;
 mod gate;
 mod link;
 mod ring;
@@ -48,6 +49,7 @@ use basepush_ipc_types::{
 };
 
 pub use crate::command_port::CommandShaper;
+pub use command_log::{COMMAND_LOG_HEADER, CommandLine};
 pub use gate::{BaseMode, CommandCounters, CommandRules, Verdict};
 pub use link::SimLink;
 pub use sensors::StreamCounters;

@@ -24,6 +24,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use anyhow::{Context, Result, bail};
 use basepush_daemon::controller::ControllerConfig;
 use basepush_dynamics::scenario::Scenario;
+use basepush_hal::sim::{COMMAND_LOG_HEADER, CommandLine};
 use basepush_ipc_types::WheelCommand;
 use serde_json::json;
 
@@ -83,18 +84,9 @@ pub struct Args {
 /// then per command `seq stamp_ns mode left_bits right_bits left right`, the bits
 /// as 16 hex digits of the IEEE-754 doubles.
 fn write_commands(path: &std::path::Path, cmds: &[WheelCommand]) -> Result<()> {
-    let mut text = String::from("# seq stamp_ns mode left_bits right_bits left right\n");
+    let mut text = format!("{COMMAND_LOG_HEADER}\n");
     for c in cmds {
-        text.push_str(&format!(
-            "{} {} {} {:016x} {:016x} {:e} {:e}\n",
-            c.seq,
-            c.stamp_ns,
-            c.mode,
-            c.left.to_bits(),
-            c.right.to_bits(),
-            c.left,
-            c.right
-        ));
+        text.push_str(&format!("{}\n", CommandLine(c)));
     }
     std::fs::write(path, text).with_context(|| format!("writing {}", path.display()))
 }

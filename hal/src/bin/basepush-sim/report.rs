@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 use anyhow::Context;
 use basepush_dynamics::scenario::{write_trajectory_header, write_trajectory_row};
-use basepush_hal::sim::{SimCore, TickOutput, Verdict};
+use basepush_hal::sim::{COMMAND_LOG_HEADER, CommandLine, SimCore, TickOutput, Verdict};
 use basepush_ipc_types::WheelCommand;
 
 /// The `--truth-out` file: the rollout's trajectory format, one row per world step.
@@ -56,7 +56,7 @@ impl CommandLog {
     pub(crate) fn create(path: &Path) -> anyhow::Result<Self> {
         let file = File::create(path).with_context(|| format!("creating {}", path.display()))?;
         let mut out = BufWriter::new(file);
-        writeln!(out, "# seq stamp_ns mode left_bits right_bits left right")
+        writeln!(out, "{COMMAND_LOG_HEADER}")
             .with_context(|| format!("writing {}", path.display()))?;
         Ok(Self {
             path: path.to_owned(),
@@ -66,18 +66,8 @@ impl CommandLog {
 
     /// Appends `cmd`.
     pub(crate) fn write(&mut self, cmd: &WheelCommand) -> anyhow::Result<()> {
-        writeln!(
-            self.out,
-            "{} {} {} {:016x} {:016x} {:e} {:e}",
-            cmd.seq,
-            cmd.stamp_ns,
-            cmd.mode,
-            cmd.left.to_bits(),
-            cmd.right.to_bits(),
-            cmd.left,
-            cmd.right
-        )
-        .with_context(|| format!("writing {}", self.path.display()))
+        writeln!(self.out, "{}", CommandLine(cmd))
+            .with_context(|| format!("writing {}", self.path.display()))
     }
 
     pub(crate) fn finish(mut self) -> anyhow::Result<()> {
