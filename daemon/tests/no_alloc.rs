@@ -2,25 +2,21 @@
 //! body — the monotonic clock's absolute-time wake-up, iceoryx2 input subscriptions,
 //! validation, the control law, the simulator HAL's command write over iceoryx2,
 //! the deadline histograms and the telemetry push — after warm-up, under a global
-//! allocator that counts every allocation the control thread makes.
+//! allocator that counts every allocation the control thread makes
+//! (`allocation-counter`: per thread, nested measurements).
 //!
 //! Finding: iceoryx2 0.10 allocates one 48-byte `Rc` per published sample inside
 //! `Publisher::loan_uninit` and frees it on send; no public API avoids it. The test
 //! counts that apart: everything else must allocate nothing, and iceoryx2's share
 //! must stay at most one balanced allocation per command.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
+use std::sync::atomic::AtomicBool;
 
 use basepush_daemon::config::Config;
 use basepush_daemon::controller::{CycleInput, CycleOutput};
 use basepush_daemon::runtime::clock::{Clock, MonotonicClock, Wait};
 use basepush_daemon::runtime::ports::{HalSink, IoxInputs};
-use basepush_daemon::runtime::{
-    CommandSink, ControlLaw, CoreSettings, LoopCore, SinkError, Telemetry,
-};
-use basepush_hal::BaseCommand;
+use basepush_daemon::runtime::{ControlLaw, CoreSettings, LoopCore, Telemetry};
 use basepush_hal::ipc::{self, StreamKind};
 use basepush_ipc_types::{
     CommandMode, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames,
@@ -29,85 +25,8 @@ use basepush_ipc_types::{
 use ringbuf::HeapRb;
 use ringbuf::traits::{Consumer, Split};
 
-struct Counting;
-
-/// Allocations of the loop body outside iceoryx2's publish call.
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-/// Allocations (and frees) inside the HAL's iceoryx2 publish call: iceoryx2 0.10's
-/// `Publisher::loan_uninit` boxes an `Rc` of 48 bytes per sample
-/// (`ChunkMutSharedState::new`) and frees it when the sample is sent.
-static PUBLISH_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-static PUBLISH_FREES: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static IN_PUBLISH: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-fn in_publish() -> bool {
-    IN_PUBLISH.try_with(Cell::get).unwrap_or(false)
-}
-
-fn count_alloc() {
-    if counting() {
-        if in_publish() {
-            PUBLISH_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        } else {
-            ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        }
-    }
-}
-
-/// The real HAL, with its publish call marked so that iceoryx2's per-sample
-/// allocation is counted apart from everything else.
-struct MarkedHal {
-    inner: HalSink,
-    sends: u64,
-}
-
-impl CommandSink for MarkedHal {
-    fn send(&mut self, cmd: &BaseCommand) -> Result<(), SinkError> {
-        if counting() {
-            self.sends += 1;
-        }
-        IN_PUBLISH.with(|c| c.set(true));
-        let r = self.inner.send(cmd);
-        IN_PUBLISH.with(|c| c.set(false));
-        r
-    }
-    fn healthy(&mut self, now_ns: u64) -> bool {
-        self.inner.healthy(now_ns)
-    }
-}
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_alloc();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count_alloc();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_alloc();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        if counting() && in_publish() {
-            PUBLISH_FREES.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+mod support;
+use support::{MarkedHal, PublishAllocations};
 
 /// A proportional go-to-goal law: enough arithmetic and branching to exercise the
 /// output path (the real `Controller` runs in `no_alloc_controller.rs`).
@@ -177,10 +96,7 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
         basepush_daemon::config::RobotPoseSource::MotionCapture,
     )
     .unwrap();
-    let mut sink = MarkedHal {
-        inner: HalSink::open(&config).unwrap(),
-        sends: 0,
-    };
+    let mut sink = MarkedHal::new(HalSink::open(&config).unwrap());
     let mut core = LoopCore::new(CoreSettings::from_config(&config), GoToGoal);
     let mut clock = MonotonicClock::new(config.period_ns());
     let (mut tx, mut rx) = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity).split();
@@ -230,45 +146,49 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
 
     let mut counted_cycles = 0u64;
     let mut drained = 0u64;
+    let mut allocations = 0u64;
+    let mut in_publish = PublishAllocations::default();
     for i in 0..WARM_UP + CYCLES {
         // The peer's side (not the control thread's work) runs uncounted.
         publish(basepush_daemon::runtime::os::monotonic_ns(), i % 97 == 5);
         while rx.try_pop().is_some() {
             drained += 1;
         }
-        let measure = i >= WARM_UP;
-        COUNTING.with(|c| c.set(measure));
-        let tick = match clock.next_tick(&stop) {
-            Wait::Tick(t) => t,
-            Wait::Stopped => unreachable!("a periodic clock always ticks"),
-        };
-        core.cycle(
-            &tick,
-            &mut inputs,
-            &mut sink,
-            &mut tx,
-            i % 2000 == 1999,
-            true,
-        );
-        COUNTING.with(|c| c.set(false));
-        if measure {
+        sink.take();
+        let info = allocation_counter::measure(|| {
+            let tick = match clock.next_tick(&stop) {
+                Wait::Tick(t) => t,
+                Wait::Stopped => unreachable!("a periodic clock always ticks"),
+            };
+            core.cycle(
+                &tick,
+                &mut inputs,
+                &mut sink,
+                &mut tx,
+                i % 2000 == 1999,
+                true,
+            );
+        });
+        let p = sink.take();
+        if i >= WARM_UP {
             counted_cycles += 1;
+            allocations += info.count_total - p.allocations;
+            in_publish += p;
         }
     }
-    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
-    let publish_allocations = PUBLISH_ALLOCATIONS.load(Ordering::Relaxed);
-    let publish_frees = PUBLISH_FREES.load(Ordering::Relaxed);
     let c = *core.counters();
     let d = core.monitor().counters;
     let s = core.monitor().stats();
     println!(
         "no_alloc: {counted_cycles} counted cycles, {allocations} allocations outside \
-         iceoryx2's publish; inside it {publish_allocations} allocations and \
-         {publish_frees} frees for {} commands sent; \
+         iceoryx2's publish; inside it {} allocations \
+         ({} still held on return) for {} commands sent; \
          rejected {} samples, {} HAL errors, {} telemetry records drained, \
          deadline misses {} (skipped periods {}, overruns {}, fallbacks {}); \
          compute p50 {} ns p99 {} ns max {} ns",
-        sink.sends,
+        in_publish.allocations,
+        in_publish.held,
+        in_publish.sends,
         c.rejected_inputs,
         c.hal_errors,
         drained,
@@ -290,11 +210,8 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     assert_eq!(allocations, 0, "the loop body allocated");
     // iceoryx2's own: one short-lived block per command, freed at once; never more.
     assert!(
-        publish_allocations <= sink.sends,
+        in_publish.allocations <= in_publish.sends,
         "iceoryx2's publish allocated more"
     );
-    assert_eq!(
-        publish_allocations, publish_frees,
-        "iceoryx2's publish leaked"
-    );
+    assert_eq!(in_publish.held, 0, "iceoryx2's publish leaked");
 }

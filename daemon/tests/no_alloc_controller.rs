@@ -2,7 +2,8 @@
 //! body running the daemon's `Controller` (task state machine + SQP-MPC) through
 //! approach, engage and push of a box in a kinematic stand-in world, with
 //! validation, the simulator HAL's command write over iceoryx2 and the telemetry
-//! push, under a global allocator that counts the control thread's allocations.
+//! push, under a global allocator that counts the control thread's allocations
+//! (`allocation-counter`: per thread, nested measurements).
 //! Ticks are synthetic (0.1 s of virtual time each, no wall-clock budget, as in
 //! lockstep), so the run takes as long as the controller computes.
 //!
@@ -11,17 +12,10 @@
 //! counts that apart: everything else must allocate nothing, and iceoryx2's share
 //! must stay at most one balanced allocation per command.
 
-use std::alloc::{GlobalAlloc, Layout, System};
-use std::cell::Cell;
-use std::sync::atomic::{AtomicU64, Ordering};
-
 use basepush_daemon::config::Config;
 use basepush_daemon::runtime::clock::Tick;
 use basepush_daemon::runtime::ports::HalSink;
-use basepush_daemon::runtime::{
-    CommandSink, CoreSettings, Inputs, LoopCore, Sample, SinkError, Telemetry,
-};
-use basepush_hal::BaseCommand;
+use basepush_daemon::runtime::{CoreSettings, Inputs, LoopCore, Sample, Telemetry};
 use basepush_hal::ipc::{self, StreamKind};
 use basepush_ipc_types::{
     ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames, TaskState,
@@ -30,95 +24,8 @@ use basepush_ipc_types::{
 use ringbuf::HeapRb;
 use ringbuf::traits::{Consumer, Split};
 
-struct Counting;
-
-/// Allocations of the loop body outside iceoryx2's publish call.
-static ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-/// Allocations (and frees) inside the HAL's iceoryx2 publish call: iceoryx2 0.10's
-/// `Publisher::loan_uninit` boxes an `Rc` of 48 bytes per sample
-/// (`ChunkMutSharedState::new`) and frees it when the sample is sent.
-static PUBLISH_ALLOCATIONS: AtomicU64 = AtomicU64::new(0);
-static PUBLISH_FREES: AtomicU64 = AtomicU64::new(0);
-
-thread_local! {
-    static COUNTING: Cell<bool> = const { Cell::new(false) };
-    static IN_PUBLISH: Cell<bool> = const { Cell::new(false) };
-}
-
-fn counting() -> bool {
-    COUNTING.try_with(Cell::get).unwrap_or(false)
-}
-
-fn in_publish() -> bool {
-    IN_PUBLISH.try_with(Cell::get).unwrap_or(false)
-}
-
-/// `BASEPUSH_ALLOC_TRACE=1` prints the backtrace of the first counted allocation.
-static TRACE: AtomicU64 = AtomicU64::new(0);
-
-fn count_alloc() {
-    if counting() {
-        if in_publish() {
-            PUBLISH_ALLOCATIONS.fetch_add(1, Ordering::Relaxed);
-        } else if ALLOCATIONS.fetch_add(1, Ordering::Relaxed) == 0
-            && TRACE.load(Ordering::Relaxed) == 1
-        {
-            COUNTING.with(|c| c.set(false));
-            eprintln!(
-                "first allocation:\n{}",
-                std::backtrace::Backtrace::force_capture()
-            );
-            COUNTING.with(|c| c.set(true));
-        }
-    }
-}
-
-/// The real HAL, with its publish call marked so that iceoryx2's per-sample
-/// allocation is counted apart from everything else.
-struct MarkedHal {
-    inner: HalSink,
-    sends: u64,
-}
-
-impl CommandSink for MarkedHal {
-    fn send(&mut self, cmd: &BaseCommand) -> Result<(), SinkError> {
-        if counting() {
-            self.sends += 1;
-        }
-        IN_PUBLISH.with(|c| c.set(true));
-        let r = self.inner.send(cmd);
-        IN_PUBLISH.with(|c| c.set(false));
-        r
-    }
-    fn healthy(&mut self, now_ns: u64) -> bool {
-        self.inner.healthy(now_ns)
-    }
-}
-
-// SAFETY: forwards to the system allocator; only counts.
-unsafe impl GlobalAlloc for Counting {
-    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
-        count_alloc();
-        unsafe { System.alloc(layout) }
-    }
-    unsafe fn alloc_zeroed(&self, layout: Layout) -> *mut u8 {
-        count_alloc();
-        unsafe { System.alloc_zeroed(layout) }
-    }
-    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
-        count_alloc();
-        unsafe { System.realloc(ptr, layout, new_size) }
-    }
-    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
-        if counting() && in_publish() {
-            PUBLISH_FREES.fetch_add(1, Ordering::Relaxed);
-        }
-        unsafe { System.dealloc(ptr, layout) }
-    }
-}
-
-#[global_allocator]
-static GLOBAL: Counting = Counting;
+mod support;
+use support::{MarkedHal, PublishAllocations};
 
 /// The stand-in world: a unicycle robot that follows its commands exactly and a box
 /// that moves with it while the robot presses on its -x face.
@@ -191,16 +98,13 @@ impl Inputs for World {
 
 // Clarabel 0.11.1 as released allocates in every `Solver::solve` (its timers drop and
 // re-create their sub-timer maps); the workspace patches it (vendor/README.md). This
-// test is what caught it. BASEPUSH_ALLOC_TRACE=1 prints the backtrace of the first
-// allocation after warm-up.
+// test is what caught it. A failure names the first cycle that allocated and its task
+// state; a breakpoint on `malloc` after that many cycles shows where.
 #[test]
 fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
     const WARM_UP: u64 = 100;
     const CYCLES: u64 = 10_000;
     const PERIOD_NS: u64 = 100_000_000;
-    if std::env::var_os("BASEPUSH_ALLOC_TRACE").is_some() {
-        TRACE.store(1, Ordering::Relaxed);
-    }
     let prefix = format!("noallocctl{}", std::process::id());
     let names = ServiceNames::new(prefix.clone());
     let mut config = Config::default();
@@ -215,10 +119,7 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
 
     let law = basepush_daemon::runtime::law::build(&config).unwrap();
     let mut core = LoopCore::new(CoreSettings::from_config(&config), law);
-    let mut sink = MarkedHal {
-        inner: HalSink::open(&config).unwrap(),
-        sends: 0,
-    };
+    let mut sink = MarkedHal::new(HalSink::open(&config).unwrap());
     let (mut tx, mut rx) = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity).split();
     let mut world = World {
         robot: Pose2::new(-1.2, -0.4, 0.2),
@@ -232,6 +133,9 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
 
     let mut states = [0u64; 6];
     let mut mpc_cycles = 0u64;
+    let mut allocations = 0u64;
+    let mut in_publish = PublishAllocations::default();
+    let mut first_allocating = None;
     for i in 0..WARM_UP + CYCLES {
         world.now_ns = (i + 1) * PERIOD_NS;
         odo_pub
@@ -249,14 +153,24 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
             wake_mono_ns: basepush_daemon::runtime::os::monotonic_ns(),
             ..Default::default()
         };
-        COUNTING.with(|c| c.set(i >= WARM_UP));
-        core.cycle(&tick, &mut world, &mut sink, &mut tx, false, true);
-        COUNTING.with(|c| c.set(false));
+        sink.take();
+        let info = allocation_counter::measure(|| {
+            core.cycle(&tick, &mut world, &mut sink, &mut tx, false, true);
+        });
+        let p = sink.take();
         let mut last = None;
         while let Some(r) = rx.try_pop() {
             last = Some(r);
         }
         let r = last.expect("one record per cycle");
+        if i >= WARM_UP {
+            let own = info.count_total - p.allocations;
+            if own > 0 && first_allocating.is_none() {
+                first_allocating = Some((i, r.output.task.0, own, info.bytes_total));
+            }
+            allocations += own;
+            in_publish += p;
+        }
         states[r.output.task.0.code() as usize % 6] += 1;
         if r.output.solve_ns > 0 {
             mpc_cycles += 1;
@@ -268,17 +182,16 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
             world.goal_sent = false;
         }
     }
-    let allocations = ALLOCATIONS.load(Ordering::Relaxed);
-    let publish_allocations = PUBLISH_ALLOCATIONS.load(Ordering::Relaxed);
-    let publish_frees = PUBLISH_FREES.load(Ordering::Relaxed);
     let s = core.monitor().stats();
     println!(
         "no_alloc (Controller): {CYCLES} counted cycles, {allocations} allocations outside \
-         iceoryx2's publish ({publish_allocations} inside it, {publish_frees} frees, {} sends); \
+         iceoryx2's publish ({} inside it, {} still held on return, {} sends); \
          cycles per task state [idle, approach, engage, push, done, safe-stop] = {states:?}; \
          {mpc_cycles} cycles ran the MPC; compute p50 {} µs p99 {} µs max {} µs; \
          solve p50 {} µs p99 {} µs max {} µs; box ended at ({:.2}, {:.2})",
-        sink.sends,
+        in_publish.allocations,
+        in_publish.held,
+        in_publish.sends,
         s.compute.p50_ns / 1000,
         s.compute.p99_ns / 1000,
         s.compute.max_ns / 1000,
@@ -290,8 +203,9 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
     );
     assert_eq!(
         allocations, 0,
-        "the loop body with the Controller allocated"
+        "the loop body with the Controller allocated; first in (cycle, task state, \
+         allocations, bytes incl. iceoryx2's) = {first_allocating:?}"
     );
-    assert!(publish_allocations <= sink.sends);
-    assert_eq!(publish_allocations, publish_frees);
+    assert!(in_publish.allocations <= in_publish.sends);
+    assert_eq!(in_publish.held, 0, "iceoryx2's publish leaked");
 }
