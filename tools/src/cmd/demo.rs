@@ -26,13 +26,15 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, Result, anyhow};
 use basepush_daemon::runtime::os::monotonic_ns;
 use basepush_dynamics::scenario::Scenario;
-use basepush_hal::ipc::{self, IpcSubscriber, StreamKind};
+use basepush_hal::ipc::{self, IpcSubscriber};
 use basepush_ipc_types::{
     ControllerStatus, Pose2, PushGoal, SafeStopReason, ServiceNames, TaskState,
 };
 use basepush_recording::plot::{Footprints, Trajectories, write_trajectory_plot};
 use children::Child;
 use summary::Summary;
+
+use super::goal::GoalLink;
 
 /// Grace period between SIGTERM and SIGKILL for a child.
 const GRACE: Duration = Duration::from_secs(5);
@@ -295,15 +297,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
 
     let names = ServiceNames::new(plan.prefix.clone());
     // Signal handling on: Ctrl-C makes `node.wait` fail, and the children are stopped.
-    let node = ipc::create_node(&format!("basepush-demo-{}", std::process::id()), true)?;
-    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
-    let goal_pub = ipc::publisher(&goal_s, &names.push_goal())?;
-    let status_s = ipc::open_service::<ControllerStatus>(
-        &node,
-        &names.controller_status(),
-        StreamKind::Samples,
-    )?;
-    let status_sub = ipc::subscriber(&status_s, &names.controller_status())?;
+    let link = GoalLink::open(&format!("basepush-demo-{}", std::process::id()), &names)?;
+    let (node, goal_pub, status_sub) = (&link.node, &link.goal, &link.status);
 
     let period = format!("{}", a.period);
     let mut daemon_args = vec![
@@ -383,11 +378,11 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 pos_tolerance: a.pos_tol,
                 yaw_tolerance: a.yaw_tol_deg.to_radians(),
             };
-            ipc::send(&goal_pub, goal).map_err(|e| anyhow!("sending the goal: {e:?}"))?;
+            ipc::send(goal_pub, goal).map_err(|e| anyhow!("sending the goal: {e:?}"))?;
             last_sent = Some(Instant::now());
         }
         let mut verdict = None;
-        drain(&status_sub, |s| {
+        drain(status_sub, |s| {
             last = Some(s);
             if s.goal_id != goal_id {
                 return;
@@ -457,7 +452,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     // then the simulator, which closes the truth file.
     let daemon_status = daemon.stop(GRACE);
     let sim_status = sim.stop(GRACE);
-    drain(&status_sub, |s| last = Some(s))?;
+    drain(status_sub, |s| last = Some(s))?;
     for (name, st, child) in [
         ("basepushd", daemon_status, &daemon),
         ("basepush-sim", sim_status, &sim),

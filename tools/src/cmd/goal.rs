@@ -20,8 +20,41 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use basepush_daemon::runtime::os::monotonic_ns;
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{ControllerStatus, Pose2, PushGoal, ServiceNames, TaskState};
+
+/// What a goal sender needs of the daemon's services: a goal publisher and a status
+/// subscriber on one node (`basepush goal` and `basepush demo`).
+pub struct GoalLink {
+    /// The node (signal handling on: Ctrl-C makes `node.wait` fail).
+    pub node: IpcNode,
+    /// Publishes on the push-goal service.
+    pub goal: IpcPublisher<PushGoal>,
+    /// Receives the daemon's ControllerStatus.
+    pub status: IpcSubscriber<ControllerStatus>,
+    _services: (IpcPubSub<PushGoal>, IpcPubSub<ControllerStatus>),
+}
+
+impl GoalLink {
+    /// Opens the services of `names` on a node named `node_name`.
+    pub fn open(node_name: &str, names: &ServiceNames) -> Result<Self> {
+        let node = ipc::create_node(node_name, true)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
+        let goal = ipc::publisher(&goal_s, &names.push_goal())?;
+        let status_s = ipc::open_service::<ControllerStatus>(
+            &node,
+            &names.controller_status(),
+            StreamKind::Samples,
+        )?;
+        let status = ipc::subscriber(&status_s, &names.controller_status())?;
+        Ok(Self {
+            node,
+            goal,
+            status,
+            _services: (goal_s, status_s),
+        })
+    }
+}
 
 /// Arguments of `basepush goal`.
 #[derive(Debug, clap::Args)]
@@ -77,15 +110,8 @@ pub fn run(a: Args) -> Result<ExitCode> {
         return Ok(ExitCode::from(2));
     }
     let names = ServiceNames::new(a.prefix.clone());
-    let node = ipc::create_node(&format!("basepush-goal-{}", std::process::id()), true)?;
-    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
-    let goal_pub = ipc::publisher(&goal_s, &names.push_goal())?;
-    let status_s = ipc::open_service::<ControllerStatus>(
-        &node,
-        &names.controller_status(),
-        StreamKind::Samples,
-    )?;
-    let status_sub = ipc::subscriber(&status_s, &names.controller_status())?;
+    let link = GoalLink::open(&format!("basepush-goal-{}", std::process::id()), &names)?;
+    let (goal_pub, status_sub) = (&link.goal, &link.status);
 
     let id = a.id.unwrap_or_else(monotonic_ns);
     let start = Instant::now();
@@ -122,7 +148,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 pos_tolerance: a.pos_tol,
                 yaw_tolerance: a.yaw_tol_deg.to_radians(),
             };
-            ipc::send(&goal_pub, goal).map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
+            ipc::send(goal_pub, goal).map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
             last_sent = Some(Instant::now());
         }
         std::thread::sleep(Duration::from_millis(5));
