@@ -97,6 +97,23 @@ pub fn sim_binary() -> anyhow::Result<PathBuf> {
     binary("basepush-hal", "basepush-sim")
 }
 
+/// The example scenario of the process tests, relative to the workspace root (where
+/// [`Process::spawn`] starts every process).
+pub const SCENARIO: &str = "config/scenarios/tiago-box.toml";
+
+/// Starts `basepush-sim --mode MODE --scenario SCENARIO --prefix PREFIX EXTRA…`, its
+/// stderr in `stderr`.
+pub fn spawn_sim(
+    mode: &str,
+    prefix: &str,
+    extra: &[&str],
+    stderr: &Path,
+) -> anyhow::Result<Process> {
+    let mut args = vec!["--mode", mode, "--scenario", SCENARIO, "--prefix", prefix];
+    args.extend_from_slice(extra);
+    Process::spawn(&sim_binary()?, &args, stderr)
+}
+
 /// A service prefix no other test (or test process) uses: `t<pid>_<tag>_<n>`.
 pub fn unique_prefix(tag: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);

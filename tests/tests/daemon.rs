@@ -17,10 +17,8 @@ use basepush_ipc_types::{
     CommandMode, ControllerStatus, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource,
     RobotState, SafeStopReason, ServiceNames, WheelCommand,
 };
-use basepush_tests::{Process, binary, scratch_dir, sim_binary, unique_prefix};
+use basepush_tests::{Process, binary, scratch_dir, spawn_sim, unique_prefix};
 use nix::sys::signal::Signal;
-
-const SCENARIO: &str = "config/scenarios/tiago-box.toml";
 
 fn daemon_binary() -> anyhow::Result<PathBuf> {
     binary("basepush-daemon", "basepushd")
@@ -220,18 +218,10 @@ fn kill_9_then_restart_reconnects_and_commands_flow_within_one_second() -> anyho
     let prefix = unique_prefix("kill9");
     let dir = scratch_dir("daemon-kill9")?;
     let peer = Peer::open(&prefix)?;
-    let _sim = Process::spawn(
-        &sim_binary()?,
-        &[
-            "--mode",
-            "realtime",
-            "--scenario",
-            SCENARIO,
-            "--prefix",
-            &prefix,
-            "--period",
-            "0.1",
-        ],
+    let _sim = spawn_sim(
+        "realtime",
+        &prefix,
+        &["--period", "0.1"],
         &dir.join("sim.err"),
     )?;
     let mut daemon = start_daemon(&prefix, "0.1", &dir, "basepushd-1")?;
@@ -290,18 +280,10 @@ fn realtime_run(period: &str, seconds: u64) -> anyhow::Result<ControllerStatus> 
     let prefix = unique_prefix(&format!("rt{}", period.replace('.', "")));
     let dir = scratch_dir(&format!("daemon-rt-{period}"))?;
     let peer = Peer::open(&prefix)?;
-    let mut sim = Process::spawn(
-        &sim_binary()?,
-        &[
-            "--mode",
-            "realtime",
-            "--scenario",
-            SCENARIO,
-            "--prefix",
-            &prefix,
-            "--period",
-            period,
-        ],
+    let mut sim = spawn_sim(
+        "realtime",
+        &prefix,
+        &["--period", period],
         &dir.join("sim.err"),
     )?;
     let mut daemon = start_daemon(&prefix, period, &dir, "basepushd")?;

@@ -18,10 +18,8 @@ use anyhow::{Context, ensure};
 use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{ControllerStatus, Plan, Pose2, PushGoal, ServiceNames, TaskState};
 use basepush_recording::{CycleRecord, CycleRecorder, Recording, RunInfo, Stamped, cycle_topic};
-use basepush_tests::{Process, binary, scratch_dir, sim_binary, unique_prefix, workspace_root};
+use basepush_tests::{Process, binary, scratch_dir, spawn_sim, unique_prefix, workspace_root};
 use nix::sys::signal::Signal;
-
-const SCENARIO: &str = "config/scenarios/tiago-box.toml";
 
 /// What `basepush replay` printed and how it exited.
 struct Replay {
@@ -253,22 +251,10 @@ fn a_recorded_lockstep_run_replays_identical_and_a_changed_input_is_caught_at_it
     // The goal goes out before the first tick, so that the whole run works on it: a
     // goal is latched, and stamp 1 ns is never in the future of a tick.
     let _goal = Goal::publish(&prefix)?;
-    let mut sim = Process::spawn(
-        &sim_binary()?,
-        &[
-            "--mode",
-            "lockstep",
-            "--scenario",
-            SCENARIO,
-            "--prefix",
-            &prefix,
-            "--period",
-            "0.1",
-            "--seed",
-            "3",
-            "--duration",
-            "20",
-        ],
+    let mut sim = spawn_sim(
+        "lockstep",
+        &prefix,
+        &["--period", "0.1", "--seed", "3", "--duration", "20"],
         &dir.join("sim.err"),
     )?;
     let sim_status = sim.wait(Duration::from_secs(120))?;
@@ -383,20 +369,10 @@ fn realtime_run(period: &str, tag: &str) -> anyhow::Result<Vec<Stamped<CycleReco
         ),
     )?;
     let config_arg = config.display().to_string();
-    let mut sim = Process::spawn(
-        &sim_binary()?,
-        &[
-            "--mode",
-            "realtime",
-            "--scenario",
-            SCENARIO,
-            "--prefix",
-            &prefix,
-            "--period",
-            period,
-            "--report-every",
-            "0",
-        ],
+    let mut sim = spawn_sim(
+        "realtime",
+        &prefix,
+        &["--period", period, "--report-every", "0"],
         &dir.join("sim.err"),
     )?;
     let status = StatusWatch::open(&prefix)?;

@@ -13,12 +13,11 @@ use basepush_dynamics::scenario::{
 use basepush_dynamics::world::World;
 use basepush_ipc_types::{CommandMode, LockstepTick, WheelCommand};
 use basepush_tests::{
-    Controller, Process, binary, nodes_named, scratch_dir, sim_binary, unique_prefix,
+    Controller, Process, SCENARIO, binary, nodes_named, scratch_dir, spawn_sim, unique_prefix,
     workspace_root,
 };
 use nix::sys::signal::Signal;
 
-const SCENARIO: &str = "config/scenarios/tiago-box.toml";
 const COMMANDS: &str = "config/scenarios/tiago-box-commands.csv";
 const TICK_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -28,16 +27,7 @@ fn path_str(p: &Path) -> anyhow::Result<&str> {
 
 /// Starts a lockstep simulator with `extra` flags, its stderr in `dir/<name>.err`.
 fn start_sim(prefix: &str, dir: &Path, name: &str, extra: &[&str]) -> anyhow::Result<Process> {
-    let mut args = vec![
-        "--mode",
-        "lockstep",
-        "--scenario",
-        SCENARIO,
-        "--prefix",
-        prefix,
-    ];
-    args.extend_from_slice(extra);
-    Process::spawn(&sim_binary()?, &args, &dir.join(format!("{name}.err")))
+    spawn_sim("lockstep", prefix, extra, &dir.join(format!("{name}.err")))
 }
 
 /// Answers every tick with `policy`'s commands until the last tick; returns the ticks seen.
@@ -261,20 +251,10 @@ fn realtime_reports_its_pacing_lateness() -> anyhow::Result<()> {
     let dir = scratch_dir("realtime")?;
     let prefix = unique_prefix("rt");
     let ctl = Controller::open(&prefix)?;
-    let mut sim = Process::spawn(
-        &sim_binary()?,
-        &[
-            "--mode",
-            "realtime",
-            "--speed",
-            "1",
-            "--duration",
-            "10",
-            "--scenario",
-            SCENARIO,
-            "--prefix",
-            &prefix,
-        ],
+    let mut sim = spawn_sim(
+        "realtime",
+        &prefix,
+        &["--speed", "1", "--duration", "10"],
         &dir.join("rt.err"),
     )?;
     // A controller at 10 Hz for the first 2 s, then silence: the base holds, then brakes.
