@@ -33,31 +33,26 @@ fn solve_does_not_allocate(formulation: Formulation) {
         theta: 0.4,
     };
     let mut u = Input::zeros();
-    // warm-up: the first solves may size lazily-grown internals
-    for _ in 0..3 {
+    // one closed-loop period on the prediction model
+    let mut period = |m: &mut Mpc, budget_ns| {
         let r = m.solve(&MpcRequest {
             orientation: 0,
             x0: x,
             target,
             u_prev: u,
-            budget_ns: None,
+            budget_ns,
             stops: None,
         });
         u = r.input;
         x = m.model(0).step(&x, &u);
+    };
+    // warm-up: the first solves may size lazily-grown internals
+    for _ in 0..3 {
+        period(&mut m, None);
     }
     let info = allocation_counter::measure(|| {
         for _ in 0..5 {
-            let r = m.solve(&MpcRequest {
-                orientation: 0,
-                x0: x,
-                target,
-                u_prev: u,
-                budget_ns: Some(1_000_000_000),
-                stops: None,
-            });
-            u = r.input;
-            x = m.model(0).step(&x, &u);
+            period(&mut m, Some(1_000_000_000));
         }
     });
     let n = info.count_total;
