@@ -9,9 +9,9 @@
 //!   S_{k+1,j} = A_k S_{k,j} (j < k),   S_{k+1,k} = B_k.
 //! ```
 //!
-//! A_k is applied with the robot rows restricted to the robot's columns, exactly as the
-//! multiple-shooting QP's equality rows use it ([`super::super::sparse::a_cols`]), so both
-//! formulations describe the same QP.
+//! A_k is applied with the robot rows restricted to the robot's (unicycle) columns,
+//! exactly as the multiple-shooting QP's equality rows use it
+//! ([`super::super::sparse::a_cols`]), so both formulations describe the same QP.
 
 use nalgebra::SMatrix;
 
@@ -62,7 +62,7 @@ impl Sensitivity {
             let mut next = lin.f[k] - lin.b[k] * lin.u[k];
             for i in 0..NX {
                 let mut acc = 0.0;
-                for c in a_cols(i) {
+                for &c in a_cols(i) {
                     acc += a[(i, c)] * dx[c];
                 }
                 next[i] += acc;
@@ -74,7 +74,7 @@ impl Sensitivity {
                 for i in 0..NX {
                     for l in 0..NU {
                         let mut acc = 0.0;
-                        for c in a_cols(i) {
+                        for &c in a_cols(i) {
                             acc += a[(i, c)] * src[(c, l)];
                         }
                         dst[(i, l)] = acc;
@@ -129,7 +129,7 @@ mod tests {
         let val = |a: usize, b: usize| ((a * 7 + b * 13) % 17) as f64 / 17.0 - 0.5;
         for k in 0..n {
             for i in 0..NX {
-                for c in a_cols(i) {
+                for &c in a_cols(i) {
                     lin.a[k][(i, c)] = 0.3 * val(i + k, c);
                 }
                 for l in 0..NU {
