@@ -112,6 +112,7 @@ use basepush_dynamics::{BoxParams, RobotParams};
 use thiserror::Error;
 
 use crate::mpc::ocp::wrap;
+use crate::mpc::push_solver::PushSolver;
 use crate::mpc::{
     CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, SolveStops, State,
     Target,
@@ -159,12 +160,22 @@ pub enum ControllerError {
     BadPeriod(f64),
 }
 
+/// A push solver that replaces [`Mpc::solve`] (see [`Controller::with_push_solver`]).
+struct External(Box<dyn PushSolver>);
+
+impl std::fmt::Debug for External {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str("External(dyn PushSolver)")
+    }
+}
+
 /// The control law: the task state machine and the SQP-MPC. Built once; [`Controller::cycle`]
 /// does not allocate, lock, log or block.
 #[derive(Debug)]
 pub struct Controller {
     cfg: ControllerConfig,
     mpc: Mpc,
+    external: Option<External>,
     task: TaskMachine,
     last_v: f64,
     last_omega: f64,
@@ -185,6 +196,7 @@ impl Controller {
         Ok(Self {
             cfg,
             mpc,
+            external: None,
             task,
             last_v: 0.0,
             last_omega: 0.0,
@@ -193,6 +205,20 @@ impl Controller {
             plan_seq: 0,
             last_mpc: None,
         })
+    }
+
+    /// The controller of [`Controller::new`] whose push cycles are solved by `solver`
+    /// instead of its own MPC: the task logic, the contact state (from [`Mpc`]'s
+    /// prediction models, still built for that), the command limits and the plan
+    /// come from the controller as before. Whether a push cycle then allocates or
+    /// blocks is up to the solver (see [`PushSolver`]).
+    pub fn with_push_solver(
+        cfg: ControllerConfig,
+        solver: Box<dyn PushSolver>,
+    ) -> Result<Self, ControllerError> {
+        let mut c = Self::new(cfg)?;
+        c.external = Some(External(solver));
+        Ok(c)
     }
 
     /// The configuration.
@@ -205,13 +231,14 @@ impl Controller {
         &self.task
     }
 
-    /// The MPC.
+    /// The MPC (with an external push solver: only its models serve, for the contact
+    /// state).
     pub fn mpc(&self) -> &Mpc {
         &self.mpc
     }
 
-    /// The MPC request and result of the last cycle that ran the MPC (for benchmarks
-    /// and recordings).
+    /// The MPC request and result of the last cycle that ran the MPC (or the external
+    /// push solver), for benchmarks and recordings.
     pub fn last_mpc(&self) -> Option<&(MpcRequest, MpcResult)> {
         self.last_mpc.as_ref()
     }
@@ -267,7 +294,10 @@ impl Controller {
             }
             Action::Push { face } => {
                 if self.last_state != TaskState::Push {
-                    self.mpc.reset();
+                    match &mut self.external {
+                        Some(e) => e.0.reset(),
+                        None => self.mpc.reset(),
+                    }
                     self.last_u = Input::zeros();
                 }
                 // the task machine only answers Push with both states present
@@ -305,7 +335,10 @@ impl Controller {
                     budget_ns: input.solve_budget_ns,
                     stops: input.solve_stops,
                 };
-                let res = self.mpc.solve(&req);
+                let res = match &mut self.external {
+                    Some(e) => e.0.solve(&req),
+                    None => self.mpc.solve(&req),
+                };
                 let dt = self.cfg.dt;
                 let rp = &self.cfg.robot;
                 // Eq. 1: never reverse into (or away from) the box while pushing
@@ -344,7 +377,10 @@ impl Controller {
 
     fn fill_plan(&mut self, now_ns: u64, heading_offset: f64, out: &mut CycleOutput) {
         use basepush_ipc_types::{PLAN_MAX_LEN, Pose2};
-        let xs = self.mpc.predicted_states();
+        let xs = match &self.external {
+            Some(e) => e.0.predicted_states(),
+            None => self.mpc.predicted_states(),
+        };
         let len = xs.len().min(PLAN_MAX_LEN);
         self.plan_seq += 1;
         out.plan.stamp_ns = now_ns;

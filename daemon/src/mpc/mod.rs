@@ -28,6 +28,7 @@ pub mod condensed;
 pub mod linearisation;
 pub mod ocp;
 mod pattern;
+pub mod push_solver;
 pub mod sparse;
 
 use std::sync::Arc;
