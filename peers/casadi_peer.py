@@ -10,10 +10,15 @@ A line protocol over stdin/stdout, one JSON object per line:
   f(x, u) (rootfinder on the implicit stages), for the model check;
 * ``{"op": "solve", "x0", "target": [x, y, th], "u_prev", "v_min": [N], "limits": [6],
   "warm_u": [[a, al]]*N, "warm_x": [[11]]*(N+1), "shift": bool}`` ->
-  ``{"u": [[a, al]]*N, "solve_us": t, "status": str, "iters": n}``; ``shift`` asks the
-  peer to warm start from its own previous solution (primal and dual) shifted by one
-  node instead of ``warm_u``/``warm_x``. ``solve_us`` is measured inside the peer
-  around the solver call only.
+  ``{"u": [[a, al]]*N, "solve_us": t, "status": str, "success": bool, "usable": bool,
+  "iters": n}``; ``shift`` asks the peer to warm start from its own previous solution
+  (primal and dual) shifted by one node instead of ``warm_u``/``warm_x``. ``solve_us``
+  is measured inside the peer around the solver call only. ``usable``: IPOPT
+  converged, or sqpmethod ran its fixed iterations (it then reports
+  Maximum_Iterations_Exceeded by design) to a finite iterate; the closed loop of
+  ``basepush bench peers`` falls back on anything else;
+* a request the peer cannot answer (an exception in CasADi) gets ``{"error": str}``
+  and the peer keeps serving.
 
 The model replicates ``basepush_dynamics::prediction`` (robot flow with 3-point
 Gauss-Legendre quadrature, box by implicit Euler or SDIRK2 on the stage twists, face
@@ -385,11 +390,20 @@ class Peer:
         st = self.solver.stats()
         self.prev = (sol["x"], sol["lam_x"], sol["lam_g"])
         X, U, W, S = self.layout(sol["x"])
+        u = [[float(U[0, k]), float(U[1, k])] for k in range(n)]
+        status = str(st.get("return_status", ""))
+        success = bool(st.get("success", False))
+        finite = all(math.isfinite(v) for uk in u for v in uk)
+        if self.spec["solver"] == "ipopt":
+            usable = success and finite
+        else:
+            usable = finite and (success or status == "Maximum_Iterations_Exceeded")
         return {
-            "u": [[float(U[0, k]), float(U[1, k])] for k in range(n)],
+            "u": u,
             "solve_us": dt * 1e6,
-            "status": str(st.get("return_status", "")),
-            "success": bool(st.get("success", False)),
+            "status": status,
+            "success": success,
+            "usable": usable,
             "iters": int(st.get("iter_count", -1)),
             "cost": float(sol["f"]),
             "max_slack": float(ca.mmax(S)),
@@ -411,15 +425,19 @@ def main():
             continue
         req = json.loads(line)
         op = req.get("op")
-        if op == "step":
-            xn = peer.step(ca.DM(req["x"]), ca.DM(req["u"]))
-            reply = {"x": [float(v) for v in ca.vertsplit(xn)]}
-        elif op == "solve":
-            reply = peer.solve(req)
-        elif op == "quit":
+        if op == "quit":
             break
-        else:
-            reply = {"error": f"unknown op {op!r}"}
+        try:
+            if op == "step":
+                xn = peer.step(ca.DM(req["x"]), ca.DM(req["u"]))
+                reply = {"x": [float(v) for v in ca.vertsplit(xn)]}
+            elif op == "solve":
+                reply = peer.solve(req)
+            else:
+                reply = {"error": f"unknown op {op!r}"}
+        except Exception as e:  # noqa: BLE001 - any CasADi failure is one bad solve
+            peer.prev = None
+            reply = {"error": f"{type(e).__name__}: {e}"}
         out.write(json.dumps(reply) + "\n")
         out.flush()
     return 0

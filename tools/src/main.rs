@@ -51,7 +51,8 @@ enum BenchCommand {
     Sim(cmd::bench_sim::Args),
     /// MPC solve time, and peers side by side.
     Mpc(cmd::bench_mpc::Args),
-    /// Our MPC against CasADi (IPOPT, sqpmethod) and OpEn on the same OCP and states.
+    /// Our MPC against CasADi (IPOPT, sqpmethod) and OpEn: per-solve time on the same
+    /// OCP and states, and each one's closed loop on the same eval tasks.
     Peers(cmd::bench_peers::Args),
 }
 

@@ -1,44 +1,63 @@
 //! The CasADi peers (`peers/casadi_peer.py`) behind their line protocol, the spec they
-//! build their NLP from, and the venv they run in.
+//! build their NLP from, and the venv they run in. One process serves one orientation
+//! of the box (the spec holds the pushed face's geometry).
 
 use std::io::{BufRead, BufReader, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 use anyhow::{Context, Result, bail};
-use basepush_daemon::mpc::Mpc;
 use basepush_daemon::mpc::ocp::{Limits, MpcConfig, Target};
+use basepush_dynamics::FrictionLaw;
 use basepush_dynamics::friction::FrictionPoints;
 use basepush_dynamics::prediction::{Input, PredictionModel, Scheme, State};
-use basepush_dynamics::{BoxParams, FrictionLaw};
 use basepush_peer_open::Instance;
 use serde_json::{Value, json};
 
-use super::{Args, peers_dir};
+use super::peers_dir;
+
+/// One solve of a CasADi peer.
+#[derive(Debug, Clone)]
+pub(super) struct PySolve {
+    /// u_0 … u_{N−1}.
+    pub(super) inputs: Vec<Input>,
+    /// The solver call's time measured inside the peer, ns.
+    pub(super) solve_ns: u64,
+    /// The peer's verdict (`usable` in the reply): IPOPT converged, or sqpmethod ran
+    /// its fixed iterations to a finite iterate.
+    pub(super) usable: bool,
+    /// The solver's iterations.
+    pub(super) iterations: u32,
+    /// The solver's return status.
+    pub(super) status: String,
+}
 
 /// A CasADi peer in a Python subprocess speaking the line protocol of
 /// `peers/casadi_peer.py`.
 pub(super) struct PyPeer {
-    pub(super) child: Child,
-    pub(super) stdin: ChildStdin,
-    pub(super) stdout: BufReader<ChildStdout>,
-    pub(super) name: &'static str,
-    pub(super) cfg: MpcConfig,
-    pub(super) model: PredictionModel,
-    pub(super) limits: Limits,
-    pub(super) n: usize,
+    child: Child,
+    stdin: ChildStdin,
+    stdout: BufReader<ChildStdout>,
+    name: &'static str,
+    cfg: MpcConfig,
+    model: PredictionModel,
+    limits: Limits,
+    n: usize,
+    /// Seconds the peer took to build its NLP.
     pub(super) build_s: f64,
-    pub(super) success: usize,
-    pub(super) solves: usize,
-    pub(super) plan_valid: bool,
+    plan_valid: bool,
 }
 
 impl PyPeer {
+    /// Starts `peers/casadi_peer.py` with `spec` (see [`spec`]) for the OCP of `cfg` on
+    /// `model` (one orientation) with `limits`.
     pub(super) fn start(
         python: &Path,
         spec: &Value,
         name: &'static str,
-        mpc: &Mpc,
+        cfg: &MpcConfig,
+        model: &PredictionModel,
+        limits: Limits,
     ) -> Result<Self> {
         let script = peers_dir().join("casadi_peer.py");
         let mut child = Command::new(python)
@@ -55,13 +74,11 @@ impl PyPeer {
             stdin,
             stdout,
             name,
-            cfg: mpc.config().clone(),
-            model: mpc.model(0).clone(),
-            limits: *mpc.limits(0),
-            n: mpc.config().horizon,
+            cfg: cfg.clone(),
+            model: model.clone(),
+            limits,
+            n: cfg.horizon,
             build_s: 0.0,
-            success: 0,
-            solves: 0,
             plan_valid: false,
         };
         let ready = p.call(spec)?;
@@ -91,14 +108,26 @@ impl PyPeer {
         Ok(v)
     }
 
+    /// Whether the process has exited (a crash, or the pipe closed).
+    pub(super) fn exited(&mut self) -> bool {
+        !matches!(self.child.try_wait(), Ok(None))
+    }
+
+    /// Forgets the previous solution: the next solve starts from its `warm`.
+    pub(super) fn reset(&mut self) {
+        self.plan_valid = false;
+    }
+
+    /// The peer's f(x, u) (for the model check).
     pub(super) fn step(&mut self, x: &State, u: &Input) -> Result<State> {
         let r = self.call(&json!({"op": "step", "x": x.as_slice(), "u": u.as_slice()}))?;
         let v = floats(&r["x"], 11).with_context(|| format!("{}: step reply", self.name))?;
         Ok(State::from_column_slice(&v))
     }
 
-    /// Solves from `warm` (our plan) or, with `shift`, from the peer's own previous
-    /// solution shifted. Returns the inputs and the solve time, ns.
+    /// Solves from `warm` or, with `shift`, from the peer's own previous solution
+    /// (primal and dual) shifted; `warm`'s rollout fixes v_min,k either way, as in
+    /// `Instance::new`.
     pub(super) fn solve(
         &mut self,
         x0: &State,
@@ -106,7 +135,7 @@ impl PyPeer {
         u_prev: &Input,
         warm: &[Input],
         shift: bool,
-    ) -> Result<(Vec<Input>, u64)> {
+    ) -> Result<PySolve> {
         let inst = Instance::new(&self.cfg, &self.model, self.limits, x0, goal, u_prev, warm);
         let mut xs = vec![*x0];
         for u in warm {
@@ -126,8 +155,6 @@ impl PyPeer {
             "shift": shift && self.plan_valid,
         });
         let r = self.call(&req)?;
-        self.solves += 1;
-        self.success += usize::from(r["success"].as_bool().unwrap_or(false));
         self.plan_valid = true;
         let mut us = Vec::with_capacity(self.n);
         for u in r["u"].as_array().context("reply without u")? {
@@ -135,7 +162,13 @@ impl PyPeer {
             us.push(Input::new(v[0], v[1]));
         }
         let t = r["solve_us"].as_f64().context("reply without solve_us")?;
-        Ok((us, (t * 1e3) as u64))
+        Ok(PySolve {
+            inputs: us,
+            solve_ns: (t * 1e3) as u64,
+            usable: r["usable"].as_bool().unwrap_or(false),
+            iterations: r["iters"].as_u64().unwrap_or(0).min(u64::from(u32::MAX)) as u32,
+            status: r["status"].as_str().unwrap_or("").to_string(),
+        })
     }
 }
 
@@ -157,9 +190,16 @@ pub(super) fn floats(v: &Value, n: usize) -> Result<Vec<f64>> {
         .collect()
 }
 
-/// The problem spec the Python peers build their NLP from.
-pub(super) fn spec(mpc: &Mpc, body: &BoxParams, solver: &str, qpsol: &str) -> Result<Value> {
-    let m = mpc.model(0).config();
+/// The problem spec the Python peers build their NLP from: the OCP of `c` on `model`
+/// (one orientation's prediction model), solved by `solver` (`ipopt` or `sqp`, the
+/// latter with QP solver `qpsol`).
+pub(super) fn spec(
+    c: &MpcConfig,
+    model: &PredictionModel,
+    solver: &str,
+    qpsol: &str,
+) -> Result<Value> {
+    let m = model.config();
     let points = FrictionPoints::new(&m.footprint, &m.body, &m.friction);
     let face = m.footprint.push_face();
     let scheme = match m.scheme {
@@ -171,8 +211,6 @@ pub(super) fn spec(mpc: &Mpc, body: &BoxParams, solver: &str, qpsol: &str) -> Re
         FrictionLaw::Isotropic => "isotropic",
         FrictionLaw::Componentwise => "componentwise",
     };
-    let c = mpc.config();
-    let _ = body;
     Ok(json!({
         "solver": solver,
         "qpsol": qpsol,
@@ -205,12 +243,10 @@ pub(super) fn spec(mpc: &Mpc, body: &BoxParams, solver: &str, qpsol: &str) -> Re
     }))
 }
 
-/// The venv's python, creating the venv with pip if it is missing.
-pub(super) fn venv_python(args: &Args) -> Result<PathBuf> {
-    let venv = args
-        .venv
-        .clone()
-        .unwrap_or_else(|| peers_dir().join(".venv"));
+/// The python of `venv` (default `peers/.venv`), creating the venv with `python -m
+/// venv` and pip if it is missing.
+pub(super) fn venv_python(venv: Option<&Path>, python: &str) -> Result<PathBuf> {
+    let venv = venv.map_or_else(|| peers_dir().join(".venv"), Path::to_path_buf);
     let py = venv.join("bin/python");
     let ok = Command::new(&py)
         .args(["-c", "import casadi; assert casadi.__version__ == '3.8.2'"])
@@ -225,13 +261,13 @@ pub(super) fn venv_python(args: &Args) -> Result<PathBuf> {
         "creating the CasADi venv at {} (pip install)",
         venv.display()
     );
-    let st = Command::new(&args.python)
+    let st = Command::new(python)
         .args(["-m", "venv"])
         .arg(&venv)
         .status()
-        .with_context(|| format!("running {} -m venv", args.python))?;
+        .with_context(|| format!("running {python} -m venv"))?;
     if !st.success() {
-        bail!("{} -m venv {} failed", args.python, venv.display());
+        bail!("{python} -m venv {} failed", venv.display());
     }
     let st = Command::new(venv.join("bin/pip"))
         .args(["install", "-q", "-r"])

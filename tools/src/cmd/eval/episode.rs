@@ -42,6 +42,7 @@
 use anyhow::{Context, Result, bail};
 use basepush_daemon::config::{BoxConfig, Config};
 use basepush_daemon::controller::{Controller, ControllerConfig};
+use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::mpc::{MpcRequest, ocp::wrap};
 use basepush_daemon::runtime::harness::SimHarness;
 use basepush_daemon::runtime::law;
@@ -321,8 +322,26 @@ pub fn run_episode(
 pub fn run_episode_logged(
     spec: &EpisodeSpec,
     task: &Task,
+    record: Option<&mut Vec<(MpcRequest, f64)>>,
+    commands: Option<&mut Vec<WheelCommand>>,
+) -> Result<EpisodeResult> {
+    run_episode_with(spec, task, record, commands, None)
+}
+
+/// Builds the push solver of an episode's controller from the controller's
+/// configuration (the task's box, the scenario's base, the MPC's settings).
+pub type PushSolverFactory<'a> = &'a dyn Fn(&ControllerConfig) -> Result<Box<dyn PushSolver>>;
+
+/// [`run_episode_logged`] with the controller's push cycles solved by the solver that
+/// `push_solver` builds (`None`: our MPC, as `basepushd` runs it); the simulator, the
+/// task logic, the noise and the time limit are the same. The MPC statistics of the
+/// result (`solve_ns`, `fallbacks`, `deadline_misses`) are then the solver's.
+pub fn run_episode_with(
+    spec: &EpisodeSpec,
+    task: &Task,
     mut record: Option<&mut Vec<(MpcRequest, f64)>>,
     mut commands: Option<&mut Vec<WheelCommand>>,
+    push_solver: Option<PushSolverFactory<'_>>,
 ) -> Result<EpisodeResult> {
     let scenario = task_scenario(spec, task)?;
     let config = daemon_config(spec, task)?;
@@ -331,7 +350,14 @@ pub fn run_episode_logged(
         .robot
         .a_max
         .min(cfg.mpc.accel_friction_fraction * task.body.friction_deceleration());
-    let ctrl = Controller::new(cfg).context("building the controller")?;
+    let ctrl = match push_solver {
+        None => Controller::new(cfg),
+        Some(make) => {
+            let solver = make(&cfg).context("building the push solver")?;
+            Controller::with_push_solver(cfg, solver)
+        }
+    }
+    .context("building the controller")?;
     let mut harness = SimHarness::new(&config, ctrl).context("building the control loop")?;
     let period_ns = config.period_ns();
     let mut sim = SimCore::new(&scenario, SimOptions::lockstep(task.seed, period_ns))
