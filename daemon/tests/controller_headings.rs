@@ -7,10 +7,13 @@
 //! straight push twice, once with the robot's heading reported as it is and once
 //! with 4π added; both must reach the goal without losing contact.
 
-use basepush_daemon::controller::{Controller, ControllerConfig, CycleInput, CycleOutput};
+use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
 use basepush_dynamics::world::{World, WorldConfig};
 use basepush_dynamics::{FrictionModel, FrictionParams};
-use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState, TaskState, Twist2};
+use basepush_ipc_types::{Pose2, PushGoal, TaskState};
+
+mod support;
+use support::world_input::cycle_input;
 
 struct Run {
     box_pose: [f64; 3],
@@ -46,34 +49,7 @@ fn push(heading_offset: f64) -> Run {
     for cycle in 0..600u64 {
         let s = world.state();
         let now_ns = cycle * 100_000_000;
-        let input = CycleInput {
-            now_ns,
-            robot: Some(RobotState {
-                stamp_ns: now_ns,
-                seq: cycle + 1,
-                pose: Pose2::new(s.robot[0], s.robot[1], s.robot[2] + heading_offset),
-                v: s.v,
-                omega: s.omega,
-                wheel_left: s.wheel_left,
-                wheel_right: s.wheel_right,
-                source: 0,
-                reserved: 0,
-            }),
-            object: Some(ObjectState {
-                stamp_ns: now_ns,
-                seq: cycle + 1,
-                pose: Pose2::new(s.object[0], s.object[1], s.object[2]),
-                twist: Twist2 {
-                    vx: s.object_twist[0],
-                    vy: s.object_twist[1],
-                    omega: s.object_twist[2],
-                },
-                valid: 1,
-                source: 0,
-            }),
-            goal: Some(goal),
-            ..CycleInput::default()
-        };
+        let input = cycle_input(&s, now_ns, cycle, goal, heading_offset);
         ctrl.cycle(&input, &mut out);
         if out.task.0 == TaskState::Push {
             run.max_push_omega = run.max_push_omega.max(out.omega.abs());

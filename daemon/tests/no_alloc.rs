@@ -26,7 +26,7 @@ use ringbuf::HeapRb;
 use ringbuf::traits::{Consumer, Split};
 
 mod support;
-use support::{MarkedHal, PublishAllocations};
+use support::marked_hal::{MarkedHal, PublishAllocations};
 
 /// A proportional go-to-goal law: enough arithmetic and branching to exercise the
 /// output path (the real `Controller` runs in `no_alloc_controller.rs`).

@@ -25,7 +25,7 @@ use ringbuf::HeapRb;
 use ringbuf::traits::{Consumer, Split};
 
 mod support;
-use support::{MarkedHal, PublishAllocations};
+use support::marked_hal::{MarkedHal, PublishAllocations};
 
 /// The stand-in world: a unicycle robot that follows its commands exactly and a box
 /// that moves with it while the robot presses on its -x face.

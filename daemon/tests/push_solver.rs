@@ -14,12 +14,15 @@
 
 use std::sync::{Arc, Mutex};
 
-use basepush_daemon::controller::{Controller, ControllerConfig, CycleInput, CycleOutput};
+use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
 use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::mpc::{CommandSource, Input, Mpc, MpcRequest, MpcResult, State};
 use basepush_dynamics::world::{World, WorldConfig};
 use basepush_dynamics::{FrictionModel, FrictionParams};
-use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState, TaskState, Twist2};
+use basepush_ipc_types::{Pose2, PushGoal, TaskState};
+
+mod support;
+use support::world_input::cycle_input;
 
 #[derive(Default)]
 struct Log {
@@ -92,34 +95,7 @@ fn run(mut ctrl: Controller, cycles: u64) -> Vec<CycleOutput> {
     for cycle in 0..cycles {
         let s = world.state();
         let now_ns = cycle * 100_000_000;
-        let input = CycleInput {
-            now_ns,
-            robot: Some(RobotState {
-                stamp_ns: now_ns,
-                seq: cycle + 1,
-                pose: Pose2::new(s.robot[0], s.robot[1], s.robot[2]),
-                v: s.v,
-                omega: s.omega,
-                wheel_left: s.wheel_left,
-                wheel_right: s.wheel_right,
-                source: 0,
-                reserved: 0,
-            }),
-            object: Some(ObjectState {
-                stamp_ns: now_ns,
-                seq: cycle + 1,
-                pose: Pose2::new(s.object[0], s.object[1], s.object[2]),
-                twist: Twist2 {
-                    vx: s.object_twist[0],
-                    vy: s.object_twist[1],
-                    omega: s.object_twist[2],
-                },
-                valid: 1,
-                source: 0,
-            }),
-            goal: Some(goal),
-            ..CycleInput::default()
-        };
+        let input = cycle_input(&s, now_ns, cycle, goal, 0.0);
         ctrl.cycle(&input, &mut out);
         outs.push(out);
         if out.task.0 == TaskState::Done {
