@@ -14,23 +14,8 @@ use basepush_dynamics::prediction::{Input, PredictionModel, Scheme, State};
 use basepush_peer_open::Instance;
 use serde_json::{Value, json};
 
+use super::peer::PeerSolve;
 use super::peers_dir;
-
-/// One solve of a CasADi peer.
-#[derive(Debug, Clone)]
-pub(super) struct PySolve {
-    /// u_0 … u_{N−1}.
-    pub(super) inputs: Vec<Input>,
-    /// The solver call's time measured inside the peer, ns.
-    pub(super) solve_ns: u64,
-    /// The peer's verdict (`usable` in the reply): IPOPT converged, or sqpmethod ran
-    /// its fixed iterations to a finite iterate.
-    pub(super) usable: bool,
-    /// The solver's iterations.
-    pub(super) iterations: u32,
-    /// The solver's return status.
-    pub(super) status: String,
-}
 
 /// A CasADi peer in a Python subprocess speaking the line protocol of
 /// `peers/casadi_peer.py`.
@@ -135,7 +120,7 @@ impl PyPeer {
         u_prev: &Input,
         warm: &[Input],
         shift: bool,
-    ) -> Result<PySolve> {
+    ) -> Result<PeerSolve> {
         let inst = Instance::new(&self.cfg, &self.model, self.limits, x0, goal, u_prev, warm);
         let mut xs = vec![*x0];
         for u in warm {
@@ -162,7 +147,7 @@ impl PyPeer {
             us.push(Input::new(v[0], v[1]));
         }
         let t = r["solve_us"].as_f64().context("reply without solve_us")?;
-        Ok(PySolve {
+        Ok(PeerSolve {
             inputs: us,
             solve_ns: (t * 1e3) as u64,
             usable: r["usable"].as_bool().unwrap_or(false),

@@ -279,14 +279,7 @@ impl Peer {
                         peers[o] = None;
                     }
                 }
-                let r = r?;
-                Ok(PeerSolve {
-                    inputs: r.inputs,
-                    solve_ns: r.solve_ns,
-                    usable: r.usable,
-                    iterations: r.iterations,
-                    status: r.status,
-                })
+                r
             }
         }
     }
