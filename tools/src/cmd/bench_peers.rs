@@ -218,8 +218,8 @@ fn open_loop(
 
 /// Runs the benchmark.
 pub fn run(args: Args) -> Result<ExitCode> {
-    if args.tasks == 0 || args.jobs == 0 || args.segment == 0 {
-        bail!("--tasks, --jobs and --segment must be at least 1");
+    if args.tasks == 0 || args.jobs == 0 || args.segment == 0 || args.closed_loop_tasks == Some(0) {
+        bail!("--tasks, --jobs, --segment and --closed-loop-tasks must be at least 1");
     }
     if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
         bail!("--time-limit must be a positive number of seconds");
@@ -244,8 +244,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let mpc_cfg: &MpcConfig = &cfg.mpc;
     let n = mpc_cfg.horizon;
 
+    // a states file is read first: a bad one fails before the closed loops run
+    let loaded = args.states.as_deref().map(states::load).transpose()?;
+
     // 1. our closed loop: the states
-    let record = args.states.is_none();
+    let record = loaded.is_none();
     let ours_eps = closed_loop::run(
         &spec,
         args.seed,
@@ -256,8 +259,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &|| None,
     )?;
     let ours_cl = summarize("ours (Clarabel SQP, 2 it.)", &ours_eps, args.tasks, None);
-    let mut samples: Vec<Sample> = if let Some(path) = &args.states {
-        let (s, seed, tasks) = states::load(path)?;
+    let mut samples: Vec<Sample> = if let (Some((s, seed, tasks)), Some(path)) =
+        (loaded, &args.states)
+    {
         println!(
             "states: {} MPC calls from {} (recorded from {tasks} tasks of seed {seed})",
             s.len(),
@@ -435,6 +439,46 @@ mod tests {
     use basepush_daemon::mpc::MpcRequest;
     use basepush_daemon::mpc::ocp::{Target, ix};
     use std::process::Command;
+
+    fn args(flags: &[&str]) -> Args {
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(flatten)]
+            a: Args,
+        }
+        // the tests run in tools/, the default scenario path is the workspace root's
+        let scenario = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/scenarios/tiago-box.toml"
+        );
+        let argv = ["peers", "--scenario", scenario]
+            .into_iter()
+            .chain(flags.iter().copied());
+        <Cli as clap::Parser>::parse_from(argv).a
+    }
+
+    /// Bad flags and an unreadable states file are errors that name them; all are
+    /// checked before any episode runs (else this test would take minutes).
+    #[test]
+    fn bad_arguments_are_rejected_up_front() {
+        for (flags, want) in [
+            (&["--closed-loop-tasks", "0"][..], "--closed-loop-tasks"),
+            (&["--jobs", "0"][..], "--jobs"),
+            (&["--peers", "ours,foo"][..], "unknown solver \"foo\""),
+            (&["--closed-loop", "bar"][..], "unknown solver \"bar\""),
+            (&["--time-limit=-1"][..], "--time-limit"),
+            (
+                &["--states", "/nonexistent/states.json"][..],
+                "reading /nonexistent",
+            ),
+        ] {
+            let e = match run(args(flags)) {
+                Ok(_) => panic!("{flags:?} was accepted"),
+                Err(e) => format!("{e:#}"),
+            };
+            assert!(e.contains(want), "{flags:?}: {e}");
+        }
+    }
 
     /// The CasADi peers' f(x, u) against ours on both orientations, and a solve, if the
     /// venv exists (skipped loudly if not: `basepush bench peers` creates it).
