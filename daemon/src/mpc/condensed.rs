@@ -26,15 +26,13 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
-use clarabel::solver::{DefaultSettings, DefaultSolver, IPSolver, SupportedConeT};
+use clarabel::solver::DefaultSettings;
 
+use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 use super::linearisation::{Input, NU, NX};
 use super::ocp::{MpcConfig, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
-use super::sparse::{
-    MultipleShootingQp, QpData, QpTiming, deadline_callback, node_gradient, node_hessian, settings,
-    usable,
-};
+use super::sparse::{MultipleShootingQp, QpData, node_gradient, node_hessian};
 use super::{MpcError, QpOutcome};
 use sensitivity::Sensitivity;
 
@@ -353,14 +351,7 @@ pub struct CondensedQp {
     lay: Layout,
     cfg: MpcConfig,
     work: Work,
-    p_slots: Vec<usize>,
-    a_slots: Vec<usize>,
-    p_vals: Vec<f64>,
-    a_vals: Vec<f64>,
-    q: Vec<f64>,
-    b: Vec<f64>,
-    solver: DefaultSolver<f64>,
-    timing: QpTiming,
+    qp: ClarabelQp,
 }
 
 impl std::fmt::Debug for CondensedQp {
@@ -368,8 +359,7 @@ impl std::fmt::Debug for CondensedQp {
         f.debug_struct("CondensedQp")
             .field("vars", &self.lay.vars())
             .field("rows", &self.lay.rows())
-            .field("p_nnz", &self.p_vals.len())
-            .field("a_nnz", &self.a_vals.len())
+            .field("nnz", &self.qp.nnz())
             .finish()
     }
 }
@@ -403,32 +393,21 @@ impl CondensedQp {
         condense_cost(&mut work, &lay, cfg, d);
         let mut rp = Recorder::new(true);
         assemble_p(&mut rp, &lay, cfg, &work);
-        let (p, p_slots) = rp.finish(lay.vars(), lay.vars());
+        let p = rp.finish(lay.vars(), lay.vars());
         let mut ra = Recorder::new(false);
         assemble_a(&mut ra, &lay, d, &mut work);
-        let (a, a_slots) = ra.finish(lay.rows(), lay.vars());
+        let a = ra.finish(lay.rows(), lay.vars());
         let mut q = vec![0.0; lay.vars()];
         let mut b = vec![0.0; lay.rows()];
         fill_q(&mut q, &lay, cfg, &work);
         fill_b(&mut b, &lay, cfg, d, &work);
-        let cones = [SupportedConeT::NonnegativeConeT(lay.rows())];
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-            .map_err(|e| MpcError::Solver(format!("setup: {e}")))?;
-        solver.set_termination_callback(deadline_callback(deadline, epoch));
-        let p_vals = p.nzval.clone();
-        let a_vals = a.nzval.clone();
+        // every row is an inequality: the dynamics are condensed away
+        let qp = ClarabelQp::new(p, a, q, b, 0, settings, deadline, epoch)?;
         Ok(Self {
             lay,
             cfg: cfg.clone(),
             work,
-            p_slots,
-            a_slots,
-            p_vals,
-            a_vals,
-            q,
-            b,
-            solver,
-            timing: QpTiming::default(),
+            qp,
         })
     }
 
@@ -439,12 +418,12 @@ impl CondensedQp {
 
     /// Non-zeros of P (upper) and A.
     pub fn nnz(&self) -> (usize, usize) {
-        (self.p_vals.len(), self.a_vals.len())
+        self.qp.nnz()
     }
 
     /// Where the solves' time went since start-up.
     pub fn timing(&self) -> QpTiming {
-        self.timing
+        self.qp.timing()
     }
 
     /// Condenses and refills the QP for `d` and solves it; the inputs land in `u_out`.
@@ -453,28 +432,16 @@ impl CondensedQp {
         let lay = self.lay;
         self.work.sens.compute(d.lin);
         condense_cost(&mut self.work, &lay, &self.cfg, d);
-        let mut fp = Filler::new(&self.p_slots, &mut self.p_vals);
+        let qp = &mut self.qp;
+        let mut fp = Filler::new(&qp.p_slots, &mut qp.p_vals);
         assemble_p(&mut fp, &lay, &self.cfg, &self.work);
-        debug_assert_eq!(fp.count(), self.p_slots.len());
-        let mut fa = Filler::new(&self.a_slots, &mut self.a_vals);
+        debug_assert_eq!(fp.count(), qp.p_slots.len());
+        let mut fa = Filler::new(&qp.a_slots, &mut qp.a_vals);
         assemble_a(&mut fa, &lay, d, &mut self.work);
-        debug_assert_eq!(fa.count(), self.a_slots.len());
-        fill_q(&mut self.q, &lay, &self.cfg, &self.work);
-        fill_b(&mut self.b, &lay, &self.cfg, d, &self.work);
-        let t1 = Instant::now();
-        let err = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
-        self.solver.update_P(&self.p_vals).map_err(err)?;
-        self.solver.update_A(&self.a_vals).map_err(err)?;
-        self.solver.update_q(&self.q).map_err(err)?;
-        self.solver.update_b(&self.b).map_err(err)?;
-        self.solver.solve();
-        self.timing.add(
-            &self.solver,
-            t1.duration_since(t0).as_nanos() as u64,
-            t1.elapsed().as_nanos() as u64,
-        );
-        let sol = &self.solver.solution;
-        let ok = usable(sol.status) && sol.x.iter().all(|v| v.is_finite());
+        debug_assert_eq!(fa.count(), qp.a_slots.len());
+        fill_q(&mut qp.q, &lay, &self.cfg, &self.work);
+        fill_b(&mut qp.b, &lay, &self.cfg, d, &self.work);
+        let (ok, sol) = qp.solve(t0)?;
         let mut slack = 0.0f64;
         if ok {
             for (k, u) in u_out.iter_mut().enumerate().take(lay.n) {

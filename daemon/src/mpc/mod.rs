@@ -24,6 +24,7 @@
 //! consecutive cycles; after that a **braking** command, a = −min(a_max, v/dt),
 //! α = −clamp(ω/dt, ±α_max), which brings the base to rest within its limits.
 
+mod clarabel_qp;
 pub mod condensed;
 pub mod linearisation;
 pub mod ocp;
@@ -44,6 +45,7 @@ use basepush_dynamics::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, R
 use clarabel::solver::SolverStatus;
 use thiserror::Error;
 
+pub use clarabel_qp::QpTiming;
 use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
 pub use ocp::{Formulation, Limits, MpcConfig, Target};
@@ -346,8 +348,8 @@ impl Mpc {
         (self.qp.size(), self.qp.nnz())
     }
 
-    /// Where the QP solves' time went since start-up (see [`sparse::QpTiming`]).
-    pub fn qp_timing(&self) -> sparse::QpTiming {
+    /// Where the QP solves' time went since start-up (see [`QpTiming`]).
+    pub fn qp_timing(&self) -> QpTiming {
         self.qp.timing()
     }
 

@@ -9,13 +9,13 @@
 //! solves without allocating.
 
 use std::sync::Arc;
-use std::sync::atomic::{AtomicU64, Ordering};
+use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
-use clarabel::solver::{
-    DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
-};
+use clarabel::solver::DefaultSettings;
 use nalgebra::SMatrix;
+
+use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 
 use super::linearisation::{Horizon, Input, NU, NX, State};
 use super::ocp::{Limits, MpcConfig, Target, contact_coordinate, ix, v_min_at};
@@ -359,16 +359,7 @@ fn fill_b(b: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
 pub struct MultipleShootingQp {
     lay: Layout,
     cfg: MpcConfig,
-    p_slots: Vec<usize>,
-    a_slots: Vec<usize>,
-    p_vals: Vec<f64>,
-    a_vals: Vec<f64>,
-    q: Vec<f64>,
-    b: Vec<f64>,
-    solver: DefaultSolver<f64>,
-    timing: QpTiming,
-    deadline: Arc<AtomicU64>,
-    epoch: Instant,
+    qp: ClarabelQp,
 }
 
 impl std::fmt::Debug for MultipleShootingQp {
@@ -376,110 +367,9 @@ impl std::fmt::Debug for MultipleShootingQp {
         f.debug_struct("MultipleShootingQp")
             .field("vars", &self.lay.vars())
             .field("rows", &self.lay.rows())
-            .field("p_nnz", &self.p_vals.len())
-            .field("a_nnz", &self.a_vals.len())
+            .field("nnz", &self.qp.nnz())
             .finish()
     }
-}
-
-/// Clarabel settings for a persistent solver that accepts in-place updates.
-pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError> {
-    DefaultSettingsBuilder::default()
-        .verbose(false)
-        .presolve_enable(false)
-        .input_sparse_dropzeros(false)
-        .max_iter(cfg.qp_max_iter)
-        // an SQP step needs a good direction, not a converged QP: looser tolerances
-        // save interior-point iterations (each costs one KKT factorisation)
-        .tol_gap_abs(1e-4)
-        .tol_gap_rel(1e-4)
-        .tol_feas(1e-5)
-        .tol_ktratio(1e-5)
-        // iterative refinement re-solves every KKT system up to 10 times (a KKT product
-        // and two triangular solves each) to reach 1e-13: about half of the solve time
-        // here (`basepush bench mpc`: 9.3 → 4.8 ms p50 per step, same iteration counts;
-        // eval --tasks 20 --seed 1: same success). The static and dynamic
-        // regularisation (1e-8, 2e-7) perturb the step far below the SQP's needs.
-        .iterative_refinement_enable(false)
-        .build()
-        .map_err(|e| MpcError::Solver(format!("settings: {e}")))
-}
-
-/// A termination callback that stops the solver at the deadline or iteration cap
-/// stored in `deadline` (see `super::stop_now`).
-pub(crate) fn deadline_callback(
-    deadline: Arc<AtomicU64>,
-    epoch: Instant,
-) -> impl FnMut(&clarabel::solver::DefaultInfo<f64>) -> bool + Send + Sync + 'static {
-    move |info| super::stop_now(deadline.load(Ordering::Relaxed), epoch, info.iterations)
-}
-
-/// Where the QP solves' time went, summed over every solve since start-up (take the
-/// difference of two readings for one MPC step).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct QpTiming {
-    /// QP solves.
-    pub solves: u64,
-    /// Interior-point iterations.
-    pub iterations: u64,
-    /// Building the QP's data in place (condensing included), ns.
-    pub refill_ns: u64,
-    /// Clarabel's `update_*` and `solve()`, ns.
-    pub clarabel_ns: u64,
-    /// Of which Clarabel's KKT updates (numeric LDL factorisations), ns.
-    pub factor_ns: u64,
-    /// Of which Clarabel's KKT solves (triangular solves, iterative refinement), ns.
-    pub kkt_solve_ns: u64,
-    /// Non-zeros of the KKT matrix and of its LDL factor L (last solve; not summed).
-    pub kkt_nnz: (usize, usize),
-}
-
-impl QpTiming {
-    /// `self − earlier`, field by field.
-    pub fn since(&self, earlier: &Self) -> Self {
-        Self {
-            solves: self.solves - earlier.solves,
-            iterations: self.iterations - earlier.iterations,
-            refill_ns: self.refill_ns - earlier.refill_ns,
-            clarabel_ns: self.clarabel_ns - earlier.clarabel_ns,
-            factor_ns: self.factor_ns - earlier.factor_ns,
-            kkt_solve_ns: self.kkt_solve_ns - earlier.kkt_solve_ns,
-            kkt_nnz: self.kkt_nnz,
-        }
-    }
-
-    /// Adds one solve: `refill` and `clarabel` wall times, and the split Clarabel's own
-    /// timers recorded for it.
-    pub(super) fn add(&mut self, solver: &DefaultSolver<f64>, refill_ns: u64, clarabel_ns: u64) {
-        let ns = |path: &[&str]| {
-            solver
-                .timers
-                .as_ref()
-                .and_then(|t| t.elapsed_of(path))
-                .map_or(0, |d| d.as_nanos() as u64)
-        };
-        self.solves += 1;
-        self.iterations += u64::from(solver.solution.iterations);
-        self.refill_ns += refill_ns;
-        self.clarabel_ns += clarabel_ns;
-        self.factor_ns += ns(&["solve", "IP iteration", "kkt update"]);
-        self.kkt_solve_ns += ns(&["solve", "IP iteration", "kkt solve"]);
-        let ls = &solver.info.linsolver;
-        self.kkt_nnz = (ls.nnzA, ls.nnzL);
-    }
-}
-
-/// Interprets a Clarabel status: can its iterate be used?
-pub(crate) fn usable(status: SolverStatus) -> bool {
-    matches!(
-        status,
-        SolverStatus::Solved
-            | SolverStatus::AlmostSolved
-            | SolverStatus::MaxIterations
-            | SolverStatus::MaxTime
-            | SolverStatus::CallbackTerminated
-            | SolverStatus::InsufficientProgress
-    )
 }
 
 impl MultipleShootingQp {
@@ -508,36 +398,19 @@ impl MultipleShootingQp {
         };
         let mut rp = Recorder::new(true);
         assemble_p(&mut rp, &lay, cfg, d.lin);
-        let (p, p_slots) = rp.finish(lay.vars(), lay.vars());
+        let p = rp.finish(lay.vars(), lay.vars());
         let mut ra = Recorder::new(false);
         assemble_a(&mut ra, &lay, &d.limits, d.lin);
-        let (a, a_slots) = ra.finish(lay.rows(), lay.vars());
+        let a = ra.finish(lay.rows(), lay.vars());
         let mut q = vec![0.0; lay.vars()];
         let mut b = vec![0.0; lay.rows()];
         fill_q(&mut q, &lay, cfg, d);
         fill_b(&mut b, &lay, cfg, d);
-        let cones = [
-            SupportedConeT::ZeroConeT(lay.eq_rows()),
-            SupportedConeT::NonnegativeConeT(lay.rows() - lay.eq_rows()),
-        ];
-        let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
-            .map_err(|e| MpcError::Solver(format!("setup: {e}")))?;
-        solver.set_termination_callback(deadline_callback(deadline.clone(), epoch));
-        let p_vals = p.nzval.clone();
-        let a_vals = a.nzval.clone();
+        let qp = ClarabelQp::new(p, a, q, b, lay.eq_rows(), settings, deadline, epoch)?;
         Ok(Self {
             lay,
             cfg: cfg.clone(),
-            p_slots,
-            a_slots,
-            p_vals,
-            a_vals,
-            q,
-            b,
-            solver,
-            timing: QpTiming::default(),
-            deadline,
-            epoch,
+            qp,
         })
     }
 
@@ -548,41 +421,28 @@ impl MultipleShootingQp {
 
     /// Non-zeros of P (upper) and A.
     pub fn nnz(&self) -> (usize, usize) {
-        (self.p_vals.len(), self.a_vals.len())
+        self.qp.nnz()
     }
 
     /// Where the solves' time went since start-up.
     pub fn timing(&self) -> QpTiming {
-        self.timing
+        self.qp.timing()
     }
 
     /// Refills the QP for `d` and solves it; the inputs land in `u_out`.
     pub fn solve(&mut self, d: &QpData<'_>, u_out: &mut [Input]) -> Result<QpOutcome, MpcError> {
         let t0 = Instant::now();
         let lay = self.lay;
-        let mut fp = Filler::new(&self.p_slots, &mut self.p_vals);
+        let qp = &mut self.qp;
+        let mut fp = Filler::new(&qp.p_slots, &mut qp.p_vals);
         assemble_p(&mut fp, &lay, &self.cfg, d.lin);
-        debug_assert_eq!(fp.count(), self.p_slots.len());
-        let mut fa = Filler::new(&self.a_slots, &mut self.a_vals);
+        debug_assert_eq!(fp.count(), qp.p_slots.len());
+        let mut fa = Filler::new(&qp.a_slots, &mut qp.a_vals);
         assemble_a(&mut fa, &lay, &d.limits, d.lin);
-        debug_assert_eq!(fa.count(), self.a_slots.len());
-        fill_q(&mut self.q, &lay, &self.cfg, d);
-        fill_b(&mut self.b, &lay, &self.cfg, d);
-        let t1 = Instant::now();
-        let err = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
-        self.solver.update_P(&self.p_vals).map_err(err)?;
-        self.solver.update_A(&self.a_vals).map_err(err)?;
-        self.solver.update_q(&self.q).map_err(err)?;
-        self.solver.update_b(&self.b).map_err(err)?;
-        let _ = (&self.deadline, &self.epoch);
-        self.solver.solve();
-        self.timing.add(
-            &self.solver,
-            t1.duration_since(t0).as_nanos() as u64,
-            t1.elapsed().as_nanos() as u64,
-        );
-        let sol = &self.solver.solution;
-        let ok = usable(sol.status) && sol.x.iter().all(|v| v.is_finite());
+        debug_assert_eq!(fa.count(), qp.a_slots.len());
+        fill_q(&mut qp.q, &lay, &self.cfg, d);
+        fill_b(&mut qp.b, &lay, &self.cfg, d);
+        let (ok, sol) = qp.solve(t0)?;
         if ok {
             for (k, u) in u_out.iter_mut().enumerate().take(lay.n) {
                 let o = lay.u(k);
