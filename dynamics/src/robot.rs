@@ -77,6 +77,18 @@ impl RobotStep {
         (self.motion_from(&k, st, ct), k, (st, ct))
     }
 
+    /// [`RobotStep::motion_and_state`] with (sin θ(τ), cos θ(τ)) = `sc` supplied by the
+    /// caller.
+    #[inline]
+    pub fn motion_state_from(
+        &self,
+        tau: f64,
+        (st, ct): (f64, f64),
+    ) -> (RobotMotion<f64>, RobotKinematics) {
+        let k = self.eval_with(tau, st, ct);
+        (self.motion_from(&k, st, ct), k)
+    }
+
     /// The motion at τ = 0 given `sc` = (sin θ, cos θ) of the start heading: the same
     /// as `motion(0.0)` (θ(0) is the start heading exactly) without its sin_cos.
     #[inline]
@@ -129,8 +141,16 @@ impl RobotStep {
         let (su, cu, sinc_u) = if u.abs() < 0.025 {
             // truncation below u⁹/9! < 1e-20 (sin), u¹⁰/10! < 3e-23 (cos)
             let u2 = u * u;
-            let sinc_u = 1.0 - u2 / 6.0 * (1.0 - u2 / 20.0 * (1.0 - u2 / 42.0));
-            let cu = 1.0 - u2 / 2.0 * (1.0 - u2 / 12.0 * (1.0 - u2 / 30.0 * (1.0 - u2 / 56.0)));
+            // multiplications by the reciprocals: a division by a constant that is not
+            // a power of two stays a division, and the divider is this step's
+            // bottleneck (the friction's square roots and divisions queue there too)
+            let sinc_u =
+                1.0 - u2 * (1.0 / 6.0) * (1.0 - u2 * (1.0 / 20.0) * (1.0 - u2 * (1.0 / 42.0)));
+            let cu = 1.0
+                - u2 * 0.5
+                    * (1.0
+                        - u2 * (1.0 / 12.0)
+                            * (1.0 - u2 * (1.0 / 30.0) * (1.0 - u2 * (1.0 / 56.0))));
             (u * sinc_u, cu, sinc_u)
         } else {
             let (su, cu) = sin_cos(u);
@@ -153,7 +173,8 @@ pub struct Robot {
     state: RobotKinematics,
     target: (f64, f64),
     wheel_target: (f64, f64),
-    gain: f64,
+    /// (1 − e^{−dt/τ_w}) / dt: the lag's step gain over dt, so that a step multiplies.
+    rate: f64,
     dt: f64,
 }
 
@@ -174,7 +195,7 @@ impl Robot {
             },
             target: (0.0, 0.0),
             wheel_target: (0.0, 0.0),
-            gain,
+            rate: gain / dt,
             dt,
         }
     }
@@ -201,9 +222,8 @@ impl Robot {
     pub fn plan(&self) -> RobotStep {
         let p = &self.params;
         let s = self.state;
-        let a = ((self.target.0 - s.v) * self.gain / self.dt).clamp(-p.a_max, p.a_max);
-        let alpha =
-            ((self.target.1 - s.omega) * self.gain / self.dt).clamp(-p.alpha_max, p.alpha_max);
+        let a = ((self.target.0 - s.v) * self.rate).clamp(-p.a_max, p.a_max);
+        let alpha = ((self.target.1 - s.omega) * self.rate).clamp(-p.alpha_max, p.alpha_max);
         RobotStep { start: s, a, alpha }
     }
 

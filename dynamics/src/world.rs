@@ -141,6 +141,11 @@ pub enum WorldError {
     },
 }
 
+/// Steps between exact recomputations of the carried headings' (sin, cos) (see
+/// [`World::step`]): each rotation rounds by about an ulp, so the carried values stay
+/// within ~1e-14 of `sin_cos` of the heading.
+const RESYNC_STEPS: u64 = 1024;
+
 /// The simulated world: the base, the box, their contact.
 #[derive(Debug, Clone)]
 pub struct World {
@@ -157,6 +162,8 @@ pub struct World {
     robot: Robot,
     /// (sin, cos) of the robot's heading, kept from the last step's end.
     robot_sc: (f64, f64),
+    /// (sin, cos) of the box heading q\[2\], kept from the last step's end.
+    box_sc: (f64, f64),
     q: [f64; 3],
     qd: [f64; 3],
     closed: bool,
@@ -329,6 +336,7 @@ impl World {
             beta2: bg.beta * bg.beta,
             robot: Robot::new(config.robot, robot_pose, config.dt),
             robot_sc: trig::sin_cos(robot_pose[2]),
+            box_sc: trig::sin_cos(box_pose[2]),
             friction,
             q: box_pose,
             qd: [0.0; 3],
@@ -423,11 +431,25 @@ impl World {
         // The integrators evaluate at τ = 0, dt/2 and dt only: the robot's motion at
         // those times is computed once per step (dt/2 only for RK4).
         let half = 0.5 * dt;
-        let (m_end, robot_end, robot_sc_end) = rs.motion_state_sc(dt);
-        // One sin_cos per step: the stages' headings differ from the step's by at most
-        // dt |θ̇|, a rotation `trig::rotate` applies by its series.
+        // The headings' (sin, cos) are carried from step to step, rotated by
+        // `trig::rotate`'s series (the turn of one step is small), and recomputed from
+        // the heading every `RESYNC_STEPS` steps so that rounding cannot accumulate.
+        let resync = self.steps.is_multiple_of(RESYNC_STEPS);
+        let robot_th0 = rs.start.pose[2];
+        let robot_th1 = rs.heading(dt);
+        let robot_sc_end = if resync {
+            trig::sin_cos(robot_th1)
+        } else {
+            trig::rotate(self.robot_sc, robot_th0, robot_th1)
+        };
+        let (m_end, robot_end) = rs.motion_state_from(dt, robot_sc_end);
+        // The stages' box headings differ from the step's by at most dt |θ̇|.
         let theta0 = self.q[2];
-        let sc0 = trig::sin_cos(theta0);
+        let sc0 = if resync {
+            trig::sin_cos(theta0)
+        } else {
+            self.box_sc
+        };
         let ((q, mut qd), lambda) = if !closed && self.qd == [0.0; 3] {
             // At rest and free: no friction, no force, nothing moves (what the
             // integrator would compute, without the work).
@@ -485,6 +507,7 @@ impl World {
                 self.closed = true;
             }
         }
+        self.box_sc = trig::rotate(sc0, theta0, q[2]);
         self.q = q;
         self.qd = qd;
         self.push_force = if closed { lambda } else { 0.0 };
@@ -587,6 +610,27 @@ mod tests {
 
     /// A free box at rest is skipped, not integrated: it stays exactly where it is
     /// while the robot approaches, and the contact still closes when the robot arrives.
+    /// The (sin, cos) carried between steps match `sin_cos` of the headings they stand
+    /// for, both just before a resynchronisation (the most rotations) and after one,
+    /// while the robot turns and pushes.
+    #[test]
+    fn carried_headings_stay_on_their_angles() {
+        let c = WorldConfig::paper_default();
+        let touch = -(c.body.depth / 2.0 + c.robot.radius);
+        let mut w = World::new(c, [touch, 0.0, 0.0], [0.0; 3]).unwrap();
+        let mut worst: f64 = 0.0;
+        for i in 0..3 * RESYNC_STEPS {
+            w.set_body_command(0.3, 0.8 * (i as f64 * 3e-3).sin());
+            w.step();
+            let (rs, bs) = (trig::sin_cos(w.state().robot[2]), trig::sin_cos(w.q[2]));
+            for (a, b) in [(w.robot_sc, rs), (w.box_sc, bs)] {
+                worst = worst.max((a.0 - b.0).abs()).max((a.1 - b.1).abs());
+            }
+        }
+        assert!(w.q[2].abs() > 0.01, "the box did not turn: {}", w.q[2]);
+        assert!(worst < 1e-13, "carried sin/cos off by {worst}");
+    }
+
     #[test]
     fn resting_free_box_waits_for_the_robot() {
         let c = WorldConfig::paper_default();

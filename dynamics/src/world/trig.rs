@@ -85,8 +85,9 @@ pub fn rotate(sc0: (f64, f64), theta0: f64, theta: f64) -> (f64, f64) {
     }
     let d2 = d * d;
     // sin δ to δ⁷ and cos δ to δ⁶: the next terms are below 2.5e-21 here
-    let sd = d * (1.0 - d2 / 6.0 * (1.0 - d2 / 20.0 * (1.0 - d2 / 42.0)));
-    let cd = 1.0 - d2 / 2.0 * (1.0 - d2 / 12.0 * (1.0 - d2 / 30.0));
+    // reciprocal constants, not divisions: see `robot::RobotStep::eval_with`
+    let sd = d * (1.0 - d2 * (1.0 / 6.0) * (1.0 - d2 * (1.0 / 20.0) * (1.0 - d2 * (1.0 / 42.0))));
+    let cd = 1.0 - d2 * 0.5 * (1.0 - d2 * (1.0 / 12.0) * (1.0 - d2 * (1.0 / 30.0)));
     let (s0, c0) = sc0;
     (s0 * cd + c0 * sd, c0 * cd - s0 * sd)
 }
