@@ -170,11 +170,13 @@ fn thread_cpu_seconds() -> Option<f64> {
     Some(ns * 1e-9)
 }
 
-/// Wall and CPU time of one rollout.
+/// Wall and CPU time of one rollout, and where it ended.
 struct Timing {
     wall: Duration,
     cpu: Option<f64>,
     contact: f64,
+    /// The box pose at the end.
+    end: [f64; 3],
 }
 
 /// One rollout: a push from the centre of the pushed face at `speed` along a slowly
@@ -207,11 +209,11 @@ fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<Timing> {
     }
     let wall = start.elapsed();
     let cpu = thread_cpu_seconds().zip(cpu0).map(|(b, a)| b - a);
-    black_box(world.state());
     Ok(Timing {
         wall,
         cpu,
         contact: closed as f64 / steps.max(1) as f64,
+        end: black_box(world.state()).object,
     })
 }
 
@@ -258,6 +260,8 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
         "| model | integrator | wall (ms) | × real time | CPU (ms) | × real time (CPU) | µs/step | in contact |"
     );
     println!("|---|---|---:|---:|---:|---:|---:|---:|");
+    // where each model's rollouts ended, per integrator, to compare their accuracy
+    let mut ends: Vec<(String, Integrator, [f64; 3])> = Vec::new();
     for (name, model) in [
         (
             format!("patch {}", args.resolution),
@@ -305,7 +309,75 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
                 secs * 1e6 / steps,
                 t.contact * 100.0
             );
+            ends.push((name.clone(), integrator, t.end));
         }
     }
+    print_integrator_agreement(&ends, args.seconds);
     Ok(ExitCode::SUCCESS)
+}
+
+/// For each model rolled out with both integrators: how far apart the two runs' boxes
+/// end (the same commands law steers both, so the gap is the integrators' difference
+/// compounded through the closed steering loop).
+fn print_integrator_agreement(ends: &[(String, Integrator, [f64; 3])], seconds: f64) {
+    let mut first = true;
+    for (name, int, rk4) in ends {
+        if *int != Integrator::Rk4 {
+            continue;
+        }
+        let Some((_, _, sie)) = ends
+            .iter()
+            .find(|(n, i, _)| n == name && *i == Integrator::SemiImplicitEuler)
+        else {
+            continue;
+        };
+        if first {
+            println!();
+            first = false;
+        }
+        println!(
+            "{name}: after {seconds} s the semi-implicit Euler box ends {:.2} mm and {:.4}° from the RK4 box ({:.2} m pushed)",
+            (sie[0] - rk4[0]).hypot(sie[1] - rk4[1]) * 1e3,
+            (sie[2] - rk4[2]).to_degrees().abs(),
+            rk4[0].hypot(rk4[1]),
+        );
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The benchmark's push keeps the contact closed with both integrators, and at the
+    /// default dt the semi-implicit Euler run ends within a millimetre of the RK4 run:
+    /// the speed table compares integrators that compute the same push.
+    #[test]
+    fn both_integrators_push_the_same_way() {
+        let args = RolloutArgs {
+            seconds: 10.0,
+            resolution: 16,
+            dt: 0.001,
+            speed: 0.3,
+            turn: 0.15,
+            repeat: 1,
+            command_period: 0.01,
+            models: Vec::new(),
+            integrators: Vec::new(),
+        };
+        let run = |integrator| {
+            let mut config = WorldConfig::paper_default();
+            config.friction.model = FrictionModel::Corners;
+            config.integrator = integrator;
+            rollout(&config, &args).expect("rollout")
+        };
+        let (rk4, sie) = (run(Integrator::Rk4), run(Integrator::SemiImplicitEuler));
+        for t in [&rk4, &sie] {
+            assert_eq!(t.contact, 1.0);
+        }
+        let pushed = rk4.end[0].hypot(rk4.end[1]);
+        assert!(pushed > 2.5, "pushed only {pushed} m");
+        let gap = (sie.end[0] - rk4.end[0]).hypot(sie.end[1] - rk4.end[1]);
+        assert!(gap < 1e-3, "integrators end {gap} m apart");
+        assert!((sie.end[2] - rk4.end[2]).abs() < 1e-3);
+    }
 }
