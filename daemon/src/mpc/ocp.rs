@@ -45,8 +45,10 @@
 //! | λ_{k,j} ≥ λ_min − s_{k+1} | push force at every sub-step j of interval k (linearised) |
 //!
 //! v_min,k = v_min · clamp((d̄_k − d_stop) / d_fade, 0, 1), with d̄_k the box's distance
-//! to the goal at node k of the linearisation trajectory, and 0 when the goal is not
-//! ahead of the box (overshoot: the task logic re-approaches): far from the goal the robot
+//! to the position reference at node k of the linearisation trajectory, and 0 when the
+//! box has overshot: the reference is not ahead of the box and the box is level with or
+//! past it along the goal's approach line (see [`v_min_at`]; the task logic then
+//! re-approaches). Far from the goal the robot
 //! must keep pushing forward (Eq. 1, v > 0), near it it may brake to rest within a_max
 //! and the box stops with it.
 
@@ -289,14 +291,27 @@ pub fn contact_coordinate(x: &[f64]) -> (f64, [(usize, f64); 5]) {
     (yc, grad)
 }
 
-/// v_min at a node with (linearisation) state `x`: v_min faded by the box's distance
-/// to the goal, and 0 once the goal is no longer ahead of the box (an overshoot is not
-/// pushed further away).
+/// v_min at a node with (linearisation) state `x`, `target` the cost's reference (the
+/// [`carrot`]): v_min faded by the box's distance to it, and 0 once the box has
+/// overshot (an overshoot is not pushed further away).
+///
+/// Overshot means both: the reference is no longer ahead of the box, and the box is
+/// level with or past it along the goal's approach line. The second condition is what
+/// tells a real overshoot from a box far off the approach line: there the carrot lies
+/// `lookahead` ahead of the box's projection, which can be beside or behind the box
+/// while the goal is still ahead of it. Releasing v_min then lets the QP, linearised
+/// about a box at rest, settle on not pushing at all (a local minimum at zero speed:
+/// every forward push first moves the box away from the carrot), and the push stalls
+/// (eval task 47 of seed 1). With the carrot at the goal (near it) the second
+/// condition is the box having passed the goal's normal line.
 pub fn v_min_at(config: &MpcConfig, x: &[f64], target: &Target) -> f64 {
     let dx = target.x - x[ix::XO];
     let dy = target.y - x[ix::YO];
     let (s, c) = x[ix::TO].sin_cos();
-    if dx * c + dy * s <= 0.0 {
+    let (sg, cg) = target.theta.sin_cos();
+    let ahead = dx * c + dy * s > 0.0;
+    let passed = dx * cg + dy * sg <= 0.0;
+    if !ahead && passed {
         return 0.0;
     }
     let f = ((dx.hypot(dy) - config.d_stop) / config.d_fade).clamp(0.0, 1.0);
@@ -366,6 +381,33 @@ mod tests {
         assert_eq!(at(-1.0), 0.0, "goal behind the box");
         let mid = at(c.d_stop + c.d_fade / 2.0);
         assert!((mid - c.v_min / 2.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_carrot_beside_the_box_is_no_overshoot() {
+        let c = MpcConfig::default();
+        // eval task 47 of seed 1, re-labelled for the pushed face: the box at the
+        // origin pushed along −x, the goal 3.5 m away 60° to its right, the goal's
+        // approach line 1 m off the box
+        let goal = Target {
+            x: -1.648,
+            y: 3.125,
+            theta: -0.817 + std::f64::consts::PI,
+        };
+        let mut x = [0.0; 11];
+        x[ix::TO] = std::f64::consts::PI;
+        let t = carrot(&goal, [0.0, 0.0], c.lookahead);
+        assert!(-t.x <= 0.0, "the carrot is not ahead of the box: {t:?}");
+        assert!(-goal.x > 0.0, "the goal is");
+        assert_eq!(v_min_at(&c, &x, &t), c.v_min);
+        // a box past the goal along its approach line, heading along it: overshoot
+        let (sg, cg) = goal.theta.sin_cos();
+        let mut past = [0.0; 11];
+        past[ix::XO] = goal.x + 0.3 * cg;
+        past[ix::YO] = goal.y + 0.3 * sg;
+        past[ix::TO] = goal.theta;
+        let t = carrot(&goal, [past[ix::XO], past[ix::YO]], c.lookahead);
+        assert_eq!(v_min_at(&c, &past, &t), 0.0);
     }
 
     #[test]
