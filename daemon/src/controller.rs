@@ -243,22 +243,23 @@ impl Controller {
         self.last_mpc.as_ref()
     }
 
-    /// Velocity commands limited to the base: |v| and the wheel speeds, |ω|, and the
+    /// Velocity commands limited to the base: v to [v_min, v_max], the wheel speeds, |ω|, and the
     /// change per period within the acceleration limits.
     fn limit(&self, v: f64, omega: f64) -> (f64, f64) {
         let r = &self.cfg.robot;
         let dt = self.cfg.dt;
         let dv = r.a_max * dt;
         let dw = r.alpha_max * dt;
+        // reverse within the base's limit: the approach backs away from the box
         let mut v = v
             .clamp(self.last_v - dv, self.last_v + dv)
-            .clamp(0.0, r.v_max);
+            .clamp(r.v_min, r.v_max);
         let omega = omega
             .clamp(self.last_omega - dw, self.last_omega + dw)
             .clamp(-r.omega_max, r.omega_max);
         let wheel = v.abs() + omega.abs() * r.wheel_separation / 2.0;
         if wheel > r.v_max {
-            v = (r.v_max - omega.abs() * r.wheel_separation / 2.0).max(0.0);
+            v = v.signum() * (r.v_max - omega.abs() * r.wheel_separation / 2.0).max(0.0);
         }
         (v, omega)
     }

@@ -7,6 +7,9 @@
 //! it orbits the box on a circle of radius R = half-diagonal + r_r + `orbit_margin`
 //! towards the polar angle of P (π), then goes straight in. The segment from the
 //! circle at angle π to P runs along the x axis behind the face, so it is clear.
+//! Closer than `touch_margin` to the box, neither leg is safe for a unicycle that
+//! drives at up to `turn_in_place` off its bearing: [`release`] first retreats
+//! straight (forwards or in reverse), turning only in place.
 
 use basepush_dynamics::geometry::{from_frame, to_frame};
 
@@ -82,6 +85,91 @@ pub fn rect_distance(b: &BoxView, p: [f64; 2]) -> f64 {
     outside + qx.max(qy).min(0.0)
 }
 
+/// The outward unit normal of the rectangle at the box-frame point `p` outside it: the
+/// direction in which [`rect_distance`] grows fastest.
+fn rect_normal(b: &BoxView, p: [f64; 2]) -> [f64; 2] {
+    let qx = p[0].abs() - b.depth / 2.0;
+    let qy = p[1].abs() - b.width / 2.0;
+    let (sx, sy) = (p[0].signum(), p[1].signum());
+    if qx > 0.0 && qy > 0.0 {
+        // beside a corner: along the line from the corner
+        let len = qx.hypot(qy);
+        [sx * qx / len, sy * qy / len]
+    } else if qx > qy {
+        [sx, 0.0]
+    } else {
+        [0.0, sy]
+    }
+}
+
+/// The retreat of a robot closer to the box than `touch_margin` (after a push, or an
+/// engage given up): `None` once it may follow the go-to law. A unicycle near the box
+/// cannot: driving at up to `turn_in_place` off the bearing to a carrot beside the box
+/// moves the disk into it. So while too close it only turns in place (the disk's
+/// footprint does not change) or moves straight along its heading in the sense that
+/// opens the gap, at half the cruise speed (0.2 m/s by default, the base's reverse
+/// limit): forwards or backwards when the heading is
+/// within `turn_in_place` of the outward normal or of its opposite, else it first turns
+/// to the nearer of the two.
+///
+/// `releasing` says whether the last cycle retreated. A retreat that has begun goes on
+/// until the robot is where the go-to law is known not to touch: on the orbit circle,
+/// or twice `touch_margin` clear with a clear straight leg to the pre-push pose (else
+/// the go-to law's curved legs bring the disk back inside the margin and the two laws
+/// alternate at its boundary).
+pub fn release(
+    cfg: &ApproachConfig,
+    b: &BoxView,
+    robot: [f64; 3],
+    radius: f64,
+    releasing: bool,
+) -> Option<(f64, f64)> {
+    let rb = to_frame(b.pose, [robot[0], robot[1]]);
+    let gap = rect_distance(b, rb) - radius;
+    if gap >= cfg.touch_margin {
+        let pp = pre_push_pose(cfg, b, radius);
+        let done = !releasing
+            || rb[0].hypot(rb[1]) >= orbit_radius(cfg, b, radius)
+            || (gap >= 2.0 * cfg.touch_margin
+                && segment_clear(
+                    b,
+                    [robot[0], robot[1]],
+                    [pp[0], pp[1]],
+                    radius,
+                    cfg.touch_margin,
+                ));
+        if done {
+            return None;
+        }
+    }
+    let n = rect_normal(b, rb);
+    let heading = wrap(robot[2] - b.pose[2]);
+    let along = heading.cos() * n[0] + heading.sin() * n[1];
+    if along.abs() >= cfg.turn_in_place.cos() {
+        return Some(((0.5 * cfg.v_cruise).copysign(along), 0.0));
+    }
+    let away = n[1].atan2(n[0]);
+    let (e_fwd, e_back) = (
+        wrap(away - heading),
+        wrap(away + std::f64::consts::PI - heading),
+    );
+    let e = if e_fwd.abs() <= e_back.abs() {
+        e_fwd
+    } else {
+        e_back
+    };
+    Some((
+        0.0,
+        (cfg.k_heading * e).clamp(-cfg.omega_cruise, cfg.omega_cruise),
+    ))
+}
+
+/// The radius of the orbit around the box centroid: the box's circumcircle plus the
+/// robot's radius plus `orbit_margin`.
+fn orbit_radius(cfg: &ApproachConfig, b: &BoxView, radius: f64) -> f64 {
+    (b.depth / 2.0).hypot(b.width / 2.0) + radius + cfg.orbit_margin
+}
+
 /// The pre-push pose, world frame.
 pub fn pre_push_pose(cfg: &ApproachConfig, b: &BoxView, radius: f64) -> [f64; 3] {
     let p = from_frame(b.pose, [-b.depth / 2.0 - radius - cfg.clearance, 0.0]);
@@ -114,7 +202,7 @@ pub fn waypoint(
         return (goal, true);
     }
     let rb = to_frame(b.pose, r);
-    let big_r = (b.depth / 2.0).hypot(b.width / 2.0) + radius + cfg.orbit_margin;
+    let big_r = orbit_radius(cfg, b, radius);
     let beta = rb[1].atan2(rb[0]);
     let to_go = wrap(std::f64::consts::PI - beta);
     let step = to_go.clamp(-cfg.orbit_step, cfg.orbit_step);
@@ -202,6 +290,69 @@ mod tests {
         let (w, direct) = waypoint(&cfg, &b, [front[0], front[1], 0.0], r);
         assert!(!direct);
         assert!(rect_distance(&b, to_frame(b.pose, w)) > r + cfg.orbit_margin * 0.5);
+    }
+
+    /// The approach law of the task machine (release, then go-to and align) on the
+    /// kinematic unicycle, from `x` until it arrives at the pre-push pose; panics when
+    /// the disk's gap ever falls below `floor`.
+    fn drive_to_pre_push(cfg: &ApproachConfig, b: &BoxView, mut x: [f64; 3], floor: f64) {
+        let r = 0.27;
+        let pp = pre_push_pose(cfg, b, r);
+        let mut releasing = false;
+        for _ in 0..4000 {
+            let d = (pp[0] - x[0]).hypot(pp[1] - x[1]);
+            let retreat = release(cfg, b, x, r, releasing);
+            releasing = retreat.is_some();
+            let (v, w) = if let Some(cmd) = retreat {
+                cmd
+            } else if d <= cfg.pos_tol {
+                if wrap(pp[2] - x[2]).abs() < cfg.yaw_tol {
+                    return;
+                }
+                align(cfg, x, pp[2])
+            } else {
+                let (t, direct) = waypoint(cfg, b, x, r);
+                go_to(cfg, x, t, direct)
+            };
+            let dt = 0.01;
+            x[0] += v * x[2].cos() * dt;
+            x[1] += v * x[2].sin() * dt;
+            x[2] += w * dt;
+            let gap = rect_distance(b, to_frame(b.pose, [x[0], x[1]])) - r;
+            assert!(gap >= floor, "{x:?}: gap {gap} below {floor}");
+        }
+        panic!(
+            "did not arrive: at {x:?}, gap {}, release {:?}, waypoint {:?}",
+            rect_distance(b, to_frame(b.pose, [x[0], x[1]])) - r,
+            release(cfg, b, x, r, releasing),
+            waypoint(cfg, b, x, r)
+        );
+    }
+
+    /// From touching the box on any face or corner, at any heading (where a push or an
+    /// engage can leave the robot), the approach never closes the gap further and
+    /// still arrives.
+    #[test]
+    fn approach_from_contact_only_opens_the_gap() {
+        let cfg = ApproachConfig::default();
+        let b = paper_box([0.5, -0.2, -0.7]);
+        let r = 0.27;
+        for i in 0..16 {
+            // a point on the disk-offset outline: every face and every corner region
+            let ang = i as f64 * std::f64::consts::TAU / 16.0 + 0.1;
+            let dir = [ang.cos(), ang.sin()];
+            let mut s = 1.0;
+            while rect_distance(&b, [s * dir[0], s * dir[1]]) > r {
+                s -= 1e-4;
+            }
+            let p = from_frame(b.pose, [s * dir[0], s * dir[1]]);
+            for k in 0..8 {
+                let heading = k as f64 * std::f64::consts::TAU / 8.0;
+                let start = [p[0], p[1], heading];
+                let gap0 = rect_distance(&b, to_frame(b.pose, [p[0], p[1]])) - r;
+                drive_to_pre_push(&cfg, &b, start, gap0 - 1e-12);
+            }
+        }
     }
 
     /// Driving the kinematic unicycle with the approach law from all around the box

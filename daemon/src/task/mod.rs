@@ -8,8 +8,10 @@
 //! ```
 //!
 //! * **approach** drives without contact to the pre-push pose behind the face chosen by
-//!   [`face::choose_face`] ([`approach`]); a touch seen here is counted
-//!   (`approach_touches`);
+//!   [`face::choose_face`] ([`approach`]); a robot that starts it closer than
+//!   `touch_margin` to the box (after a push or an engage given up) first retreats
+//!   straight, turning only in place ([`approach::release`]); a touch seen here is
+//!   counted (`approach_touches`);
 //! * **engage** creeps forward until contact is seen: the measured gap is at most
 //!   `contact_gap`, or the box moves faster than `moving_speed` while the gap is
 //!   within `lost_gap` (a box moving on its own, or velocity noise, is not contact);
@@ -119,6 +121,8 @@ pub struct TaskMachine {
     lost_count: u32,
     stall_count: u32,
     engage_count: u32,
+    /// Whether the last approach cycle retreated from the box (see [`approach::release`]).
+    releasing: bool,
     solver_failures: u32,
     best_progress: f64,
     progress_count: u32,
@@ -152,6 +156,7 @@ impl TaskMachine {
             lost_count: 0,
             stall_count: 0,
             engage_count: 0,
+            releasing: false,
             solver_failures: 0,
             best_progress: f64::INFINITY,
             progress_count: 0,
@@ -240,6 +245,7 @@ impl TaskMachine {
             self.lost_count = 0;
             self.stall_count = 0;
             self.engage_count = 0;
+            self.releasing = false;
             self.solver_failures = 0;
             self.best_progress = f64::INFINITY;
             self.progress_count = 0;
@@ -364,6 +370,11 @@ impl TaskMachine {
                     }
                     let b = self.box_view(op, self.face);
                     let cfg = &self.cfg.approach;
+                    let retreat = approach::release(cfg, &b, rp, self.radius, self.releasing);
+                    self.releasing = retreat.is_some();
+                    if let Some((v, omega)) = retreat {
+                        return Action::Drive { v, omega };
+                    }
                     let pp = approach::pre_push_pose(cfg, &b, self.radius);
                     let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
                     if d <= cfg.pos_tol {
