@@ -65,20 +65,12 @@ impl RobotStep {
     /// [`RobotStep::motion`] and [`RobotStep::at`] from one evaluation.
     #[inline]
     pub fn motion_and_state(&self, tau: f64) -> (RobotMotion<f64>, RobotKinematics) {
-        let (m, k, _) = self.motion_state_sc(tau);
-        (m, k)
+        self.motion_state_from(tau, sin_cos(self.heading(tau)))
     }
 
-    /// [`RobotStep::motion_and_state`] with (sin θ(τ), cos θ(τ)) too, for a caller that
-    /// keeps them for the next step's [`RobotStep::motion_at_start`].
-    #[inline]
-    pub fn motion_state_sc(&self, tau: f64) -> (RobotMotion<f64>, RobotKinematics, (f64, f64)) {
-        let (k, st, ct) = self.eval(tau);
-        (self.motion_from(&k, st, ct), k, (st, ct))
-    }
-
-    /// [`RobotStep::motion_and_state`] with (sin θ(τ), cos θ(τ)) = `sc` supplied by the
-    /// caller.
+    /// [`RobotStep::motion_and_state`] with `sc` = (sin θ(τ), cos θ(τ)) supplied by the
+    /// caller (for instance carried from the last step, or rotated from the start
+    /// heading by `world::trig::rotate`).
     #[inline]
     pub fn motion_state_from(
         &self,
@@ -89,20 +81,11 @@ impl RobotStep {
         (self.motion_from(&k, st, ct), k)
     }
 
-    /// The motion at τ = 0 given `sc` = (sin θ, cos θ) of the start heading: the same
-    /// as `motion(0.0)` (θ(0) is the start heading exactly) without its sin_cos.
+    /// The motion at `tau` with `sc` = (sin θ(τ), cos θ(τ)) supplied by the caller; at
+    /// τ = 0 that is the start heading's, exactly.
     #[inline]
-    pub fn motion_at_start(&self, (st, ct): (f64, f64)) -> RobotMotion<f64> {
-        let k = self.eval_with(0.0, st, ct);
-        self.motion_from(&k, st, ct)
-    }
-
-    /// The motion at `tau` with (sin θ(τ), cos θ(τ)) = `sc` supplied by the caller (for
-    /// instance rotated from the start heading by `world::trig::rotate`).
-    #[inline]
-    pub fn motion_sc(&self, tau: f64, (st, ct): (f64, f64)) -> RobotMotion<f64> {
-        let k = self.eval_with(tau, st, ct);
-        self.motion_from(&k, st, ct)
+    pub fn motion_sc(&self, tau: f64, sc: (f64, f64)) -> RobotMotion<f64> {
+        self.motion_state_from(tau, sc).0
     }
 
     /// The heading θ(τ) at `tau` into the step.

@@ -457,7 +457,7 @@ impl World {
         } else {
             // the start heading's sin/cos are the last step's end's; the half step's
             // are rotated from them
-            let m_start = rs.motion_at_start(self.robot_sc);
+            let m_start = rs.motion_sc(0.0, self.robot_sc);
             let m_half = match self.config.integrator {
                 Integrator::Rk4 => {
                     let th = rs.start.pose[2];
@@ -483,19 +483,15 @@ impl World {
         };
         self.robot.finish_at(robot_end);
         self.robot_sc = robot_sc_end;
+        let box_sc_end = trig::rotate(sc0, theta0, q[2]);
         if closed {
             // A positive mean force means some stage pushed: the contact holds, and
             // the end-of-step terms are not needed.
-            if lambda <= 0.0
-                && self
-                    .terms(trig::rotate(sc0, theta0, q[2]), q, qd, &m_end)
-                    .rate
-                    < 0.0
-            {
+            if lambda <= 0.0 && self.terms(box_sc_end, q, qd, &m_end).rate < 0.0 {
                 self.closed = false;
             }
         } else {
-            let terms = self.terms(trig::rotate(sc0, theta0, q[2]), q, qd, &m_end);
+            let terms = self.terms(box_sc_end, q, qd, &m_end);
             if terms.depth >= 0.0 && terms.rate > 0.0 {
                 let j = terms.jac;
                 let m = &self.mass;
@@ -507,7 +503,7 @@ impl World {
                 self.closed = true;
             }
         }
-        self.box_sc = trig::rotate(sc0, theta0, q[2]);
+        self.box_sc = box_sc_end;
         self.q = q;
         self.qd = qd;
         self.push_force = if closed { lambda } else { 0.0 };
@@ -608,8 +604,6 @@ mod tests {
         }
     }
 
-    /// A free box at rest is skipped, not integrated: it stays exactly where it is
-    /// while the robot approaches, and the contact still closes when the robot arrives.
     /// The (sin, cos) carried between steps match `sin_cos` of the headings they stand
     /// for, both just before a resynchronisation (the most rotations) and after one,
     /// while the robot turns and pushes.
@@ -631,6 +625,8 @@ mod tests {
         assert!(worst < 1e-13, "carried sin/cos off by {worst}");
     }
 
+    /// A free box at rest is skipped, not integrated: it stays exactly where it is
+    /// while the robot approaches, and the contact still closes when the robot arrives.
     #[test]
     fn resting_free_box_waits_for_the_robot() {
         let c = WorldConfig::paper_default();

@@ -43,7 +43,8 @@ enum Command {
 enum BenchCommand {
     /// Cost and accuracy of the friction wrench (patch resolutions, corners).
     Friction(cmd::bench_dynamics::FrictionArgs),
-    /// Simulated seconds per wall second of `dynamics::World` rollouts.
+    /// Simulated seconds per wall second of `dynamics::World` rollouts, and how far the
+    /// semi-implicit Euler and RK4 runs of each friction model end apart.
     Rollout(cmd::bench_dynamics::RolloutArgs),
     /// Cost of the MPC prediction model's step and Jacobians.
     Prediction(cmd::bench_prediction::Args),
