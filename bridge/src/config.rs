@@ -88,7 +88,7 @@ impl Default for IpcConfig {
     }
 }
 
-/// The PMB2 base: kinematics and limits (DESIGN.md §3).
+/// The PMB2 base: kinematics and limits (docs/design.md §3).
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BaseConfig {

@@ -66,7 +66,7 @@ pub enum ConfigError {
 pub struct Config {
     /// Loop timing, services, backend, real-time scheduling.
     pub runtime: RuntimeConfig,
-    /// Limits of the inbound-sample validation (DESIGN.md §8).
+    /// Limits of the inbound-sample validation (docs/design.md §8).
     pub validation: ValidationConfig,
     /// The base's kinematics and limits, used for wheel conversion and stop ramps.
     pub base: BaseConfig,
@@ -209,7 +209,7 @@ impl ValidationConfig {
     }
 }
 
-/// The `[base]` table: differential-drive kinematics and limits (DESIGN.md §3).
+/// The `[base]` table: differential-drive kinematics and limits (docs/design.md §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BaseConfig {
@@ -235,7 +235,7 @@ impl Default for BaseConfig {
     }
 }
 
-/// The `[box]` table: the pushed box as the controller's model sees it (DESIGN.md §3).
+/// The `[box]` table: the pushed box as the controller's model sees it (docs/design.md §3).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct BoxConfig {

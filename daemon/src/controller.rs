@@ -1,6 +1,6 @@
 //! The interface between the real-time runtime and the control law.
 //!
-//! The runtime validates every input (DESIGN.md §8) before it gets here, decides
+//! The runtime validates every input (docs/design.md §8) before it gets here, decides
 //! freshness, and converts the body command to wheel speeds through the HAL. The
 //! controller owns the task state machine and the MPC. [`Controller::cycle`] must not
 //! allocate, lock, log or block.

@@ -1,4 +1,4 @@
-//! Footprints, the robot's cylinder and their contact (DESIGN.md §3).
+//! Footprints, the robot's cylinder and their contact (docs/design.md §3).
 //!
 //! The box footprint is a convex polygon in the object frame O with its centroid at
 //! the origin; [`Footprint::rectangle`] builds the W_o × L_o box of the paper. Contact

@@ -1,5 +1,5 @@
 //! The pushing model of Tang & Wisse, *Pushing manipulation with a nonholonomic mobile
-//! base*, as a library (DESIGN.md §4).
+//! base*, as a library (docs/design.md §4).
 //!
 //! * [`geometry`]: the box footprint (convex polygon), the robot's disk, contact on any
 //!   face or corner;
@@ -7,7 +7,7 @@
 //!   isotropic, integrated over the footprint or summed at its corners;
 //! * [`contact`]: the contact constraint and the KKT solve of Eq. 5 for the push force;
 //!
-//! Frames follow DESIGN.md §3: world W, object O (origin at the footprint centroid, x
+//! Frames follow docs/design.md §3: world W, object O (origin at the footprint centroid, x
 //! along the depth W_o, pushed face x = −W_o/2), robot R (x forward).
 
 pub mod contact;

@@ -1,4 +1,4 @@
-//! Physical parameters of the box, the robot and the ground contact (DESIGN.md §3).
+//! Physical parameters of the box, the robot and the ground contact (docs/design.md §3).
 
 /// Standard gravity, m/s².
 pub const GRAVITY: f64 = 9.81;

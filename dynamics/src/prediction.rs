@@ -1,4 +1,4 @@
-//! The MPC's prediction model (DESIGN.md §4–5): the pushing dynamics with the contact
+//! The MPC's prediction model (docs/design.md §4–5): the pushing dynamics with the contact
 //! on the pushed face assumed closed, discretised over one control period.
 //!
 //! # State, input, continuous model
@@ -15,7 +15,7 @@
 //!
 //! # Discretisation: why implicit
 //!
-//! With k = 50 s/m the corners friction is stiff at low box speed (DESIGN.md §5: fastest
+//! With k = 50 s/m the corners friction is stiff at low box speed (docs/design.md §4: fastest
 //! mode ≈ −124 s⁻¹ at 0.04 m/s, −294 s⁻¹ for the rotation at rest), and the Baumgarte
 //! correction adds a critically damped −1/τ pair (τ = 20 ms). Explicit RK4 over 0.1 s
 //! needs ≥ 11 sub-steps, and their sensitivities are what makes an SQP iteration

@@ -1,4 +1,4 @@
-//! The simulated base: a kinematic differential-drive cylinder (DESIGN.md §4,
+//! The simulated base: a kinematic differential-drive cylinder (docs/design.md §4,
 //! "Simulator truth").
 //!
 //! The wheel-speed targets become body targets (v*, ω*) through

@@ -1,4 +1,4 @@
-//! The simulator's truth (DESIGN.md §4): a kinematic differential-drive cylinder that
+//! The simulator's truth (docs/design.md §4): a kinematic differential-drive cylinder that
 //! pushes a dynamic box over the ground, with unilateral frictionless contact.
 //!
 //! The box obeys M q̈_o = w_g(θ_o, q̇_o) − Cᵀ λ with M = diag(m, m, I), the ground

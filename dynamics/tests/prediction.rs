@@ -252,7 +252,7 @@ fn box_block_radius(m: &PredictionModel, x: &State) -> f64 {
 
 /// The spectral radius of the box block of ∂x⁺/∂x, from rest to 1 m/s: never above the
 /// truth's (no spurious growth), ≤ 1 at rest; and the test can fail: RK4 with 8
-/// sub-steps, which DESIGN.md §5 reports unstable, exceeds 1 at rest.
+/// sub-steps, which docs/design.md §4 reports unstable, exceeds 1 at rest.
 #[test]
 fn box_block_spectral_radius_never_exceeds_the_truths() {
     let m = model();

@@ -77,7 +77,7 @@ code_enum! {
 }
 
 code_enum! {
-    /// The controller's task state machine (DESIGN.md §5).
+    /// The controller's task state machine (docs/design.md §5).
     TaskState {
         /// No goal, or goal reached and acknowledged; commands zero velocity.
         Idle = 0,

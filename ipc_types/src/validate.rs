@@ -1,4 +1,4 @@
-//! Validation of inbound samples (DESIGN.md §8): a rejected sample is never used.
+//! Validation of inbound samples (docs/design.md §8): a rejected sample is never used.
 
 use crate::{CommandMode, ObjectSource, PushGoal, RobotSource, WheelCommand};
 use crate::{ObjectState, RobotState};

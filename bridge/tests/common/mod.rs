@@ -283,7 +283,7 @@ impl Bridge {
             .arg("--master-uri")
             .arg(env.uri())
             .args(extra)
-            // No iceoryx2.toml in the CWD (DESIGN: config/ is searched relative to it).
+            // No iceoryx2.toml in the CWD (iceoryx2 searches config/ relative to it).
             .current_dir(&env.home);
         env.apply(&mut cmd);
         let child = cmd

@@ -1,4 +1,4 @@
-//! The fixed-iteration SQP-MPC (DESIGN.md §5).
+//! The fixed-iteration SQP-MPC (docs/design.md §5).
 //!
 //! Each cycle:
 //!

@@ -1,4 +1,4 @@
-//! The injected clock (DESIGN.md §6): the monotonic clock for real runs, the
+//! The injected clock (docs/design.md §6): the monotonic clock for real runs, the
 //! simulator's [`LockstepTick`] in lockstep.
 //!
 //! A clock hands the loop one [`Tick`] per cycle: the cycle's time, the sequence

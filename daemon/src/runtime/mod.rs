@@ -1,4 +1,4 @@
-//! The real-time runtime of `basepushd` (DESIGN.md §6, issue 5): the injected clock,
+//! The real-time runtime of `basepushd` (docs/design.md §6, issue 5): the injected clock,
 //! the loop body, the deadline monitor, the watchdogs and the telemetry path.
 //!
 //! ```text

@@ -2,7 +2,7 @@
 //! sleeps, memory locking, CPU affinity, SCHED_FIFO and termination signals.
 //!
 //! Each request that the system may refuse returns a [`Refused`] instead of failing:
-//! the daemon warns once and runs on (DESIGN.md §6).
+//! the daemon warns once and runs on (docs/design.md §6).
 
 use std::sync::atomic::{AtomicBool, Ordering};
 

@@ -1,4 +1,4 @@
-//! The task state machine (DESIGN.md §5):
+//! The task state machine (docs/design.md §5):
 //!
 //! ```text
 //!  idle ──goal──▶ approach ──at pre-push pose──▶ engage ──contact seen──▶ push ──in tolerance──▶ done

@@ -21,7 +21,7 @@ pub struct Footprints {
 }
 
 impl Default for Footprints {
-    /// The paper's box and the PMB2 base (DESIGN.md §3).
+    /// The paper's box and the PMB2 base (docs/design.md §3).
     fn default() -> Self {
         Self {
             robot_radius: 0.27,
