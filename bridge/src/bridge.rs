@@ -21,10 +21,10 @@ use crate::clock_map::ClockMap;
 use crate::config::BridgeConfig;
 use crate::kinematics::{AccelLimiter, BodyTwist, clamp_velocity, wheels_to_body};
 use crate::link::RosLink;
-use crate::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use crate::odometry::{OdomSample, to_robot_state};
 use anyhow::{Context, Result};
-use basepush_hal::ipc::{self, IpcPublisher, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcPublisher, StreamKind};
 use basepush_ipc_types::{
     BridgeHeartbeat, CommandMode, Limits, RobotState, SeqGuard, ServiceNames, StampCheck, Validate,
     WheelCommand,

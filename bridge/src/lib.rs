@@ -21,24 +21,16 @@ pub mod link;
 pub mod msgs;
 pub mod odometry;
 
-/// `CLOCK_MONOTONIC` now, ns (the clock every basepush stamp is on).
-pub fn monotonic_ns() -> u64 {
-    clock_ns(libc::CLOCK_MONOTONIC)
-}
-
-/// `CLOCK_REALTIME` now, ns since the Unix epoch (the clock ROS 1 stamps are on).
+/// `CLOCK_REALTIME` now, ns since the Unix epoch (the clock ROS 1 stamps are on; ours
+/// are on [`basepush_ipc_types::clock::monotonic_ns`]).
 pub fn realtime_ns() -> u64 {
-    clock_ns(libc::CLOCK_REALTIME)
-}
-
-fn clock_ns(clock: libc::clockid_t) -> u64 {
     let mut ts = libc::timespec {
         tv_sec: 0,
         tv_nsec: 0,
     };
-    // SAFETY: `ts` is a valid, writable timespec; both clocks exist on Linux, so the
-    // call cannot fail and leaves `ts` filled in.
-    unsafe { libc::clock_gettime(clock, &mut ts) };
+    // SAFETY: `ts` is a valid, writable timespec; CLOCK_REALTIME exists on Linux, so
+    // the call cannot fail and leaves `ts` filled in.
+    unsafe { libc::clock_gettime(libc::CLOCK_REALTIME, &mut ts) };
     (ts.tv_sec as u64)
         .saturating_mul(1_000_000_000)
         .saturating_add(ts.tv_nsec as u64)

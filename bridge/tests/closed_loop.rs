@@ -8,9 +8,9 @@
 
 mod common;
 
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, StreamKind};
 use basepush_ipc_types::{ObjectSource, ObjectState, Pose2, PushGoal, ServiceNames};
-use basepush_tiago_bridge::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use common::*;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

@@ -9,7 +9,7 @@ mod common;
 use basepush_ipc_types::{CommandMode, RobotSource, WheelCommand};
 use basepush_tiago_bridge::config::BaseConfig;
 use basepush_tiago_bridge::kinematics::{BodyTwist, body_to_wheels, wheels_to_body};
-use basepush_tiago_bridge::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use common::*;
 use std::time::Duration;
 

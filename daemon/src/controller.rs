@@ -111,7 +111,7 @@ code_wrapper!(
 use basepush_dynamics::{BoxParams, RobotParams};
 use thiserror::Error;
 
-use crate::mpc::ocp::wrap;
+use basepush_dynamics::wrap_angle;
 use crate::mpc::push_solver::PushSolver;
 use crate::mpc::{
     CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, SolveStops, State,
@@ -315,7 +315,7 @@ impl Controller {
                 // Headings arrive unwrapped (odometry and motion capture may count
                 // turns): φ = θ_r − θ_o must be the angle between the two, not that
                 // plus whole turns, or the MPC spins the robot to "undo" them.
-                let robot_heading = box_pose[2] + wrap(r.pose.theta - box_pose[2]);
+                let robot_heading = box_pose[2] + wrap_angle(r.pose.theta - box_pose[2]);
                 let x0: State = self.mpc.contact_state(
                     orientation,
                     [r.pose.x, r.pose.y, robot_heading],

@@ -17,7 +17,7 @@ use basepush_daemon::controller::{CycleInput, CycleOutput};
 use basepush_daemon::runtime::clock::{Clock, MonotonicClock, Wait};
 use basepush_daemon::runtime::ports::{HalSink, IoxInputs};
 use basepush_daemon::runtime::{ControlLaw, CoreSettings, LoopCore, Telemetry};
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, StreamKind};
 use basepush_ipc_types::{
     CommandMode, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames,
     TaskState, Twist2,
@@ -150,7 +150,7 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     let mut in_publish = PublishAllocations::default();
     for i in 0..WARM_UP + CYCLES {
         // The peer's side (not the control thread's work) runs uncounted.
-        publish(basepush_daemon::runtime::os::monotonic_ns(), i % 97 == 5);
+        publish(basepush_ipc_types::clock::monotonic_ns(), i % 97 == 5);
         while rx.try_pop().is_some() {
             drained += 1;
         }

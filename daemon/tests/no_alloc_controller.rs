@@ -16,7 +16,7 @@ use basepush_daemon::config::Config;
 use basepush_daemon::runtime::clock::Tick;
 use basepush_daemon::runtime::ports::HalSink;
 use basepush_daemon::runtime::{CoreSettings, Inputs, LoopCore, Sample, Telemetry};
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, StreamKind};
 use basepush_ipc_types::{
     ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames, TaskState,
     Twist2,
@@ -150,7 +150,7 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
         let tick = Tick {
             seq: i,
             now_ns: world.now_ns,
-            wake_mono_ns: basepush_daemon::runtime::os::monotonic_ns(),
+            wake_mono_ns: basepush_ipc_types::clock::monotonic_ns(),
             ..Default::default()
         };
         sink.take();

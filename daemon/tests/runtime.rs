@@ -66,8 +66,8 @@ impl ControlLaw for Forward {
     fn cycle(&mut self, input: &CycleInput, out: &mut CycleOutput) {
         self.seen.push(*input);
         if self.spin_ns > 0 {
-            let t0 = basepush_daemon::runtime::os::monotonic_ns();
-            while basepush_daemon::runtime::os::monotonic_ns() - t0 < self.spin_ns {}
+            let t0 = basepush_ipc_types::clock::monotonic_ns();
+            while basepush_ipc_types::clock::monotonic_ns() - t0 < self.spin_ns {}
         }
         out.v = if input.robot.is_some() { 0.5 } else { 0.0 };
         out.omega = 0.2;
@@ -221,7 +221,7 @@ fn a_restarted_publisher_is_accepted_once_its_stream_went_stale() {
 #[test]
 fn a_law_running_past_its_deadline_gets_the_fallback_command() {
     let mut rig = Rig::new();
-    let now = basepush_daemon::runtime::os::monotonic_ns();
+    let now = basepush_ipc_types::clock::monotonic_ns();
     let tick = |i: u64, now: u64| Tick {
         seq: i,
         now_ns: i * PERIOD,
@@ -236,7 +236,7 @@ fn a_law_running_past_its_deadline_gets_the_fallback_command() {
     let before = *rig.sink.sent.last().unwrap();
     assert_eq!(before.v, 0.5);
     rig.core.law_mut().spin_ns = 8_000_000;
-    let now = basepush_daemon::runtime::os::monotonic_ns();
+    let now = basepush_ipc_types::clock::monotonic_ns();
     let (_, rec) = rig.step(
         tick(4, now),
         vec![robot(4, 4 * PERIOD), object(4, 4 * PERIOD)],

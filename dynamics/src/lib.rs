@@ -6,10 +6,12 @@
 //! * [`friction`]: the regularised Coulomb ground friction of Eq. 2, componentwise or
 //!   isotropic, integrated over the footprint or summed at its corners;
 //! * [`contact`]: the contact constraint and the KKT solve of Eq. 5 for the push force;
+//! * [`wrap_angle`]: the one angle-wrapping convention, (−π, π];
 //!
 //! Frames follow docs/design.md §3: world W, object O (origin at the footprint centroid, x
 //! along the depth W_o, pushed face x = −W_o/2), robot R (x forward).
 
+mod angle;
 pub mod contact;
 pub mod friction;
 pub mod geometry;
@@ -21,6 +23,7 @@ pub mod robot;
 pub mod scenario;
 pub mod world;
 
+pub use angle::wrap_angle;
 pub use integrator::Integrator;
 pub use params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, GRAVITY, RobotParams};
 pub use prediction::{Linearisation, PredictionConfig, PredictionError, PredictionModel, Scheme};

@@ -114,7 +114,7 @@ use crate::params::{BoxParams, FrictionLaw, FrictionModel, FrictionParams};
 
 use model::Core;
 
-pub use manifold::{contact_y, contact_y_gradient, phi, phi_gradient, wrap_angle};
+pub use manifold::{contact_y, contact_y_gradient, phi, phi_gradient};
 
 /// State dimension.
 pub const NX: usize = 11;

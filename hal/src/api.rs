@@ -4,7 +4,7 @@
 use basepush_dynamics::RobotParams;
 use basepush_ipc_types::{CommandMode, DEFAULT_PREFIX, RobotState};
 
-use crate::ipc::IpcError;
+use basepush_ipc_types::ipc::IpcError;
 use crate::limits::{ClampCounters, ClampReport};
 
 /// A body-velocity command for the base, as the controller computes it.

@@ -7,7 +7,7 @@
 use basepush_ipc_types::{CommandMode, SeqGuard, ValidationError, WheelCommand};
 
 use crate::api::{BaseCommand, HalHealth, HalStats, SendError, SendReport, StopError};
-use crate::ipc::{self, IpcPublisher};
+use basepush_ipc_types::ipc::{self, IpcPublisher};
 use crate::limits::{ClampReport, CommandLimiter};
 
 /// What every backend does to a command before it leaves: refuse non-finite values

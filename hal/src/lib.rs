@@ -4,8 +4,8 @@
 //!   feedback, health), with backends chosen by [`HalBackend`] and built by [`open`];
 //!   every command passes the base's limits ([`limits`]) and the report says which
 //!   limits bit;
-//! * [`ipc`]: node creation with dead-node clean-up and the quality of service of
-//!   every basepush stream;
+//! * [`ipc`]: re-exported from [`basepush_ipc_types::ipc`], where the iceoryx2
+//!   plumbing and the quality of service of every stream are defined;
 //! * [`sim`]: [`SimCore`](sim::SimCore), the deterministic simulator (the
 //!   `dynamics::World`, the sensor model and the base's command rules) advanced tick
 //!   by tick, which `basepush-sim` wraps in iceoryx2 and `basepush eval` runs
@@ -13,11 +13,14 @@
 
 pub mod api;
 mod command_port;
-pub mod ipc;
 pub mod limits;
 pub mod sim;
 mod sim_backend;
 pub mod tiago;
+
+/// The iceoryx2 plumbing, defined in [`basepush_ipc_types::ipc`] (re-exported so that
+/// the HAL's users find it here too).
+pub use basepush_ipc_types::ipc;
 
 pub use api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,

@@ -9,7 +9,7 @@ use crate::api::{
     SendError, SendReport, StopError,
 };
 use crate::command_port::{CommandPort, feedback_health};
-use crate::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
 use crate::limits::CommandLimiter;
 
 /// The simulator backend. Construct it through [`crate::open`].

@@ -21,7 +21,7 @@ use crate::api::{
     SendError, SendReport, StopError,
 };
 use crate::command_port::{CommandPort, feedback_health};
-use crate::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
 use crate::limits::CommandLimiter;
 
 /// A heartbeat older than this means the bridge is gone: five beats at its default
@@ -80,16 +80,6 @@ pub struct TiagoHal {
     feedback_timeout_ns: u64,
     clock: fn() -> u64,
     stats: HalStats,
-}
-
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec and CLOCK_MONOTONIC always exists.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 impl TiagoHal {

@@ -11,10 +11,15 @@
 //! undefined behaviour. Each code has a typed view (`TaskState::from_code`, …) that
 //! rejects unknown values.
 //!
-//! This crate holds no logic beyond validation: iceoryx2 matches a service's payload
-//! by its type name, so every process must use these very types.
+//! Besides the payloads this crate holds what every process must do the same way:
+//! their validation, the service names, the iceoryx2 plumbing that opens every
+//! service with one quality of service ([`ipc`]), and the clock stamps are read on
+//! ([`clock`]). iceoryx2 matches a service's payload by its type name, so every
+//! process must use these very types.
 
+pub mod clock;
 mod codes;
+pub mod ipc;
 mod payloads;
 mod services;
 mod validate;

@@ -7,7 +7,7 @@ use basepush_ipc_types::{ControllerStatus, Plan, ServiceNames};
 
 use crate::cycle::{CycleRecord, RunInfo, cycle_topic, run_info_topic};
 use crate::error::WriteError;
-use crate::live::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use crate::writer::{ChannelId, RecordingWriter};
 
 /// Writes a daemon recording: the [`RunInfo`] first, then per-cycle records and the

@@ -1,7 +1,7 @@
 //! Recording live iceoryx2 services: what `basepush record` runs.
 //!
 //! Every service of [`crate::all_services`] is opened with the quality of
-//! service that `basepush_hal::ipc` gives it everywhere (so the recorder may start
+//! service that `basepush_ipc_types::ipc` gives it everywhere (so the recorder may start
 //! before or after the other processes); a service somebody created with other
 //! settings is opened without requirements instead, and one that cannot be opened at
 //! all is reported and skipped. Subscribers are polled in a fixed order; each sample is
@@ -11,7 +11,7 @@ use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use basepush_hal::ipc::{self, IpcNode, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{
     BridgeHeartbeat, ControllerStatus, LockstepTick, ObjectState, Plan, PushGoal, RobotState,
     ServiceNames, SimTruth, WheelCommand,
@@ -21,20 +21,6 @@ use iceoryx2::prelude::*;
 use crate::error::WriteError;
 use crate::messages::{Payload, PayloadKind, ServiceSpec, all_services};
 use crate::writer::{ChannelId, RecordingWriter};
-
-/// Nanoseconds on `CLOCK_MONOTONIC`, the clock every basepush stamp uses.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    let rc = unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    if rc != 0 {
-        return 0;
-    }
-    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
-}
 
 /// How to record.
 #[derive(Debug, Clone, PartialEq)]
@@ -141,16 +127,9 @@ fn open_tap<T: Payload + Debug + Copy + ZeroCopySend + 'static>(
         Err(first) => {
             // Created by a process with other settings (e.g. iceoryx2's defaults):
             // open it with no requirements of our own.
-            let name = ServiceName::new(&spec.name).map_err(|e| format!("{e:?}"))?;
-            let service = node
-                .service_builder(&name)
-                .publish_subscribe::<T>()
-                .open()
-                .map_err(|e| format!("{first}; opening it as it is: {e:?}"))?;
-            service
-                .subscriber_builder()
-                .create()
-                .map_err(|e| format!("cannot subscribe: {e:?}"))?
+            let service = ipc::open_existing_service::<T>(node, &spec.name)
+                .map_err(|e| format!("{first}; opening it as it is: {e}"))?;
+            ipc::subscriber(&service, &spec.name).map_err(|e| e.to_string())?
         }
     };
     let channel = w.channel::<T>(&spec.name).map_err(|e| e.to_string())?;

@@ -7,9 +7,10 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, StreamKind};
 use basepush_ipc_types::{Plan, Pose2, RobotState, ServiceNames, WheelCommand};
-use basepush_recording::live::{RecorderOptions, monotonic_ns, record};
+use basepush_ipc_types::clock::monotonic_ns;
+use basepush_recording::live::{RecorderOptions, record};
 use basepush_recording::{Recording, RecordingWriter};
 
 const CHILD: &str = "BASEPUSH_RECORD_CHILD_OUT";

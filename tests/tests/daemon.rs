@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
-use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{
     CommandMode, ControllerStatus, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource,
     RobotState, SafeStopReason, ServiceNames, WheelCommand,
@@ -24,11 +24,7 @@ fn daemon_binary() -> anyhow::Result<PathBuf> {
     binary("basepush-daemon", "basepushd")
 }
 
-fn now_ns() -> u64 {
-    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC)
-        .unwrap_or_else(|_| nix::sys::time::TimeSpec::new(0, 0));
-    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
-}
+use basepush_ipc_types::clock::monotonic_ns as now_ns;
 
 fn start_daemon(prefix: &str, period: &str, dir: &Path, name: &str) -> anyhow::Result<Process> {
     Process::spawn(

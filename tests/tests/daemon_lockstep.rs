@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
-use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{
     LockstepTick, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState,
     ServiceNames, WheelCommand,
@@ -17,11 +17,7 @@ use basepush_ipc_types::{
 use basepush_tests::{Process, binary, scratch_dir, unique_prefix};
 use nix::sys::signal::Signal;
 
-fn now_ns() -> u64 {
-    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC)
-        .unwrap_or_else(|_| nix::sys::time::TimeSpec::new(0, 0));
-    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
-}
+use basepush_ipc_types::clock::monotonic_ns as now_ns;
 
 macro_rules! send {
     ($p:expr, $v:expr) => {

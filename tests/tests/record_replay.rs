@@ -15,7 +15,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
-use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{ControllerStatus, Plan, Pose2, PushGoal, ServiceNames, TaskState};
 use basepush_recording::{CycleRecord, CycleRecorder, Recording, RunInfo, Stamped, cycle_topic};
 use basepush_tests::{Process, binary, scratch_dir, spawn_sim, unique_prefix, workspace_root};

@@ -5,9 +5,9 @@
 
 #![allow(dead_code)]
 
-use basepush_hal::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{BridgeHeartbeat, CommandMode, RobotState, ServiceNames, WheelCommand};
-use basepush_tiago_bridge::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use std::io::{BufRead, BufReader};
 use std::net::{TcpListener, TcpStream};
 use std::os::unix::process::CommandExt;

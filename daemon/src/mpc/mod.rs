@@ -49,7 +49,8 @@ pub use clarabel_qp::QpTiming;
 use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
 pub use ocp::{Formulation, Limits, MpcConfig, Target};
-use ocp::{ix, wrap};
+use basepush_dynamics::wrap_angle;
+use ocp::ix;
 use sparse::QpData;
 
 /// Why the MPC could not be built or refilled.
@@ -421,7 +422,7 @@ impl Mpc {
             clamp_input(w, &lim);
         }
         let mut target = req.target;
-        target.theta = req.x0[ix::TO] + wrap(target.theta - req.x0[ix::TO]);
+        target.theta = req.x0[ix::TO] + wrap_angle(target.theta - req.x0[ix::TO]);
         let target = ocp::carrot(
             &target,
             [req.x0[ix::XO], req.x0[ix::YO]],

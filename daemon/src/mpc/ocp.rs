@@ -318,18 +318,6 @@ pub fn v_min_at(config: &MpcConfig, x: &[f64], target: &Target) -> f64 {
     config.v_min * f
 }
 
-/// Wraps an angle to (−π, π].
-pub fn wrap(a: f64) -> f64 {
-    let two_pi = std::f64::consts::TAU;
-    let mut r = a % two_pi;
-    if r <= -std::f64::consts::PI {
-        r += two_pi;
-    } else if r > std::f64::consts::PI {
-        r -= two_pi;
-    }
-    r
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -424,19 +412,5 @@ mod tests {
         let c = carrot(&g, [2.1, 0.5], 0.8);
         assert!((c.x - 2.0).abs() < 1e-12 && (c.y - 1.0).abs() < 1e-12);
         assert_eq!(c.theta, g.theta);
-    }
-
-    #[test]
-    fn wrap_stays_in_range() {
-        for k in -20..20 {
-            let a = k as f64 * 0.7;
-            let w = wrap(a);
-            assert!(w > -std::f64::consts::PI && w <= std::f64::consts::PI);
-            assert!(
-                ((a - w) / std::f64::consts::TAU).fract().abs() < 1e-9
-                    || (1.0 - ((a - w) / std::f64::consts::TAU).fract().abs()) < 1e-9
-            );
-        }
-        assert_eq!(wrap(-std::f64::consts::PI), std::f64::consts::PI);
     }
 }

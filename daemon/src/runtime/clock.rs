@@ -4,6 +4,7 @@
 //! A clock hands the loop one [`Tick`] per cycle: the cycle's time, the sequence
 //! number its command carries, and, in real time, its deadline and wake-up lateness.
 
+use basepush_ipc_types::clock::monotonic_ns;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use basepush_ipc_types::LockstepTick;
@@ -98,12 +99,12 @@ impl Clock for MonotonicClock {
                 t
             }
             None => {
-                let t = os::monotonic_ns();
+                let t = monotonic_ns();
                 self.origin_ns = t;
                 t
             }
         };
-        let woke = os::monotonic_ns();
+        let woke = monotonic_ns();
         let (tick, next) = self.schedule(scheduled, woke);
         self.next_ns = Some(next);
         Wait::Tick(tick)
@@ -161,7 +162,7 @@ impl<S: TickSource> Clock for LockstepClock<S> {
         loop {
             while let Some(t) = self.source.try_next() {
                 if self.accept(&t) {
-                    let woke = os::monotonic_ns();
+                    let woke = monotonic_ns();
                     return Wait::Tick(Tick {
                         seq: t.seq,
                         now_ns: t.stamp_ns,
@@ -173,7 +174,7 @@ impl<S: TickSource> Clock for LockstepClock<S> {
                     });
                 }
             }
-            let now = os::monotonic_ns();
+            let now = monotonic_ns();
             if stop.load(Ordering::Relaxed) {
                 let limit = *give_up_at.get_or_insert(now + self.stop_grace_ns);
                 if now >= limit {

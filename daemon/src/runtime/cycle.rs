@@ -4,6 +4,7 @@
 //! Everything here runs on the real-time thread after start-up: no allocation, no
 //! lock, no log, no blocking call. [`LoopCore`] owns all its state up front.
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_hal::BaseCommand;
 use basepush_ipc_types::{
     CommandMode, ObjectState, PushGoal, RobotState, SafeStopReason, SeqGuard, StampCheck,
@@ -276,7 +277,7 @@ impl<L: ControlLaw> LoopCore<L> {
         self.monitor.counters.missed_cycles += tick.missed;
 
         inputs.drain(&mut |s| self.offer(s));
-        self.record.read_mono_ns = os::monotonic_ns();
+        self.record.read_mono_ns = monotonic_ns();
 
         let now = tick.now_ns;
         let st = self.settings;
@@ -285,7 +286,7 @@ impl<L: ControlLaw> LoopCore<L> {
         let hal_fault = self.hal_fault || !sink.healthy(now);
         let solve_budget_ns = tick.deadline_mono_ns.map(|d| {
             d.saturating_sub(st.compute_margin_ns)
-                .saturating_sub(os::monotonic_ns())
+                .saturating_sub(monotonic_ns())
         });
         self.input = CycleInput {
             now_ns: now,
@@ -301,7 +302,7 @@ impl<L: ControlLaw> LoopCore<L> {
             solve_stops: None,
         };
         self.law.cycle(&self.input, &mut self.out);
-        let after_law = os::monotonic_ns();
+        let after_law = monotonic_ns();
 
         // The runtime's own safe stop, whatever the control law says: the base must
         // stop on stale input, a HAL fault or shutdown even if the law misbehaves.
@@ -359,7 +360,7 @@ impl<L: ControlLaw> LoopCore<L> {
         if self.out.solve_ns > 0 {
             self.monitor.record_solve(self.out.solve_ns);
         }
-        let done = os::monotonic_ns();
+        let done = monotonic_ns();
         let overrun = tick.deadline_mono_ns.is_some_and(|d| done > d);
         if overrun {
             self.monitor.counters.overruns += 1;

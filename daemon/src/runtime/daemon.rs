@@ -12,6 +12,7 @@
 //! and the telemetry thread writes every cycle's record into it; SIGTERM/SIGINT end
 //! the loop, the telemetry thread drains the ring and closes the file.
 
+use basepush_ipc_types::clock::monotonic_ns;
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, AtomicU64, Ordering};
 use std::thread;
@@ -88,7 +89,7 @@ where
     os::install_termination_handlers().context("cannot install SIGTERM/SIGINT handlers")?;
     let names = ServiceNames::new(config.runtime.service_prefix.clone());
 
-    let cleaned = basepush_hal::ipc::cleanup_dead_nodes();
+    let cleaned = basepush_ipc_types::ipc::cleanup_dead_nodes();
     if cleaned.removed + cleaned.failed > 0 {
         tracing::info!(
             removed = cleaned.removed,
@@ -104,7 +105,7 @@ where
     });
     let recorder = match &config.runtime.record {
         Some(path) => {
-            let r = RunRecorder::create(path, config, os::monotonic_ns())?;
+            let r = RunRecorder::create(path, config, monotonic_ns())?;
             tracing::info!(file = %path.display(), "recording every cycle");
             Some(r)
         }
@@ -277,7 +278,7 @@ fn telemetry_loop(
     let mut watchdog_usec = 0u64;
     let watchdog = sd_notify::watchdog_enabled(false, &mut watchdog_usec);
     let watchdog_every_ns = watchdog_usec * 1000 / 2;
-    let mut last_watchdog_ns = os::monotonic_ns();
+    let mut last_watchdog_ns = monotonic_ns();
     let mut last_beat = 0u64;
     let mut last_status = None;
     let mut publish_errors = 0u64;
@@ -286,7 +287,7 @@ fn telemetry_loop(
         let mut any = false;
         while let Some(rec) = rx.try_pop() {
             any = true;
-            let now = os::monotonic_ns();
+            let now = monotonic_ns();
             let out = worker.handle(&rec, now);
             if let Some(r) = recorder.as_mut() {
                 r.cycle(&rec);
@@ -309,7 +310,7 @@ fn telemetry_loop(
                 }
             }
         }
-        let now = os::monotonic_ns();
+        let now = monotonic_ns();
         if watchdog && now.saturating_sub(last_watchdog_ns) >= watchdog_every_ns {
             let beat = shared.heartbeat.load(Ordering::Relaxed);
             // Only a loop that advanced since the last check is healthy.
@@ -343,7 +344,7 @@ fn telemetry_loop(
         tracing::warn!("the final status could not be published");
     }
     let recording = recorder.map(|mut r| {
-        r.status(os::monotonic_ns(), &final_status);
+        r.status(monotonic_ns(), &final_status);
         r.finish()
     });
     last_status = Some(final_status).or(last_status);

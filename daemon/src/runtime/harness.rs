@@ -14,14 +14,15 @@
 //!
 //! What the transport does to the samples is reproduced: each input is a
 //! latest-value subscription whose buffer keeps the newest
-//! [`StreamKind::Samples.buffer_size()`](basepush_hal::ipc::StreamKind::buffer_size)
+//! [`StreamKind::Samples.buffer_size()`](basepush_ipc_types::ipc::StreamKind::buffer_size)
 //! samples of a tick, and the HAL's odometry subscription keeps only the newest.
 //! The simulator publishes a tick's samples before the tick, so all of them are there
 //! when the cycle runs.
 
+use basepush_ipc_types::clock::monotonic_ns;
 use anyhow::{Context, Result};
 use basepush_hal::HalStats;
-use basepush_hal::ipc::StreamKind;
+use basepush_ipc_types::ipc::StreamKind;
 use basepush_hal::sim::{SimLink, TickOutput};
 use basepush_ipc_types::{ObjectState, PushGoal, RobotState, WheelCommand};
 use ringbuf::traits::{Consumer, Split};
@@ -120,7 +121,7 @@ impl<L: ControlLaw> SimHarness<L> {
         let tick = Tick {
             seq: out.tick,
             now_ns: out.stamp_ns,
-            wake_mono_ns: os::monotonic_ns(),
+            wake_mono_ns: monotonic_ns(),
             deadline_mono_ns: None,
             lateness_ns: 0,
             missed: 0,

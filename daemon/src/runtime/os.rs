@@ -1,5 +1,6 @@
-//! The operating-system side of real time: the monotonic clock, absolute-time
-//! sleeps, memory locking, CPU affinity, SCHED_FIFO and termination signals.
+//! The operating-system side of real time: absolute-time sleeps on `CLOCK_MONOTONIC`
+//! (the clock of [`basepush_ipc_types::clock::monotonic_ns`]), memory locking, CPU
+//! affinity, SCHED_FIFO and termination signals.
 //!
 //! Each request that the system may refuse returns a [`Refused`] instead of failing:
 //! the daemon warns once and runs on (docs/design.md §6).
@@ -21,17 +22,6 @@ fn refused(what: &'static str) -> Refused {
         what,
         reason: std::io::Error::last_os_error().to_string(),
     }
-}
-
-/// `CLOCK_MONOTONIC`, ns.
-pub fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec; CLOCK_MONOTONIC always exists on Linux.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 /// Sleeps until `CLOCK_MONOTONIC` reaches `deadline_ns` (`TIMER_ABSTIME`), resuming
@@ -153,6 +143,7 @@ pub fn termination_flag() -> &'static AtomicBool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use basepush_ipc_types::clock::monotonic_ns;
 
     #[test]
     fn absolute_sleep_does_not_return_early() {

@@ -1,4 +1,4 @@
-//! The daemon's iceoryx2 ports, opened through `basepush_hal::ipc` so that every
+//! The daemon's iceoryx2 ports, opened through `basepush_ipc_types::ipc` so that every
 //! service has the quality of service the simulator and the tools expect:
 //! latest-value subscriptions for the inputs, the lockstep tick subscription, the
 //! status/plan publishers, and the HAL as the loop's [`CommandSink`].
@@ -6,7 +6,7 @@
 use std::fmt::Debug;
 
 use anyhow::{Context, Result};
-use basepush_hal::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_hal::{BaseCommand, Hal, HalConfig, SendError, StopError};
 use basepush_ipc_types::{
     CommandMode, ControllerStatus, LockstepTick, ObjectState, Plan, PushGoal, RobotState,

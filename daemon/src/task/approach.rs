@@ -13,7 +13,7 @@
 
 use basepush_dynamics::geometry::{from_frame, to_frame};
 
-use crate::mpc::ocp::wrap;
+use basepush_dynamics::wrap_angle;
 
 /// Approach and engage settings.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -143,15 +143,15 @@ pub fn release(
         }
     }
     let n = rect_normal(b, rb);
-    let heading = wrap(robot[2] - b.pose[2]);
+    let heading = wrap_angle(robot[2] - b.pose[2]);
     let along = heading.cos() * n[0] + heading.sin() * n[1];
     if along.abs() >= cfg.turn_in_place.cos() {
         return Some(((0.5 * cfg.v_cruise).copysign(along), 0.0));
     }
     let away = n[1].atan2(n[0]);
     let (e_fwd, e_back) = (
-        wrap(away - heading),
-        wrap(away + std::f64::consts::PI - heading),
+        wrap_angle(away - heading),
+        wrap_angle(away + std::f64::consts::PI - heading),
     );
     let e = if e_fwd.abs() <= e_back.abs() {
         e_fwd
@@ -204,7 +204,7 @@ pub fn waypoint(
     let rb = to_frame(b.pose, r);
     let big_r = orbit_radius(cfg, b, radius);
     let beta = rb[1].atan2(rb[0]);
-    let to_go = wrap(std::f64::consts::PI - beta);
+    let to_go = wrap_angle(std::f64::consts::PI - beta);
     let step = to_go.clamp(-cfg.orbit_step, cfg.orbit_step);
     let next = beta + step;
     let p = from_frame(b.pose, [big_r * next.cos(), big_r * next.sin()]);
@@ -222,7 +222,7 @@ pub fn go_to(
     let dx = target[0] - robot[0];
     let dy = target[1] - robot[1];
     let dist = dx.hypot(dy);
-    let e = wrap(dy.atan2(dx) - robot[2]);
+    let e = wrap_angle(dy.atan2(dx) - robot[2]);
     let omega = (cfg.k_heading * e).clamp(-cfg.omega_cruise, cfg.omega_cruise);
     if e.abs() > cfg.turn_in_place {
         return (0.0, omega);
@@ -237,7 +237,7 @@ pub fn go_to(
 
 /// Turns in place towards `heading`.
 pub fn align(cfg: &ApproachConfig, robot: [f64; 3], heading: f64) -> (f64, f64) {
-    let e = wrap(heading - robot[2]);
+    let e = wrap_angle(heading - robot[2]);
     (
         0.0,
         (cfg.k_heading * e).clamp(-cfg.omega_cruise, cfg.omega_cruise),
@@ -248,7 +248,7 @@ pub fn align(cfg: &ApproachConfig, robot: [f64; 3], heading: f64) -> (f64, f64) 
 /// contact point onto the face's middle.
 pub fn engage(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3]) -> (f64, f64) {
     let rb = to_frame(b.pose, [robot[0], robot[1]]);
-    let e = wrap(b.pose[2] - robot[2]);
+    let e = wrap_angle(b.pose[2] - robot[2]);
     let omega = (cfg.k_heading * e - cfg.k_lateral * rb[1]).clamp(-0.3, 0.3);
     (cfg.v_engage, omega)
 }
@@ -306,7 +306,7 @@ mod tests {
             let (v, w) = if let Some(cmd) = retreat {
                 cmd
             } else if d <= cfg.pos_tol {
-                if wrap(pp[2] - x[2]).abs() < cfg.yaw_tol {
+                if wrap_angle(pp[2] - x[2]).abs() < cfg.yaw_tol {
                     return;
                 }
                 align(cfg, x, pp[2])
@@ -372,7 +372,7 @@ mod tests {
                 let d = (pp[0] - x[0]).hypot(pp[1] - x[1]);
                 let (v, w) = if d <= cfg.pos_tol {
                     let (v, w) = align(&cfg, x, pp[2]);
-                    if wrap(pp[2] - x[2]).abs() < cfg.yaw_tol {
+                    if wrap_angle(pp[2] - x[2]).abs() < cfg.yaw_tol {
                         arrived = true;
                         break;
                     }

@@ -7,7 +7,7 @@
 
 use std::f64::consts::{FRAC_PI_2, PI};
 
-use crate::mpc::ocp::wrap;
+use basepush_dynamics::wrap_angle;
 
 /// One face of the box and its re-labelling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -66,7 +66,7 @@ pub fn choose_face(pose: [f64; 3], goal: [f64; 3]) -> Face {
         let th = face.heading(pose[2]);
         let thg = face.heading(goal[2]);
         let score =
-            w * (wrap(psi - th).abs() + wrap(thg - psi).abs()) + (1.0 - w) * wrap(thg - th).abs();
+            w * (wrap_angle(psi - th).abs() + wrap_angle(thg - psi).abs()) + (1.0 - w) * wrap_angle(thg - th).abs();
         if score < best_score - 1e-9 {
             best = face;
             best_score = score;

@@ -35,7 +35,7 @@ use basepush_dynamics::geometry::{Footprint, disk_contact, to_frame};
 use basepush_ipc_types::{ContactState, SafeStopReason, TaskState};
 
 use crate::controller::CycleInput;
-use crate::mpc::ocp::wrap;
+use basepush_dynamics::wrap_angle;
 use approach::{ApproachConfig, BoxView};
 pub use face::{Face, choose_face};
 
@@ -290,7 +290,7 @@ impl TaskMachine {
         };
         if let (Some(g), Some((_, op, _))) = (input.goal, geometry) {
             self.distance = (g.pose.x - op[0]).hypot(g.pose.y - op[1]);
-            self.yaw_error = wrap(g.pose.theta - op[2]);
+            self.yaw_error = wrap_angle(g.pose.theta - op[2]);
         } else {
             self.distance = f64::NAN;
             self.yaw_error = f64::NAN;
@@ -378,7 +378,7 @@ impl TaskMachine {
                     let pp = approach::pre_push_pose(cfg, &b, self.radius);
                     let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
                     if d <= cfg.pos_tol {
-                        if wrap(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
+                        if wrap_angle(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
                             self.enter(TaskState::Engage);
                             continue;
                         }

@@ -1,17 +1,10 @@
 //! Contact coordinates and the constraint manifold: φ, y_c, and how a measured state
 //! (which never satisfies the contact constraint exactly) becomes a consistent one.
 
-use std::f64::consts::{PI, TAU};
-
 use crate::contact::{RobotMotion, face_terms};
+use crate::wrap_angle;
 
 use super::{PredictionModel, State, idx};
-
-/// a wrapped to (−π, π].
-pub fn wrap_angle(a: f64) -> f64 {
-    let w = a.rem_euclid(TAU);
-    if w > PI { w - TAU } else { w }
-}
 
 /// φ = θ_r − θ_o wrapped to (−π, π].
 pub fn phi(x: &State) -> f64 {

@@ -68,7 +68,7 @@ impl Instance {
         u_guess: &[Input],
     ) -> Self {
         let mut t = *goal;
-        t.theta = x0[ix::TO] + ocp::wrap(t.theta - x0[ix::TO]);
+        t.theta = x0[ix::TO] + basepush_dynamics::wrap_angle(t.theta - x0[ix::TO]);
         let target = ocp::carrot(&t, [x0[ix::XO], x0[ix::YO]], cfg.lookahead);
         let mut x = *x0;
         let mut v_min = Vec::with_capacity(u_guess.len());

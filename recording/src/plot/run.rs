@@ -8,6 +8,7 @@
 use std::f64::consts::{FRAC_PI_2, PI};
 use std::path::{Path, PathBuf};
 
+use basepush_dynamics::wrap_angle;
 use basepush_ipc_types::{
     ControllerStatus, LockstepTick, ObjectState, Plan, Pose2, PushGoal, RobotState, SimTruth,
 };
@@ -200,11 +201,6 @@ fn first_topic<T: crate::Payload>(rec: &Recording) -> Result<Vec<Stamped<T>>, Pl
     }
 }
 
-fn wrap(a: f64) -> f64 {
-    let w = (a + PI).rem_euclid(2.0 * PI) - PI;
-    if w <= -PI { w + 2.0 * PI } else { w }
-}
-
 /// φ and y_c of the robot against the box face it is behind, and that face's half
 /// width. The face is the one the robot centre lies farthest outside of (scaled by
 /// the box's half sizes), so a push on any face is measured in its own frame.
@@ -226,7 +222,7 @@ pub fn contact_coordinates(robot: &Pose2, object: &Pose2, f: &Footprints) -> (f6
             best = *face;
         }
     }
-    let phi = wrap(robot.theta - (object.theta + best.1));
+    let phi = wrap_angle(robot.theta - (object.theta + best.1));
     (phi, best.2, best.3)
 }
 
@@ -396,12 +392,5 @@ mod tests {
         let (x, y) = world(0.6, 0.2);
         let (phi, yc, _) = contact_coordinates(&Pose2::new(x, y, 0.3 + PI), &o, &f);
         assert!(phi.abs() < 1e-12 && (yc + 0.2).abs() < 1e-12, "{phi} {yc}");
-    }
-
-    #[test]
-    fn wrap_is_half_open() {
-        assert!((wrap(PI) - PI).abs() < 1e-15);
-        assert!((wrap(-PI) - PI).abs() < 1e-15);
-        assert!((wrap(3.0 * PI / 2.0) + FRAC_PI_2).abs() < 1e-12);
     }
 }

@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use basepush_dynamics::FrictionModel;
 use basepush_dynamics::scenario::Scenario;
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, StreamKind};
 use basepush_hal::sim::{SimCore, SimOptions};
 use basepush_ipc_types::{CommandMode, LockstepTick, ServiceNames, WheelCommand};
 

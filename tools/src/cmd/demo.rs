@@ -24,9 +24,9 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
-use basepush_daemon::runtime::os::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_dynamics::scenario::Scenario;
-use basepush_hal::ipc::{self, IpcSubscriber};
+use basepush_ipc_types::ipc::{self, IpcSubscriber};
 use basepush_ipc_types::{
     ControllerStatus, Pose2, PushGoal, SafeStopReason, ServiceNames, TaskState,
 };
@@ -179,10 +179,6 @@ fn sibling(name: &str, package: &str) -> Result<PathBuf> {
          `cargo build{release} -p {package} --bin {name}`",
         path.display()
     ))
-}
-
-fn wrap(a: f64) -> f64 {
-    (a + std::f64::consts::PI).rem_euclid(std::f64::consts::TAU) - std::f64::consts::PI
 }
 
 fn task(s: &ControllerStatus) -> &'static str {
@@ -484,7 +480,7 @@ fn finish(
         .ok_or_else(|| anyhow!("{}: no truth rows", truth_path.display()))?;
     let g = plan.goal;
     let pos_err = (end.object.x - g.x).hypot(end.object.y - g.y);
-    let yaw_err = wrap(end.object.theta - g.theta).abs().to_degrees();
+    let yaw_err = basepush_dynamics::wrap_angle(end.object.theta - g.theta).abs().to_degrees();
     let (mut success, mut failure, time_to_goal_s) = match outcome {
         Outcome::Done { stamp_ns, taken_ns } => (
             true,

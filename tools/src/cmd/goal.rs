@@ -19,8 +19,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use basepush_daemon::runtime::os::monotonic_ns;
-use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::clock::monotonic_ns;
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
 use basepush_ipc_types::{ControllerStatus, Pose2, PushGoal, ServiceNames, TaskState};
 
 /// What a goal sender needs of the daemon's services: a goal publisher and a status

@@ -21,9 +21,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, StreamKind};
 use basepush_ipc_types::{ObjectState, PushGoal, RobotState, ServiceNames, WheelCommand};
-use basepush_recording::live::monotonic_ns;
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_recording::plot::{Figure, Panel, Series, SeriesKind, write_figure};
 use basepush_recording::{CycleRecord, Recording, Stamped};
 use serde_json::{Value, json};

@@ -14,7 +14,7 @@
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use basepush_hal::ipc;
+use basepush_ipc_types::ipc;
 use basepush_hal::sim::SimCore;
 use basepush_ipc_types::LockstepTick;
 

@@ -288,7 +288,7 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
 
 fn run(config: &Config, core: SimCore) -> anyhow::Result<()> {
     signals::install().context("installing the SIGINT/SIGTERM handlers")?;
-    let cleaned = basepush_hal::ipc::cleanup_dead_nodes();
+    let cleaned = basepush_ipc_types::ipc::cleanup_dead_nodes();
     if cleaned.removed > 0 || cleaned.failed > 0 {
         eprintln!(
             "basepush-sim: removed the resources of {} dead iceoryx2 node(s) ({} could not be removed)",

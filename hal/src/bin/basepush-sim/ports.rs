@@ -1,6 +1,6 @@
 //! The simulator's iceoryx2 node, services and ports.
 
-use basepush_hal::ipc::{
+use basepush_ipc_types::ipc::{
     self, IpcError, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind,
 };
 use basepush_hal::sim::TickOutput;

@@ -15,7 +15,8 @@ use basepush_hal::sim::SimCore;
 use hdrhistogram::Histogram;
 use nix::errno::Errno;
 use nix::sys::time::TimeSpec;
-use nix::time::{ClockId, ClockNanosleepFlags, clock_gettime, clock_nanosleep};
+use basepush_ipc_types::clock::monotonic_ns;
+use nix::time::{ClockId, ClockNanosleepFlags, clock_nanosleep};
 
 use crate::Config;
 use crate::ports::Ports;
@@ -23,11 +24,6 @@ use crate::report::{self, CommandLog, TruthFile};
 
 /// Truth is published every 10 ms of simulated time.
 const TRUTH_EVERY_NS: u64 = 10_000_000;
-
-fn now_ns() -> anyhow::Result<u64> {
-    let t = clock_gettime(ClockId::CLOCK_MONOTONIC).context("reading CLOCK_MONOTONIC")?;
-    Ok(t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64)
-}
 
 /// Sleeps until `target_ns` on CLOCK_MONOTONIC; an interrupting signal ends it early.
 fn sleep_until(target_ns: u64) -> anyhow::Result<()> {
@@ -67,7 +63,7 @@ pub(crate) fn run(
     let tick_ns = core.period_ns();
     let speed = config.speed;
     let end_ns = config.ticks.map(|n| n * config.period_ns);
-    let start = now_ns()? + 1_000_000;
+    let start = monotonic_ns() + 1_000_000;
     let wall = |sim_ns: u64| start + (sim_ns as f64 / speed).round() as u64;
     let mut hist = Histogram::<u64>::new_with_bounds(1, 3_600_000_000_000, 3)
         .context("creating the lateness histogram")?;
@@ -89,13 +85,13 @@ pub(crate) fn run(
             break "duration";
         }
         let target = wall(core.now_ns() + tick_ns);
-        let mut now = now_ns()?;
+        let mut now = monotonic_ns();
         while now < target {
             if crate::signals::requested() {
                 break;
             }
             sleep_until(target)?;
-            now = now_ns()?;
+            now = monotonic_ns();
         }
         if crate::signals::requested() {
             break "signal";

@@ -43,7 +43,8 @@ use anyhow::{Context, Result, bail};
 use basepush_daemon::config::{BoxConfig, Config};
 use basepush_daemon::controller::{Controller, ControllerConfig};
 use basepush_daemon::mpc::push_solver::PushSolver;
-use basepush_daemon::mpc::{MpcRequest, ocp::wrap};
+use basepush_daemon::mpc::MpcRequest;
+use basepush_dynamics::wrap_angle;
 use basepush_daemon::runtime::harness::SimHarness;
 use basepush_daemon::runtime::law;
 use basepush_dynamics::BoxParams;
@@ -159,7 +160,7 @@ pub fn draw_task(spec: &EpisodeSpec, seed: u64) -> Task {
     let goal = [
         b0[0] + gd * gb.cos(),
         b0[1] + gd * gb.sin(),
-        wrap(b0[2] + dyaw),
+        wrap_angle(b0[2] + dyaw),
     ];
     let body = if spec.randomize {
         let mass = rng.random_range(1.0..10.0);
@@ -409,7 +410,7 @@ pub fn run_episode_with(
                 let c = disk_contact(&footprint, s.object, [s.robot[0], s.robot[1]], radius);
                 let push_dir = (-c.normal[1]).atan2(-c.normal[0]);
                 let bad = u64::from(s.v < -1e-3)
-                    + u64::from(wrap(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2)
+                    + u64::from(wrap_angle(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2)
                     + u64::from(((s.v - prev_v) / dt).abs() > a_max + 1e-6);
                 if pushing {
                     res.violations += bad;
@@ -441,7 +442,7 @@ pub fn run_episode_with(
     let t = sim.output().truth;
     res.duration_s = sim.now_ns() as f64 * 1e-9;
     res.final_pos_err = (t.object.x - task.goal[0]).hypot(t.object.y - task.goal[1]);
-    res.final_yaw_err_deg = wrap(t.object.theta - task.goal[2]).abs().to_degrees();
+    res.final_yaw_err_deg = wrap_angle(t.object.theta - task.goal[2]).abs().to_degrees();
     res.contact_losses = harness.law().task().contact_losses();
     res.final_state = Some(final_state);
     res.success = res.final_pos_err <= POS_TOL

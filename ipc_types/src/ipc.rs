@@ -1,4 +1,4 @@
-//! iceoryx2 plumbing shared by the simulator, the HAL backends and the tests: node
+//! iceoryx2 plumbing shared by every basepush process and the tests: node
 //! creation with dead-node clean-up, and one place that states each service's
 //! quality of service, so that whichever process creates a service creates it the
 //! same way.
@@ -103,6 +103,14 @@ pub enum IpcError {
         /// iceoryx2's reason.
         source: iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError,
     },
+    /// An existing service could not be opened as it is.
+    #[error("cannot open service `{name}`: {source:?}")]
+    OpenExisting {
+        /// Service name.
+        name: String,
+        /// iceoryx2's reason.
+        source: iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenError,
+    },
     /// A publisher could not be created.
     #[error("cannot create a publisher on `{name}`: {source:?}")]
     Publisher {
@@ -197,6 +205,26 @@ where
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|source| IpcError::Service {
+            name: name.to_owned(),
+            source,
+        })
+}
+
+/// Opens the existing publish-subscribe service `name` for payload `T` with whatever
+/// settings its creator gave it. For observers only (the recorder): a service that
+/// [`open_service`] refuses was created by a process that does not use this module.
+pub fn open_existing_service<T>(node: &IpcNode, name: &str) -> Result<IpcPubSub<T>, IpcError>
+where
+    T: Debug + ZeroCopySend + 'static,
+{
+    let service_name = ServiceName::new(name).map_err(|source| IpcError::InvalidServiceName {
+        name: name.to_owned(),
+        source,
+    })?;
+    node.service_builder(&service_name)
+        .publish_subscribe::<T>()
+        .open()
+        .map_err(|source| IpcError::OpenExisting {
             name: name.to_owned(),
             source,
         })
