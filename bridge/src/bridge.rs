@@ -24,9 +24,9 @@ use crate::link::RosLink;
 use basepush_ipc_types::clock::monotonic_ns;
 use crate::odometry::{OdomSample, to_robot_state};
 use anyhow::{Context, Result};
-use basepush_ipc_types::ipc::{self, IpcPublisher, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcPublisher, Qos};
 use basepush_ipc_types::{
-    BridgeHeartbeat, CommandMode, Limits, RobotState, SeqGuard, ServiceNames, StampCheck, Validate,
+    BridgeHeartbeat, CommandMode, InputBounds, RobotState, SeqGuard, ServiceNames, StampCheck, Validate,
     WheelCommand,
 };
 use iceoryx2::node::NodeWaitFailure;
@@ -59,13 +59,13 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     // process, whichever of them creates it first.
     let node = ipc::create_node("basepush-tiago-bridge", true)?;
     let cmd_name = names.tiago_wheel_command();
-    let cmd_service = ipc::open_service::<WheelCommand>(&node, &cmd_name, StreamKind::Commands)?;
+    let cmd_service = ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
     let commands = ipc::subscriber(&cmd_service, &cmd_name)?;
     let odom_name = names.robot_odometry();
-    let odom_service = ipc::open_service::<RobotState>(&node, &odom_name, StreamKind::Samples)?;
+    let odom_service = ipc::open_service::<RobotState>(&node, &odom_name, Qos::Samples)?;
     let odom_pub = ipc::publisher(&odom_service, &odom_name)?;
     let hb_name = names.tiago_heartbeat();
-    let hb_service = ipc::open_service::<BridgeHeartbeat>(&node, &hb_name, StreamKind::Samples)?;
+    let hb_service = ipc::open_service::<BridgeHeartbeat>(&node, &hb_name, Qos::Samples)?;
     let hb_pub = ipc::publisher(&hb_service, &hb_name)?;
 
     let (odom_tx, odom_rx) = sync_channel::<OdomSample>(ODOM_QUEUE);
@@ -83,7 +83,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     let period_ns = (1e9 / t.publish_rate_hz) as u64;
     let hb_period_ns = (1e9 / t.heartbeat_rate_hz) as u64;
     let poll = Duration::from_secs_f64(t.poll_period_s);
-    let limits = Limits::default();
+    let limits = InputBounds::default();
     let mut hb = BridgeHeartbeat::default();
     let mut clock = ClockMap::new(&cfg.clock);
     let mut odom_seq: u64 = 0;
@@ -246,7 +246,7 @@ fn send(link: &RosLink, hb: &mut BridgeHeartbeat, twist: BodyTwist) {
 
 fn drain_odometry(
     cfg: &BridgeConfig,
-    limits: &Limits,
+    limits: &InputBounds,
     rx: &Receiver<OdomSample>,
     clock: &mut ClockMap,
     seq: &mut u64,

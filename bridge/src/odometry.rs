@@ -3,7 +3,7 @@
 use crate::config::BaseConfig;
 use crate::kinematics::{BodyTwist, body_to_wheels};
 use crate::msgs::nav_msgs::Odometry;
-use basepush_ipc_types::{Limits, Pose2, RobotSource, RobotState, Validate, ValidationError};
+use basepush_ipc_types::{InputBounds, Pose2, RobotSource, RobotState, Validate, ValidationError};
 
 /// The parts of an Odometry message the bridge uses, copied out in the ROS callback
 /// together with the receipt times (so the main loop need not hold the message).
@@ -77,7 +77,7 @@ pub fn yaw(q: [f64; 4]) -> Result<f64, ValidationError> {
 /// `limits` (non-finite or implausible samples are rejected, never forwarded).
 pub fn to_robot_state(
     base: &BaseConfig,
-    limits: &Limits,
+    limits: &InputBounds,
     sample: &OdomSample,
     stamp_mono_ns: u64,
     seq: u64,
@@ -136,7 +136,7 @@ mod tests {
             v: 0.3,
             omega: 0.2,
         };
-        let r = to_robot_state(&base, &Limits::default(), &s, 77, 5).unwrap();
+        let r = to_robot_state(&base, &InputBounds::default(), &s, 77, 5).unwrap();
         assert_eq!(
             (r.stamp_ns, r.seq, r.source),
             (77, 5, RobotSource::Odometry.code())
@@ -145,6 +145,6 @@ mod tests {
         let back = crate::kinematics::wheels_to_body(&base, r.wheel_left, r.wheel_right);
         assert!((back.v - 0.3).abs() < 1e-12 && (back.omega - 0.2).abs() < 1e-12);
         let bad = OdomSample { v: f64::NAN, ..s };
-        assert!(to_robot_state(&base, &Limits::default(), &bad, 77, 6).is_err());
+        assert!(to_robot_state(&base, &InputBounds::default(), &bad, 77, 6).is_err());
     }
 }

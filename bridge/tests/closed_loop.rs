@@ -8,7 +8,7 @@
 
 mod common;
 
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{ObjectSource, ObjectState, Pose2, PushGoal, ServiceNames};
 use basepush_ipc_types::clock::monotonic_ns;
 use common::*;
@@ -58,9 +58,9 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
     // and a goal 1 m beyond it.
     let names = ServiceNames::new(prefix.as_str());
     let node = ipc::create_node("bridge-test-perception", false).expect("node");
-    let os = ipc::open_service::<ObjectState>(&node, &names.object_state(), StreamKind::Samples)
+    let os = ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)
         .expect("object service");
-    let gs = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)
+    let gs = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)
         .expect("goal service");
     let objects = ipc::publisher(&os, &names.object_state()).expect("object publisher");
     let goals = ipc::publisher(&gs, &names.push_goal()).expect("goal publisher");

@@ -13,7 +13,7 @@
 
 use std::path::{Path, PathBuf};
 
-use basepush_ipc_types::Limits;
+use basepush_ipc_types::InputBounds;
 use serde::{Deserialize, Serialize};
 
 pub use basepush_hal::HalBackend;
@@ -66,7 +66,7 @@ pub enum ConfigError {
 pub struct Config {
     /// Loop timing, services, backend, real-time scheduling.
     pub runtime: RuntimeConfig,
-    /// Limits of the inbound-sample validation (docs/design.md §8).
+    /// Bounds of the inbound-sample validation (docs/design.md §8).
     pub validation: ValidationConfig,
     /// The base's kinematics and limits, used for wheel conversion and stop ramps.
     pub base: BaseConfig,
@@ -160,7 +160,7 @@ impl Default for RuntimeConfig {
     }
 }
 
-/// The `[validation]` table: see [`Limits`].
+/// The `[validation]` table: see [`InputBounds`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct ValidationConfig {
@@ -182,7 +182,7 @@ pub struct ValidationConfig {
 
 impl Default for ValidationConfig {
     fn default() -> Self {
-        let l = Limits::default();
+        let l = InputBounds::default();
         Self {
             max_abs_position_m: l.max_abs_position,
             max_abs_heading_rad: l.max_abs_heading,
@@ -196,9 +196,9 @@ impl Default for ValidationConfig {
 }
 
 impl ValidationConfig {
-    /// The content limits for [`basepush_ipc_types::Validate`].
-    pub fn limits(&self) -> Limits {
-        Limits {
+    /// The content bounds for [`basepush_ipc_types::Validate`].
+    pub fn bounds(&self) -> InputBounds {
+        InputBounds {
             max_abs_position: self.max_abs_position_m,
             max_abs_heading: self.max_abs_heading_rad,
             max_speed: self.max_speed_mps,

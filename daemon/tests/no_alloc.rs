@@ -17,7 +17,7 @@ use basepush_daemon::controller::{CycleInput, CycleOutput};
 use basepush_daemon::runtime::clock::{Clock, MonotonicClock, Wait};
 use basepush_daemon::runtime::ports::{HalSink, IoxInputs};
 use basepush_daemon::runtime::{ControlLaw, CoreSettings, LoopCore, Telemetry};
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{
     CommandMode, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames,
     TaskState, Twist2,
@@ -76,17 +76,17 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     // The far side of the pipes: a sensor publisher and a telemetry consumer.
     let peer = ipc::create_node("noalloc-peer", false).unwrap();
     let pub_of = |name: String| {
-        let s = ipc::open_service::<RobotState>(&peer, &name, StreamKind::Samples).unwrap();
+        let s = ipc::open_service::<RobotState>(&peer, &name, Qos::Samples).unwrap();
         (ipc::publisher(&s, &name).unwrap(), s)
     };
     let (robot_pub, _rs) = pub_of(names.robot_state());
     let (odo_pub, _os) = pub_of(names.robot_odometry());
     let object_service =
-        ipc::open_service::<ObjectState>(&peer, &names.object_state(), StreamKind::Samples)
+        ipc::open_service::<ObjectState>(&peer, &names.object_state(), Qos::Samples)
             .unwrap();
     let object_pub = ipc::publisher(&object_service, &names.object_state()).unwrap();
     let goal_service =
-        ipc::open_service::<PushGoal>(&peer, &names.push_goal(), StreamKind::Samples).unwrap();
+        ipc::open_service::<PushGoal>(&peer, &names.push_goal(), Qos::Samples).unwrap();
     let goal_pub = ipc::publisher(&goal_service, &names.push_goal()).unwrap();
 
     let node = ipc::create_node("noalloc-rt", false).unwrap();

@@ -16,7 +16,7 @@ use basepush_daemon::config::Config;
 use basepush_daemon::runtime::clock::Tick;
 use basepush_daemon::runtime::ports::HalSink;
 use basepush_daemon::runtime::{CoreSettings, Inputs, LoopCore, Sample, Telemetry};
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{
     ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames, TaskState,
     Twist2,
@@ -113,7 +113,7 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
 
     let peer = ipc::create_node("noalloc-ctl-peer", false).unwrap();
     let odo_service =
-        ipc::open_service::<RobotState>(&peer, &names.robot_odometry(), StreamKind::Samples)
+        ipc::open_service::<RobotState>(&peer, &names.robot_odometry(), Qos::Samples)
             .unwrap();
     let odo_pub = ipc::publisher(&odo_service, &names.robot_odometry()).unwrap();
 

@@ -9,7 +9,7 @@ use crate::api::{
     SendError, SendReport, StopError,
 };
 use crate::command_port::{CommandPort, feedback_health};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, Qos};
 use crate::limits::CommandLimiter;
 
 /// The simulator backend. Construct it through [`crate::open`].
@@ -32,11 +32,11 @@ impl SimHal {
         let node = ipc::create_node(&config.node_name, false)?;
         let cmd_name = names.sim_wheel_command();
         let command_service =
-            ipc::open_service::<WheelCommand>(&node, &cmd_name, StreamKind::Commands)?;
+            ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
         let commands = ipc::publisher(&command_service, &cmd_name)?;
         let odo_name = names.robot_odometry();
         let odometry_service =
-            ipc::open_service::<RobotState>(&node, &odo_name, StreamKind::Samples)?;
+            ipc::open_service::<RobotState>(&node, &odo_name, Qos::Samples)?;
         let odometry = ipc::subscriber(&odometry_service, &odo_name)?;
         Ok(Self {
             commands: CommandPort::new(commands, CommandLimiter::new(config.robot, config.period)),
@@ -123,12 +123,12 @@ mod tests {
         let cmd_s = ipc::open_service::<WheelCommand>(
             &node,
             &names.sim_wheel_command(),
-            StreamKind::Commands,
+            Qos::Commands,
         )
         .unwrap();
         let sim_side = ipc::subscriber(&cmd_s, "cmd").unwrap();
         let odo_s =
-            ipc::open_service::<RobotState>(&node, &names.robot_odometry(), StreamKind::Samples)
+            ipc::open_service::<RobotState>(&node, &names.robot_odometry(), Qos::Samples)
                 .unwrap();
         let odo_pub = ipc::publisher(&odo_s, "odo").unwrap();
 

@@ -21,7 +21,7 @@ use crate::api::{
     SendError, SendReport, StopError,
 };
 use crate::command_port::{CommandPort, feedback_health};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, Qos};
 use crate::limits::CommandLimiter;
 
 /// A heartbeat older than this means the bridge is gone: five beats at its default
@@ -101,15 +101,15 @@ impl TiagoHal {
         let node = ipc::create_node(&config.node_name, false)?;
         let cmd_name = names.tiago_wheel_command();
         let command_service =
-            ipc::open_service::<WheelCommand>(&node, &cmd_name, StreamKind::Commands)?;
+            ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
         let commands = ipc::publisher(&command_service, &cmd_name)?;
         let odo_name = names.robot_odometry();
         let odometry_service =
-            ipc::open_service::<RobotState>(&node, &odo_name, StreamKind::Samples)?;
+            ipc::open_service::<RobotState>(&node, &odo_name, Qos::Samples)?;
         let odometry = ipc::subscriber(&odometry_service, &odo_name)?;
         let hb_name = names.tiago_heartbeat();
         let heartbeat_service =
-            ipc::open_service::<BridgeHeartbeat>(&node, &hb_name, StreamKind::Samples)?;
+            ipc::open_service::<BridgeHeartbeat>(&node, &hb_name, Qos::Samples)?;
         let heartbeat = ipc::subscriber(&heartbeat_service, &hb_name)?;
         Ok(Self {
             commands: CommandPort::new(commands, CommandLimiter::new(config.robot, config.period)),

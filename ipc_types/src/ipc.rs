@@ -32,9 +32,10 @@ pub const MAX_SUBSCRIBERS: usize = 16;
 /// Most nodes that may hold one service open.
 pub const MAX_NODES: usize = 32;
 
-/// How a stream is consumed; it fixes the buffer and history of its service.
+/// The quality of service of a stream, chosen by how it is consumed: it fixes the
+/// subscriber buffer and the history of its service (port counts are the same for all).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StreamKind {
+pub enum Qos {
     /// Sensor samples and truth, read for their latest value: a buffer that takes one
     /// lockstep tick's burst (at 100 Hz and a 0.1 s period, ten samples) and a history
     /// of one so that a late subscriber sees the newest sample at once.
@@ -48,21 +49,21 @@ pub enum StreamKind {
     Ticks,
 }
 
-impl StreamKind {
+impl Qos {
     /// Subscriber buffer size of the service.
     pub const fn buffer_size(self) -> usize {
         match self {
-            StreamKind::Samples => 64,
-            StreamKind::Commands => 16,
-            StreamKind::Ticks => 8,
+            Qos::Samples => 64,
+            Qos::Commands => 16,
+            Qos::Ticks => 8,
         }
     }
 
     /// History size of the service.
     pub const fn history_size(self) -> usize {
         match self {
-            StreamKind::Samples | StreamKind::Ticks => 1,
-            StreamKind::Commands => 0,
+            Qos::Samples | Qos::Ticks => 1,
+            Qos::Commands => 0,
         }
     }
 }
@@ -182,11 +183,11 @@ pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError
 }
 
 /// Opens, or creates, the publish-subscribe service `name` for payload `T` with the
-/// settings of `kind`.
+/// quality of service `qos`.
 pub fn open_service<T>(
     node: &IpcNode,
     name: &str,
-    kind: StreamKind,
+    qos: Qos,
 ) -> Result<IpcPubSub<T>, IpcError>
 where
     T: Debug + ZeroCopySend + 'static,
@@ -200,8 +201,8 @@ where
         .max_publishers(MAX_PUBLISHERS)
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
-        .subscriber_max_buffer_size(kind.buffer_size())
-        .history_size(kind.history_size())
+        .subscriber_max_buffer_size(qos.buffer_size())
+        .history_size(qos.history_size())
         .enable_safe_overflow(true)
         .open_or_create()
         .map_err(|source| IpcError::Service {

@@ -31,4 +31,4 @@ pub use payloads::{
     RobotState, SimTruth, Twist2, WheelCommand,
 };
 pub use services::{DEFAULT_PREFIX, ServiceNames};
-pub use validate::{Limits, SeqGuard, StampCheck, Validate, ValidationError};
+pub use validate::{InputBounds, SeqGuard, StampCheck, Validate, ValidationError};

@@ -108,7 +108,7 @@ impl StampCheck {
 /// Plausibility limits for inbound samples. The defaults are generous bounds for a
 /// mobile base in a building: they catch garbage, not merely unusual motion.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Limits {
+pub struct InputBounds {
     /// Largest |x|, |y| of any pose, m. Default 1000.
     pub max_abs_position: f64,
     /// Largest |θ| of any pose, rad; headings need not be wrapped. Default 1000.
@@ -123,7 +123,7 @@ pub struct Limits {
     pub max_tolerance: f64,
 }
 
-impl Default for Limits {
+impl Default for InputBounds {
     fn default() -> Self {
         Self {
             max_abs_position: 1000.0,
@@ -177,7 +177,7 @@ fn code<T>(
 /// sequence numbers with [`SeqGuard`] because only it knows the previous one.
 pub trait Validate {
     /// Checks the sample's content against `limits`.
-    fn validate(&self, limits: &Limits) -> Result<(), ValidationError>;
+    fn validate(&self, limits: &InputBounds) -> Result<(), ValidationError>;
 
     /// The sample's stamp.
     fn stamp_ns(&self) -> u64;
@@ -188,7 +188,7 @@ pub trait Validate {
     /// Content, stamp and sequence checks together; on success `guard` accepts `seq`.
     fn validate_all(
         &self,
-        limits: &Limits,
+        limits: &InputBounds,
         stamps: &StampCheck,
         guard: &mut SeqGuard,
     ) -> Result<(), ValidationError> {
@@ -199,7 +199,7 @@ pub trait Validate {
 }
 
 impl Validate for RobotState {
-    fn validate(&self, l: &Limits) -> Result<(), ValidationError> {
+    fn validate(&self, l: &InputBounds) -> Result<(), ValidationError> {
         symmetric("pose.x", self.pose.x, l.max_abs_position)?;
         symmetric("pose.y", self.pose.y, l.max_abs_position)?;
         symmetric("pose.theta", self.pose.theta, l.max_abs_heading)?;
@@ -218,7 +218,7 @@ impl Validate for RobotState {
 }
 
 impl Validate for ObjectState {
-    fn validate(&self, l: &Limits) -> Result<(), ValidationError> {
+    fn validate(&self, l: &InputBounds) -> Result<(), ValidationError> {
         code("source", self.source, ObjectSource::from_code)?;
         if self.valid != 1 {
             return Err(ValidationError::MarkedInvalid);
@@ -239,7 +239,7 @@ impl Validate for ObjectState {
 }
 
 impl Validate for PushGoal {
-    fn validate(&self, l: &Limits) -> Result<(), ValidationError> {
+    fn validate(&self, l: &InputBounds) -> Result<(), ValidationError> {
         symmetric("pose.x", self.pose.x, l.max_abs_position)?;
         symmetric("pose.y", self.pose.y, l.max_abs_position)?;
         symmetric("pose.theta", self.pose.theta, l.max_abs_heading)?;
@@ -265,7 +265,7 @@ impl Validate for PushGoal {
 }
 
 impl Validate for WheelCommand {
-    fn validate(&self, l: &Limits) -> Result<(), ValidationError> {
+    fn validate(&self, l: &InputBounds) -> Result<(), ValidationError> {
         code("mode", self.mode, CommandMode::from_code)?;
         symmetric("left", self.left, l.max_wheel_speed)?;
         symmetric("right", self.right, l.max_wheel_speed)
@@ -333,13 +333,13 @@ mod tests {
 
     #[test]
     fn good_samples_pass() {
-        assert_eq!(robot().validate(&Limits::default()), Ok(()));
+        assert_eq!(robot().validate(&InputBounds::default()), Ok(()));
         let goal = PushGoal {
             pos_tolerance: 0.05,
             yaw_tolerance: 0.08,
             ..Default::default()
         };
-        assert_eq!(goal.validate(&Limits::default()), Ok(()));
+        assert_eq!(goal.validate(&InputBounds::default()), Ok(()));
     }
 
     #[test]
@@ -347,7 +347,7 @@ mod tests {
         let mut r = robot();
         r.pose.y = f64::NAN;
         assert!(matches!(
-            r.validate(&Limits::default()),
+            r.validate(&InputBounds::default()),
             Err(ValidationError::NonFinite {
                 field: "pose.y",
                 ..
@@ -355,12 +355,12 @@ mod tests {
         ));
         let mut r = robot();
         r.v = 40.0;
-        let e = r.validate(&Limits::default()).unwrap_err();
+        let e = r.validate(&InputBounds::default()).unwrap_err();
         assert!(e.to_string().contains("`v` = 40"), "{e}");
         let mut r = robot();
         r.source = 77;
         assert_eq!(
-            r.validate(&Limits::default()),
+            r.validate(&InputBounds::default()),
             Err(ValidationError::UnknownCode {
                 field: "source",
                 code: 77
@@ -376,11 +376,11 @@ mod tests {
             ..Default::default()
         };
         assert_eq!(
-            o.validate(&Limits::default()),
+            o.validate(&InputBounds::default()),
             Err(ValidationError::MarkedInvalid)
         );
         let g = PushGoal::default();
-        assert!(g.validate(&Limits::default()).is_err());
+        assert!(g.validate(&InputBounds::default()).is_err());
     }
 
     #[test]
@@ -390,12 +390,12 @@ mod tests {
             right: -1.0,
             ..Default::default()
         };
-        assert_eq!(c.validate(&Limits::default()), Ok(()));
+        assert_eq!(c.validate(&InputBounds::default()), Ok(()));
         c.right = f64::INFINITY;
-        assert!(c.validate(&Limits::default()).is_err());
+        assert!(c.validate(&InputBounds::default()).is_err());
         c.right = 0.0;
         c.mode = 9;
-        assert!(c.validate(&Limits::default()).is_err());
+        assert!(c.validate(&InputBounds::default()).is_err());
     }
 
     #[test]
@@ -445,10 +445,10 @@ mod tests {
         };
         let mut r = robot();
         r.v = f64::NAN;
-        assert!(r.validate_all(&Limits::default(), &stamps, &mut g).is_err());
+        assert!(r.validate_all(&InputBounds::default(), &stamps, &mut g).is_err());
         assert_eq!(g.last(), None);
         let r = robot();
-        assert_eq!(r.validate_all(&Limits::default(), &stamps, &mut g), Ok(()));
+        assert_eq!(r.validate_all(&InputBounds::default(), &stamps, &mut g), Ok(()));
         assert_eq!(g.last(), Some(1));
     }
 }

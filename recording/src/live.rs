@@ -11,7 +11,7 @@ use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
-use basepush_ipc_types::ipc::{self, IpcNode, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcSubscriber, Qos};
 use basepush_ipc_types::{
     BridgeHeartbeat, ControllerStatus, LockstepTick, ObjectState, Plan, PushGoal, RobotState,
     ServiceNames, SimTruth, WheelCommand,
@@ -109,11 +109,11 @@ impl<T: Payload + Debug + Copy + ZeroCopySend + 'static> Tap for TapOf<T> {
     }
 }
 
-fn stream_kind(kind: PayloadKind) -> StreamKind {
+fn qos_of(kind: PayloadKind) -> Qos {
     match kind {
-        PayloadKind::WheelCommand => StreamKind::Commands,
-        PayloadKind::LockstepTick => StreamKind::Ticks,
-        _ => StreamKind::Samples,
+        PayloadKind::WheelCommand => Qos::Commands,
+        PayloadKind::LockstepTick => Qos::Ticks,
+        _ => Qos::Samples,
     }
 }
 
@@ -122,7 +122,7 @@ fn open_tap<T: Payload + Debug + Copy + ZeroCopySend + 'static>(
     spec: &ServiceSpec,
     w: &mut RecordingWriter,
 ) -> Result<Box<dyn Tap>, String> {
-    let sub = match ipc::open_service::<T>(node, &spec.name, stream_kind(spec.kind)) {
+    let sub = match ipc::open_service::<T>(node, &spec.name, qos_of(spec.kind)) {
         Ok(service) => ipc::subscriber(&service, &spec.name).map_err(|e| e.to_string())?,
         Err(first) => {
             // Created by a process with other settings (e.g. iceoryx2's defaults):

@@ -7,7 +7,7 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{Plan, Pose2, RobotState, ServiceNames, WheelCommand};
 use basepush_ipc_types::clock::monotonic_ns;
 use basepush_recording::live::{RecorderOptions, record};
@@ -76,11 +76,11 @@ fn sigint_closes_the_file_with_every_message() {
     let names = ServiceNames::new(prefix.clone());
     let node = ipc::create_node(&format!("rectest-pub-{}", std::process::id()), false).unwrap();
     let robot_s =
-        ipc::open_service::<RobotState>(&node, &names.robot_state(), StreamKind::Samples).unwrap();
+        ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples).unwrap();
     let cmd_s =
-        ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), StreamKind::Commands)
+        ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), Qos::Commands)
             .unwrap();
-    let plan_s = ipc::open_service::<Plan>(&node, &names.plan(), StreamKind::Samples).unwrap();
+    let plan_s = ipc::open_service::<Plan>(&node, &names.plan(), Qos::Samples).unwrap();
     let robot_p = ipc::publisher(&robot_s, "robot").unwrap();
     let cmd_p = ipc::publisher(&cmd_s, "cmd").unwrap();
     let plan_p = ipc::publisher(&plan_s, "plan").unwrap();

@@ -20,7 +20,7 @@ use std::sync::{Mutex, OnceLock};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{
     CommandMode, LockstepTick, ObjectState, RobotState, ServiceNames, SimTruth, WheelCommand,
 };
@@ -245,16 +245,16 @@ impl Controller {
     pub fn open(prefix: &str) -> anyhow::Result<Self> {
         let n = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-controller-{prefix}"), false)?;
-        let tick_s = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), StreamKind::Ticks)?;
-        let truth_s = ipc::open_service::<SimTruth>(&node, &n.sim_truth(), StreamKind::Samples)?;
+        let tick_s = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), Qos::Ticks)?;
+        let truth_s = ipc::open_service::<SimTruth>(&node, &n.sim_truth(), Qos::Samples)?;
         let mocap_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_state(), StreamKind::Samples)?;
+            ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
         let odo_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), StreamKind::Samples)?;
+            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
         let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), StreamKind::Samples)?;
+            ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
         let cmd_s =
-            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), StreamKind::Commands)?;
+            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         Ok(Self {
             ticks: ipc::subscriber(&tick_s, "tick")?,
             truth: ipc::subscriber(&truth_s, "truth")?,

@@ -12,7 +12,7 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{
     CommandMode, ControllerStatus, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource,
     RobotState, SafeStopReason, ServiceNames, WheelCommand,
@@ -62,18 +62,18 @@ impl Peer {
         let n = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-peer-{prefix}"), false)?;
         let cmd_s =
-            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), StreamKind::Commands)?;
+            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         let st_s = ipc::open_service::<ControllerStatus>(
             &node,
             &n.controller_status(),
-            StreamKind::Samples,
+            Qos::Samples,
         )?;
-        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), StreamKind::Samples)?;
+        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
         let odo_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), StreamKind::Samples)?;
+            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
         let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), StreamKind::Samples)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), StreamKind::Samples)?;
+            ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
         Ok(Self {
             commands: ipc::subscriber(&cmd_s, "commands")?,
             status: ipc::subscriber(&st_s, "status")?,

@@ -9,7 +9,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{
     LockstepTick, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState,
     ServiceNames, WheelCommand,
@@ -51,13 +51,13 @@ impl FakeSim {
     fn open(prefix: &str) -> anyhow::Result<Self> {
         let n = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-fakesim-{prefix}"), false)?;
-        let t = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), StreamKind::Ticks)?;
-        let r = ipc::open_service::<RobotState>(&node, &n.robot_state(), StreamKind::Samples)?;
-        let o = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), StreamKind::Samples)?;
-        let b = ipc::open_service::<ObjectState>(&node, &n.object_state(), StreamKind::Samples)?;
-        let g = ipc::open_service::<PushGoal>(&node, &n.push_goal(), StreamKind::Samples)?;
+        let t = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), Qos::Ticks)?;
+        let r = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+        let o = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
+        let b = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let g = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
         let c =
-            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), StreamKind::Commands)?;
+            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         Ok(Self {
             tick: ipc::publisher(&t, "tick")?,
             robot: ipc::publisher(&r, "robot")?,

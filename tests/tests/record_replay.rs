@@ -15,7 +15,7 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, ensure};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{ControllerStatus, Plan, Pose2, PushGoal, ServiceNames, TaskState};
 use basepush_recording::{CycleRecord, CycleRecorder, Recording, RunInfo, Stamped, cycle_topic};
 use basepush_tests::{Process, binary, scratch_dir, spawn_sim, unique_prefix, workspace_root};
@@ -85,7 +85,7 @@ impl Goal {
         let names = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-goal-{prefix}"), false)?;
         let service =
-            ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
+            ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
         let publisher = ipc::publisher(&service, "goal")?;
         ipc::send(
             &publisher,
@@ -121,7 +121,7 @@ impl StatusWatch {
         let service = ipc::open_service::<ControllerStatus>(
             &node,
             &names.controller_status(),
-            StreamKind::Samples,
+            Qos::Samples,
         )?;
         Ok(Self {
             sub: ipc::subscriber(&service, "status")?,

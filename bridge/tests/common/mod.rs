@@ -5,7 +5,7 @@
 
 #![allow(dead_code)]
 
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{BridgeHeartbeat, CommandMode, RobotState, ServiceNames, WheelCommand};
 use basepush_ipc_types::clock::monotonic_ns;
 use std::io::{BufRead, BufReader};
@@ -336,10 +336,10 @@ impl Daemon {
             names.tiago_heartbeat(),
         );
         let cs =
-            ipc::open_service::<WheelCommand>(&node, &c, StreamKind::Commands).expect("service");
-        let os = ipc::open_service::<RobotState>(&node, &o, StreamKind::Samples).expect("service");
+            ipc::open_service::<WheelCommand>(&node, &c, Qos::Commands).expect("service");
+        let os = ipc::open_service::<RobotState>(&node, &o, Qos::Samples).expect("service");
         let hs =
-            ipc::open_service::<BridgeHeartbeat>(&node, &h, StreamKind::Samples).expect("service");
+            ipc::open_service::<BridgeHeartbeat>(&node, &h, Qos::Samples).expect("service");
         let commands = ipc::publisher(&cs, &c).expect("command publisher");
         let odometry = ipc::subscriber(&os, &o).expect("odometry subscriber");
         let heartbeat = ipc::subscriber(&hs, &h).expect("heartbeat subscriber");

@@ -525,7 +525,7 @@ impl Qp {
 mod tests {
     use super::*;
     use crate::mpc::linearisation::{Horizon, State};
-    use crate::mpc::ocp::{Limits, Target};
+    use crate::mpc::ocp::{OcpLimits, Target};
     use crate::mpc::{prediction_model, rollout};
     use basepush_dynamics::prediction::Linearisation;
     use basepush_dynamics::{BoxParams, RobotParams};
@@ -553,7 +553,7 @@ mod tests {
         let cfg = MpcConfig::default();
         let (body, robot) = (BoxParams::paper(), RobotParams::pmb2());
         let model = prediction_model(&cfg, &body, &robot, false).unwrap();
-        let limits = Limits::resolve(&cfg, &robot, body.width, body.friction_deceleration());
+        let limits = OcpLimits::resolve(&cfg, &robot, body.width, body.friction_deceleration());
         let n = cfg.horizon;
         let mut hz = Horizon::new(n, model.push_force_points());
         let mut step = Linearisation::default();

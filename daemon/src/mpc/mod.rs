@@ -48,7 +48,7 @@ use thiserror::Error;
 pub use clarabel_qp::QpTiming;
 use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
-pub use ocp::{Formulation, Limits, MpcConfig, Target};
+pub use ocp::{Formulation, OcpLimits, MpcConfig, Target};
 use basepush_dynamics::wrap_angle;
 use ocp::ix;
 use sparse::QpData;
@@ -188,7 +188,7 @@ pub struct MpcResult {
 pub struct Mpc {
     cfg: MpcConfig,
     models: [PredictionModel; 2],
-    limits: [Limits; 2],
+    limits: [OcpLimits; 2],
     hz: Horizon,
     step_lin: prediction::Linearisation,
     qp: Qp,
@@ -289,8 +289,8 @@ impl Mpc {
         ];
         let mu_g = body.friction_deceleration();
         let limits = [
-            Limits::resolve(&cfg, &robot, body.width, mu_g),
-            Limits::resolve(&cfg, &robot, body.depth, mu_g),
+            OcpLimits::resolve(&cfg, &robot, body.width, mu_g),
+            OcpLimits::resolve(&cfg, &robot, body.depth, mu_g),
         ];
         let n = cfg.horizon;
         let n_lambda = models[0].push_force_points();
@@ -340,7 +340,7 @@ impl Mpc {
     }
 
     /// The resolved limits of an orientation.
-    pub fn limits(&self, orientation: usize) -> &Limits {
+    pub fn limits(&self, orientation: usize) -> &OcpLimits {
         &self.limits[orientation.min(1)]
     }
 
@@ -385,7 +385,7 @@ impl Mpc {
             .contact_state(robot_pose, v, omega, box_pose, box_twist)
     }
 
-    fn braking(&self, x0: &State, lim: &Limits) -> Input {
+    fn braking(&self, x0: &State, lim: &OcpLimits) -> Input {
         let dt = self.models[0].config().dt;
         let v = x0[ix::V];
         let a = if v > 0.0 {
@@ -524,7 +524,7 @@ impl Mpc {
     }
 }
 
-fn clamp_input(u: &mut Input, lim: &Limits) {
+fn clamp_input(u: &mut Input, lim: &OcpLimits) {
     u[ix::A] = u[ix::A].clamp(-lim.a_max, lim.a_max);
     u[ix::ALPHA] = u[ix::ALPHA].clamp(-lim.alpha_max, lim.alpha_max);
     if !u.iter().all(|v| v.is_finite()) {

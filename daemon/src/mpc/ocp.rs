@@ -210,7 +210,7 @@ impl Default for MpcConfig {
 
 /// The limits the OCP uses, resolved from the configuration, the box and the base.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Limits {
+pub struct OcpLimits {
     /// |a| bound, m/s².
     pub a_max: f64,
     /// |α| bound, rad/s².
@@ -225,7 +225,7 @@ pub struct Limits {
     pub yc_max: f64,
 }
 
-impl Limits {
+impl OcpLimits {
     /// Resolves the limits for a box of `width` (L_o of the pushed face) and friction
     /// deceleration `mu_g` (μ g).
     pub fn resolve(

@@ -18,7 +18,7 @@ use nalgebra::SMatrix;
 use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 
 use super::linearisation::{Horizon, Input, NU, NX, State};
-use super::ocp::{Limits, MpcConfig, Target, contact_coordinate, ix, v_min_at};
+use super::ocp::{OcpLimits, MpcConfig, Target, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
 use super::{MpcError, QpOutcome};
 
@@ -167,7 +167,7 @@ pub(super) fn b_cols(i: usize) -> &'static [usize] {
 }
 
 /// Emits A in its fixed order.
-fn assemble_a(s: &mut impl Sink, lay: &Layout, lim: &Limits, lin: &Horizon) {
+fn assemble_a(s: &mut impl Sink, lay: &Layout, lim: &OcpLimits, lin: &Horizon) {
     for k in 0..lay.n {
         for i in 0..NX {
             let row = k * NX + i;
@@ -255,7 +255,7 @@ pub struct QpData<'a> {
     /// The input applied last cycle (for the rate cost of u_0).
     pub u_prev: Input,
     /// The resolved limits.
-    pub limits: Limits,
+    pub limits: OcpLimits,
 }
 
 /// The state part of the cost's gradient at node k (`terminal`: k = N), for the

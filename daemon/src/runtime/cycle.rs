@@ -15,7 +15,7 @@ use ringbuf::traits::Producer;
 use super::clock::Tick;
 use super::monitor::DeadlineMonitor;
 use super::os;
-use super::telemetry::{Counters, MAX_REJECTIONS, Rejection, StreamKind, Telemetry};
+use super::telemetry::{Counters, MAX_REJECTIONS, Rejection, InputStream, Telemetry};
 use super::{CommandSink, ControlLaw, Inputs, Sample};
 use crate::config::Config;
 use crate::controller::{CycleInput, CycleOutput};
@@ -32,7 +32,7 @@ pub struct CoreSettings {
     /// Allowed lead of a stamp over the daemon's clock, ns.
     pub max_future_ns: u64,
     /// Content limits of the validation.
-    pub limits: basepush_ipc_types::Limits,
+    pub limits: basepush_ipc_types::InputBounds,
     /// Linear acceleration limit for stop ramps, m/s².
     pub a_max: f64,
     /// Angular acceleration limit for stop ramps, rad/s².
@@ -53,7 +53,7 @@ impl CoreSettings {
             stale_robot_ns: c.stale_robot_ns(),
             stale_object_ns: c.stale_object_ns(),
             max_future_ns: (c.validation.max_future_s * 1e9) as u64,
-            limits: c.validation.limits(),
+            limits: c.validation.bounds(),
             a_max: c.base.a_max,
             alpha_max: c.base.alpha_max,
             compute_margin_ns: (c.runtime.compute_margin_s * 1e9) as u64,
@@ -101,7 +101,7 @@ impl<T: Validate + Copy> Stream<T> {
     fn offer(
         &mut self,
         s: T,
-        limits: &basepush_ipc_types::Limits,
+        limits: &basepush_ipc_types::InputBounds,
         stamps: &StampCheck,
         stale_age_ns: u64,
     ) -> Result<(), ValidationError> {
@@ -200,7 +200,7 @@ impl<L: ControlLaw> LoopCore<L> {
         &self.monitor
     }
 
-    fn note_rejection(&mut self, stream: StreamKind, error: ValidationError) {
+    fn note_rejection(&mut self, stream: InputStream, error: ValidationError) {
         self.counters.rejected_inputs += 1;
         let n = self.record.rejections_this_cycle as usize;
         if n < MAX_REJECTIONS {
@@ -221,21 +221,21 @@ impl<L: ControlLaw> LoopCore<L> {
             Sample::Robot(x) => {
                 let c = check(s.stale_robot_ns);
                 (
-                    StreamKind::Robot,
+                    InputStream::Robot,
                     self.robot.offer(x, &limits, &c, s.stale_robot_ns),
                 )
             }
             Sample::Object(x) => {
                 let c = check(s.stale_object_ns);
                 (
-                    StreamKind::Object,
+                    InputStream::Object,
                     self.object.offer(x, &limits, &c, s.stale_object_ns),
                 )
             }
             // A goal is a latched request, valid however long ago it was issued.
             Sample::Goal(x) => {
                 let c = check(u64::MAX);
-                (StreamKind::Goal, self.goal.offer(x, &limits, &c, u64::MAX))
+                (InputStream::Goal, self.goal.offer(x, &limits, &c, u64::MAX))
             }
         };
         if let Err(e) = r {

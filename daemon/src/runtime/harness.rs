@@ -14,7 +14,7 @@
 //!
 //! What the transport does to the samples is reproduced: each input is a
 //! latest-value subscription whose buffer keeps the newest
-//! [`StreamKind::Samples.buffer_size()`](basepush_ipc_types::ipc::StreamKind::buffer_size)
+//! [`Qos::Samples.buffer_size()`](basepush_ipc_types::ipc::Qos::buffer_size)
 //! samples of a tick, and the HAL's odometry subscription keeps only the newest.
 //! The simulator publishes a tick's samples before the tick, so all of them are there
 //! when the cycle runs.
@@ -22,7 +22,7 @@
 use basepush_ipc_types::clock::monotonic_ns;
 use anyhow::{Context, Result};
 use basepush_hal::HalStats;
-use basepush_ipc_types::ipc::StreamKind;
+use basepush_ipc_types::ipc::Qos;
 use basepush_hal::sim::{SimLink, TickOutput};
 use basepush_ipc_types::{ObjectState, PushGoal, RobotState, WheelCommand};
 use ringbuf::traits::{Consumer, Split};
@@ -52,10 +52,10 @@ struct TickInputs<'a> {
     goal: Option<PushGoal>,
 }
 
-/// The newest `StreamKind::Samples` buffer's worth of `v`: iceoryx2's safe overflow
+/// The newest `Qos::Samples` buffer's worth of `v`: iceoryx2's safe overflow
 /// drops the oldest samples of a burst longer than the subscriber's buffer.
 fn buffered<T>(v: &[T]) -> &[T] {
-    &v[v.len().saturating_sub(StreamKind::Samples.buffer_size())..]
+    &v[v.len().saturating_sub(Qos::Samples.buffer_size())..]
 }
 
 impl Inputs for TickInputs<'_> {

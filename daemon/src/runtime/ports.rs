@@ -6,7 +6,7 @@
 use std::fmt::Debug;
 
 use anyhow::{Context, Result};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, Qos};
 use basepush_hal::{BaseCommand, Hal, HalConfig, SendError, StopError};
 use basepush_ipc_types::{
     CommandMode, ControllerStatus, LockstepTick, ObjectState, Plan, PushGoal, RobotState,
@@ -25,9 +25,9 @@ pub fn node(name: &str) -> Result<IpcNode> {
 fn subscriber<T: Debug + ZeroCopySend + 'static>(
     node: &IpcNode,
     name: &str,
-    kind: StreamKind,
+    qos: Qos,
 ) -> Result<IpcSubscriber<T>> {
-    let service = ipc::open_service::<T>(node, name, kind)?;
+    let service = ipc::open_service::<T>(node, name, qos)?;
     Ok(ipc::subscriber(&service, name)?)
 }
 
@@ -35,7 +35,7 @@ fn publisher<T: Debug + ZeroCopySend + 'static>(
     node: &IpcNode,
     name: &str,
 ) -> Result<IpcPublisher<T>> {
-    let service = ipc::open_service::<T>(node, name, StreamKind::Samples)?;
+    let service = ipc::open_service::<T>(node, name, Qos::Samples)?;
     Ok(ipc::publisher(&service, name)?)
 }
 
@@ -61,9 +61,9 @@ impl IoxInputs {
             RobotPoseSource::Odometry => names.robot_odometry(),
         };
         Ok(Self {
-            robot: subscriber(node, &robot, StreamKind::Samples)?,
-            object: subscriber(node, &names.object_state(), StreamKind::Samples)?,
-            goal: subscriber(node, &names.push_goal(), StreamKind::Samples)?,
+            robot: subscriber(node, &robot, Qos::Samples)?,
+            object: subscriber(node, &names.object_state(), Qos::Samples)?,
+            goal: subscriber(node, &names.push_goal(), Qos::Samples)?,
             receive_errors: 0,
         })
     }
@@ -71,7 +71,7 @@ impl IoxInputs {
 
 /// Most samples taken from one stream per cycle: a publisher faster than the loop
 /// cannot keep it here (the service buffer overwrites the oldest anyway).
-const MAX_DRAIN: usize = 2 * StreamKind::Samples.buffer_size();
+const MAX_DRAIN: usize = 2 * Qos::Samples.buffer_size();
 
 fn drain_one<T: Debug + ZeroCopySend + Copy>(
     sub: &IpcSubscriber<T>,
@@ -207,7 +207,7 @@ impl IoxTicks {
     /// Subscribes to the tick service under `names`.
     pub fn open(node: &IpcNode, names: &ServiceNames) -> Result<Self> {
         Ok(Self {
-            sub: subscriber(node, &names.sim_tick(), StreamKind::Ticks)?,
+            sub: subscriber(node, &names.sim_tick(), Qos::Ticks)?,
         })
     }
 }

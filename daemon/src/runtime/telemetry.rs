@@ -18,7 +18,7 @@ pub const MAX_REJECTIONS: usize = 4;
 
 /// Which input stream a sample came from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum StreamKind {
+pub enum InputStream {
     /// RobotState.
     Robot,
     /// ObjectState.
@@ -27,7 +27,7 @@ pub enum StreamKind {
     Goal,
 }
 
-impl StreamKind {
+impl InputStream {
     /// Name for logs.
     pub const fn as_str(self) -> &'static str {
         match self {
@@ -42,7 +42,7 @@ impl StreamKind {
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Rejection {
     /// Its stream.
-    pub stream: StreamKind,
+    pub stream: InputStream,
     /// Why.
     pub error: ValidationError,
 }

@@ -5,11 +5,11 @@
 //! The rules are those of PAL's base controller: a command lives until its timeout
 //! (0.25 s on the PMB2), after which the base stops, and it never exceeds its own
 //! velocity limits (a command beyond them is saturated, not refused). Commands that
-//! are not numbers, absurd (|wheel speed| beyond [`Limits::max_wheel_speed`]), carry an
+//! are not numbers, absurd (|wheel speed| beyond [`InputBounds::max_wheel_speed`]), carry an
 //! unknown mode or a sequence number that does not increase are refused and counted.
 
 use basepush_dynamics::RobotParams;
-use basepush_ipc_types::{CommandMode, Limits, SeqGuard, Validate, ValidationError, WheelCommand};
+use basepush_ipc_types::{CommandMode, InputBounds, SeqGuard, Validate, ValidationError, WheelCommand};
 
 use crate::limits::{ClampFlags, clamp_wheel_speeds};
 
@@ -52,7 +52,7 @@ pub struct CommandRules {
     /// control periods.
     pub late_ns: u64,
     /// What counts as absurd.
-    pub limits: Limits,
+    pub limits: InputBounds,
 }
 
 /// What happened to one submitted command.
@@ -236,7 +236,7 @@ mod tests {
             CommandRules {
                 hold_ns: 250 * MS,
                 late_ns: 150 * MS,
-                limits: Limits::default(),
+                limits: InputBounds::default(),
             },
         )
     }

@@ -44,7 +44,7 @@ use basepush_dynamics::RobotParams;
 use basepush_dynamics::scenario::{Scenario, Sensors};
 use basepush_dynamics::world::{World, WorldError, WorldState};
 use basepush_ipc_types::{
-    Limits, ObjectState, Pose2, RobotSource, RobotState, SimTruth, Twist2, ValidationError,
+    InputBounds, ObjectState, Pose2, RobotSource, RobotState, SimTruth, Twist2, ValidationError,
     WheelCommand,
 };
 
@@ -81,7 +81,7 @@ impl SimOptions {
             rules: CommandRules {
                 hold_ns: 250_000_000,
                 late_ns: period_ns + period_ns / 2,
-                limits: Limits::default(),
+                limits: InputBounds::default(),
             },
         }
     }

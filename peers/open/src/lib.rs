@@ -26,7 +26,7 @@
 use std::cell::RefCell;
 use std::time::Instant;
 
-use basepush_daemon::mpc::ocp::{self, Limits, MpcConfig, Target, contact_coordinate, ix};
+use basepush_daemon::mpc::ocp::{self, OcpLimits, MpcConfig, Target, contact_coordinate, ix};
 use basepush_dynamics::prediction::{Input, Linearisation, NU, NX, PredictionModel, State};
 use optimization_engine::alm::{AlmCache, AlmOptimizer, AlmProblem};
 use optimization_engine::constraints::Rectangle;
@@ -51,7 +51,7 @@ pub struct Instance {
     /// v_min at nodes 1..=N.
     pub v_min: Vec<f64>,
     /// The resolved limits.
-    pub limits: Limits,
+    pub limits: OcpLimits,
 }
 
 impl Instance {
@@ -61,7 +61,7 @@ impl Instance {
     pub fn new(
         cfg: &MpcConfig,
         model: &PredictionModel,
-        limits: Limits,
+        limits: OcpLimits,
         x0: &State,
         goal: &Target,
         u_prev: &Input,
@@ -139,7 +139,7 @@ fn weights(cfg: &MpcConfig, terminal: bool) -> (f64, f64) {
 /// each ≤ 0 when satisfied; `out` has `SOFT_ROWS + lambdas.len()` entries.
 pub fn node_rows(
     cfg: &MpcConfig,
-    lim: &Limits,
+    lim: &OcpLimits,
     v_min: f64,
     x: &State,
     s: f64,
@@ -173,7 +173,7 @@ pub fn node_rows(
 }
 
 /// ∂(Σ_r d_r row_r)/∂x_k of [`node_rows`] (the slack and λ parts are handled apart).
-fn node_rows_dx(lim: &Limits, x: &State, d: &[f64], gx: &mut State) {
+fn node_rows_dx(lim: &OcpLimits, x: &State, d: &[f64], gx: &mut State) {
     let h = lim.half_track;
     gx[ix::V] += -d[0] + d[5] - d[6] + d[7] - d[8] + d[11];
     gx[ix::TR] += d[1] - d[2];

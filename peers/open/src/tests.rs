@@ -2,7 +2,7 @@ use super::*;
 use basepush_daemon::mpc::prediction_model;
 use basepush_dynamics::{BoxParams, RobotParams};
 
-fn setup() -> (MpcConfig, PredictionModel, Limits) {
+fn setup() -> (MpcConfig, PredictionModel, OcpLimits) {
     let cfg = MpcConfig {
         horizon: 8,
         ..MpcConfig::default()
@@ -13,11 +13,11 @@ fn setup() -> (MpcConfig, PredictionModel, Limits) {
         Ok(m) => m,
         Err(e) => panic!("model: {e}"),
     };
-    let lim = Limits::resolve(&cfg, &robot, body.width, body.friction_deceleration());
+    let lim = OcpLimits::resolve(&cfg, &robot, body.width, body.friction_deceleration());
     (cfg, model, lim)
 }
 
-fn instance(cfg: &MpcConfig, model: &PredictionModel, lim: Limits) -> (Instance, Vec<Input>) {
+fn instance(cfg: &MpcConfig, model: &PredictionModel, lim: OcpLimits) -> (Instance, Vec<Input>) {
     let x0 = model.pushing_state([0.1, -0.2, 0.3], 0.15, 0.1, 0.05, 0.02);
     let warm: Vec<Input> = (0..cfg.horizon)
         .map(|k| Input::new(0.1 - 0.02 * k as f64, 0.05 * (k as f64).sin()))

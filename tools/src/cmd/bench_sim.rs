@@ -17,7 +17,7 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use basepush_dynamics::FrictionModel;
 use basepush_dynamics::scenario::Scenario;
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_hal::sim::{SimCore, SimOptions};
 use basepush_ipc_types::{CommandMode, LockstepTick, ServiceNames, WheelCommand};
 
@@ -92,9 +92,9 @@ fn through_process(args: &Args, scenario: &Scenario, ticks: u64) -> anyhow::Resu
     let prefix = format!("bench_sim_{}", std::process::id());
     let names = ServiceNames::new(prefix.clone());
     let node = ipc::create_node(&format!("bench-sim-{}", std::process::id()), false)?;
-    let tick_s = ipc::open_service::<LockstepTick>(&node, &names.sim_tick(), StreamKind::Ticks)?;
+    let tick_s = ipc::open_service::<LockstepTick>(&node, &names.sim_tick(), Qos::Ticks)?;
     let cmd_s =
-        ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), StreamKind::Commands)?;
+        ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), Qos::Commands)?;
     let ticks_sub = ipc::subscriber(&tick_s, &names.sim_tick())?;
     let commands = ipc::publisher(&cmd_s, &names.sim_wheel_command())?;
     let duration = ticks as f64 * args.period;

@@ -20,7 +20,7 @@ use std::time::{Duration, Instant};
 
 use anyhow::Result;
 use basepush_ipc_types::clock::monotonic_ns;
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{ControllerStatus, Pose2, PushGoal, ServiceNames, TaskState};
 
 /// What a goal sender needs of the daemon's services: a goal publisher and a status
@@ -39,12 +39,12 @@ impl GoalLink {
     /// Opens the services of `names` on a node named `node_name`.
     pub fn open(node_name: &str, names: &ServiceNames) -> Result<Self> {
         let node = ipc::create_node(node_name, true)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
         let goal = ipc::publisher(&goal_s, &names.push_goal())?;
         let status_s = ipc::open_service::<ControllerStatus>(
             &node,
             &names.controller_status(),
-            StreamKind::Samples,
+            Qos::Samples,
         )?;
         let status = ipc::subscriber(&status_s, &names.controller_status())?;
         Ok(Self {

@@ -21,7 +21,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{ObjectState, PushGoal, RobotState, ServiceNames, WheelCommand};
 use basepush_ipc_types::clock::monotonic_ns;
 use basepush_recording::plot::{Figure, Panel, Series, SeriesKind, write_figure};
@@ -313,16 +313,16 @@ fn measure_live(a: &Args, plan: &[(u64, Input)], goal: Option<PushGoal>) -> Resu
     let names = ServiceNames::new(a.prefix.clone());
     let node = ipc::create_node(&format!("basepush-latency-{}", std::process::id()), true)?;
     let robot_s =
-        ipc::open_service::<RobotState>(&node, &names.robot_state(), StreamKind::Samples)?;
+        ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples)?;
     let object_s =
-        ipc::open_service::<ObjectState>(&node, &names.object_state(), StreamKind::Samples)?;
-    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), StreamKind::Samples)?;
+        ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)?;
+    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
     let cmd_name = match a.backend.as_str() {
         "sim" => names.sim_wheel_command(),
         "tiago" => names.tiago_wheel_command(),
         other => bail!("--backend must be sim or tiago, got {other:?}"),
     };
-    let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_name, StreamKind::Commands)?;
+    let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
     let robot_p = ipc::publisher(&robot_s, "robot_state")?;
     let object_p = ipc::publisher(&object_s, "object_state")?;
     let goal_p = ipc::publisher(&goal_s, "push_goal")?;

@@ -13,7 +13,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::Result;
-use basepush_ipc_types::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{
     ContactState, ControllerStatus, LatencyStats, SafeStopReason, ServiceNames, TaskState,
 };
@@ -109,7 +109,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let service = ipc::open_service::<ControllerStatus>(
         &node,
         &names.controller_status(),
-        StreamKind::Samples,
+        Qos::Samples,
     )?;
     let sub = ipc::subscriber(&service, &names.controller_status())?;
     let start = Instant::now();

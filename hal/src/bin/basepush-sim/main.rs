@@ -28,7 +28,7 @@ use basepush_dynamics::BoxParams;
 use basepush_dynamics::geometry::Footprint;
 use basepush_dynamics::scenario::Scenario;
 use basepush_hal::sim::{CommandRules, SimCore, SimOptions};
-use basepush_ipc_types::{DEFAULT_PREFIX, Limits, Pose2, PushGoal};
+use basepush_ipc_types::{DEFAULT_PREFIX, InputBounds, Pose2, PushGoal};
 use clap::{Parser, ValueEnum};
 
 /// How simulated time advances.
@@ -137,7 +137,7 @@ impl Config {
             rules: CommandRules {
                 hold_ns: self.hold_ns,
                 late_ns: self.period_ns + self.period_ns / 2,
-                limits: Limits::default(),
+                limits: InputBounds::default(),
             },
         }
     }

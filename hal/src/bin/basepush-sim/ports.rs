@@ -1,7 +1,7 @@
 //! The simulator's iceoryx2 node, services and ports.
 
 use basepush_ipc_types::ipc::{
-    self, IpcError, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, StreamKind,
+    self, IpcError, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos,
 };
 use basepush_hal::sim::TickOutput;
 use basepush_ipc_types::{
@@ -52,15 +52,15 @@ impl Ports {
             n(names.sim_tick()),
             n(names.sim_wheel_command()),
         );
-        let mocap_s = ipc::open_service::<RobotState>(&node, &mocap_n, StreamKind::Samples)?;
-        let odo_s = ipc::open_service::<RobotState>(&node, &odo_n, StreamKind::Samples)?;
-        let obj_s = ipc::open_service::<ObjectState>(&node, &obj_n, StreamKind::Samples)?;
-        let truth_s = ipc::open_service::<SimTruth>(&node, &truth_n, StreamKind::Samples)?;
-        let tick_s = ipc::open_service::<LockstepTick>(&node, &tick_n, StreamKind::Ticks)?;
-        let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_n, StreamKind::Commands)?;
+        let mocap_s = ipc::open_service::<RobotState>(&node, &mocap_n, Qos::Samples)?;
+        let odo_s = ipc::open_service::<RobotState>(&node, &odo_n, Qos::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &obj_n, Qos::Samples)?;
+        let truth_s = ipc::open_service::<SimTruth>(&node, &truth_n, Qos::Samples)?;
+        let tick_s = ipc::open_service::<LockstepTick>(&node, &tick_n, Qos::Ticks)?;
+        let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_n, Qos::Commands)?;
         let (goal, goal_s) = if with_goal {
             let goal_n = names.push_goal();
-            let s = ipc::open_service::<PushGoal>(&node, &goal_n, StreamKind::Samples)?;
+            let s = ipc::open_service::<PushGoal>(&node, &goal_n, Qos::Samples)?;
             (Some(ipc::publisher(&s, &goal_n)?), Some(s))
         } else {
             (None, None)

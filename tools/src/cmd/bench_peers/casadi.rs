@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 use anyhow::{Context, Result, bail};
-use basepush_daemon::mpc::ocp::{Limits, MpcConfig, Target};
+use basepush_daemon::mpc::ocp::{OcpLimits, MpcConfig, Target};
 use basepush_dynamics::FrictionLaw;
 use basepush_dynamics::friction::FrictionPoints;
 use basepush_dynamics::prediction::{Input, PredictionModel, Scheme, State};
@@ -26,7 +26,7 @@ pub(super) struct PyPeer {
     name: &'static str,
     cfg: MpcConfig,
     model: PredictionModel,
-    limits: Limits,
+    limits: OcpLimits,
     n: usize,
     /// Seconds the peer took to build its NLP.
     pub(super) build_s: f64,
@@ -42,7 +42,7 @@ impl PyPeer {
         name: &'static str,
         cfg: &MpcConfig,
         model: &PredictionModel,
-        limits: Limits,
+        limits: OcpLimits,
     ) -> Result<Self> {
         let script = peers_dir().join("casadi_peer.py");
         let mut child = Command::new(python)

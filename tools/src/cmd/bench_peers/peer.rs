@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use basepush_daemon::controller::ControllerConfig;
-use basepush_daemon::mpc::ocp::{Limits, MpcConfig};
+use basepush_daemon::mpc::ocp::{OcpLimits, MpcConfig};
 use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::mpc::{CommandSource, Mpc, MpcRequest, MpcResult};
 use basepush_dynamics::prediction::{Input, PredictionModel, State};
@@ -99,7 +99,7 @@ pub(super) struct PeerSolve {
 struct Problem {
     cfg: MpcConfig,
     models: [PredictionModel; 2],
-    limits: [Limits; 2],
+    limits: [OcpLimits; 2],
 }
 
 impl Problem {
