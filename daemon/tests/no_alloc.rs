@@ -17,6 +17,7 @@ use basepush_daemon::controller::{CycleInput, CycleOutput};
 use basepush_daemon::runtime::clock::{Clock, MonotonicClock, Wait};
 use basepush_daemon::runtime::ports::{HalSink, IoxInputs};
 use basepush_daemon::runtime::{ControlLaw, CoreSettings, LoopCore, Telemetry};
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{
     CommandMode, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames,

@@ -16,6 +16,7 @@ use basepush_daemon::config::Config;
 use basepush_daemon::runtime::clock::Tick;
 use basepush_daemon::runtime::ports::HalSink;
 use basepush_daemon::runtime::{CoreSettings, Inputs, LoopCore, Sample, Telemetry};
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{
     ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames, TaskState,

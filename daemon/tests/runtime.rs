@@ -12,6 +12,7 @@ use basepush_daemon::runtime::{
     CommandSink, ControlLaw, CoreSettings, Inputs, LoopCore, Sample, SinkError, Telemetry, Verdict,
 };
 use basepush_hal::BaseCommand;
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::{
     CommandMode, ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState,
     SafeStopReason, TaskState,

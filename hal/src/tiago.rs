@@ -14,6 +14,7 @@
 //! `StaleFeedback { age_ns: heartbeat age }` (bridge gone) and `SendFailed` (ROS link
 //! down); [`TiagoHal::bridge_status`] tells them apart.
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::{BridgeHeartbeat, RobotState, ServiceNames, WheelCommand};
 
 use crate::api::{

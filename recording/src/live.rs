@@ -11,6 +11,7 @@ use std::fmt::Debug;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, IpcNode, IpcSubscriber, Qos};
 use basepush_ipc_types::{
     BridgeHeartbeat, ControllerStatus, LockstepTick, ObjectState, Plan, PushGoal, RobotState,
