@@ -83,8 +83,7 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     let (robot_pub, _rs) = pub_of(names.robot_state());
     let (odo_pub, _os) = pub_of(names.robot_odometry());
     let object_service =
-        ipc::open_service::<ObjectState>(&peer, &names.object_state(), Qos::Samples)
-            .unwrap();
+        ipc::open_service::<ObjectState>(&peer, &names.object_state(), Qos::Samples).unwrap();
     let object_pub = ipc::publisher(&object_service, &names.object_state()).unwrap();
     let goal_service =
         ipc::open_service::<PushGoal>(&peer, &names.push_goal(), Qos::Samples).unwrap();

@@ -114,8 +114,7 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
 
     let peer = ipc::create_node("noalloc-ctl-peer", false).unwrap();
     let odo_service =
-        ipc::open_service::<RobotState>(&peer, &names.robot_odometry(), Qos::Samples)
-            .unwrap();
+        ipc::open_service::<RobotState>(&peer, &names.robot_odometry(), Qos::Samples).unwrap();
     let odo_pub = ipc::publisher(&odo_service, &names.robot_odometry()).unwrap();
 
     let law = basepush_daemon::runtime::law::build(&config).unwrap();
