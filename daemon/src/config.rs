@@ -174,8 +174,18 @@ pub struct ValidationConfig {
     pub max_yaw_rate_radps: f64,
     /// Largest wheel angular velocity, rad/s.
     pub max_wheel_speed_radps: f64,
-    /// Largest goal tolerance, m or rad.
-    pub max_tolerance: f64,
+    /// Smallest x a goal may put the box centre at, m.
+    pub goal_x_min_m: f64,
+    /// Largest x a goal may put the box centre at, m.
+    pub goal_x_max_m: f64,
+    /// Smallest y a goal may put the box centre at, m.
+    pub goal_y_min_m: f64,
+    /// Largest y a goal may put the box centre at, m.
+    pub goal_y_max_m: f64,
+    /// Largest goal position tolerance, m.
+    pub max_pos_tolerance_m: f64,
+    /// Largest goal heading tolerance, rad.
+    pub max_yaw_tolerance_rad: f64,
     /// How far in the future a sample's stamp may lie (clock offsets), s.
     pub max_future_s: f64,
 }
@@ -189,7 +199,12 @@ impl Default for ValidationConfig {
             max_speed_mps: l.max_speed,
             max_yaw_rate_radps: l.max_yaw_rate,
             max_wheel_speed_radps: l.max_wheel_speed,
-            max_tolerance: l.max_tolerance,
+            goal_x_min_m: l.goal_x.0,
+            goal_x_max_m: l.goal_x.1,
+            goal_y_min_m: l.goal_y.0,
+            goal_y_max_m: l.goal_y.1,
+            max_pos_tolerance_m: l.max_pos_tolerance,
+            max_yaw_tolerance_rad: l.max_yaw_tolerance,
             max_future_s: 0.05,
         }
     }
@@ -204,7 +219,10 @@ impl ValidationConfig {
             max_speed: self.max_speed_mps,
             max_yaw_rate: self.max_yaw_rate_radps,
             max_wheel_speed: self.max_wheel_speed_radps,
-            max_tolerance: self.max_tolerance,
+            goal_x: (self.goal_x_min_m, self.goal_x_max_m),
+            goal_y: (self.goal_y_min_m, self.goal_y_max_m),
+            max_pos_tolerance: self.max_pos_tolerance_m,
+            max_yaw_tolerance: self.max_yaw_tolerance_rad,
         }
     }
 }
@@ -577,7 +595,43 @@ impl Config {
             v.max_wheel_speed_radps,
             "> 0",
         )?;
-        positive("validation.max_tolerance", v.max_tolerance, "> 0")?;
+        // the goal workspace: a non-empty box inside the plausible positions
+        let p = v.max_abs_position_m;
+        let within_p = "within ±validation.max_abs_position_m";
+        range("validation.goal_x_min_m", v.goal_x_min_m, -p, p, within_p)?;
+        range("validation.goal_y_min_m", v.goal_y_min_m, -p, p, within_p)?;
+        for (key, lo, hi, allowed) in [
+            (
+                "validation.goal_x_max_m",
+                v.goal_x_min_m,
+                v.goal_x_max_m,
+                "> validation.goal_x_min_m and ≤ validation.max_abs_position_m",
+            ),
+            (
+                "validation.goal_y_max_m",
+                v.goal_y_min_m,
+                v.goal_y_max_m,
+                "> validation.goal_y_min_m and ≤ validation.max_abs_position_m",
+            ),
+        ] {
+            if !(hi.is_finite() && hi > lo && hi <= p) {
+                return Err(invalid(key, hi, allowed));
+            }
+        }
+        range(
+            "validation.max_pos_tolerance_m",
+            v.max_pos_tolerance_m,
+            f64::MIN_POSITIVE,
+            10.0,
+            "0 < m ≤ 10",
+        )?;
+        range(
+            "validation.max_yaw_tolerance_rad",
+            v.max_yaw_tolerance_rad,
+            f64::MIN_POSITIVE,
+            std::f64::consts::PI,
+            "0 < rad ≤ π",
+        )?;
         range(
             "validation.max_future_s",
             v.max_future_s,
@@ -747,6 +801,38 @@ mod tests {
                 .to_string()
                 .contains("compute_margin_s")
         );
+    }
+
+    #[test]
+    fn the_goal_workspace_and_tolerance_bounds_are_checked() {
+        let bad = [
+            ("goal_x_min_m = -2000.0", "validation.goal_x_min_m"),
+            ("goal_y_min_m = nan", "validation.goal_y_min_m"),
+            ("goal_x_min_m = 3.0\ngoal_x_max_m = 3.0", "validation.goal_x_max_m"),
+            ("goal_y_max_m = 1e9", "validation.goal_y_max_m"),
+            ("max_pos_tolerance_m = 0.0", "validation.max_pos_tolerance_m"),
+            ("max_pos_tolerance_m = 11.0", "validation.max_pos_tolerance_m"),
+            ("max_yaw_tolerance_rad = 3.2", "validation.max_yaw_tolerance_rad"),
+        ];
+        for (line, key) in bad {
+            let text = format!("[validation]\n{line}\n");
+            let e = Config::from_toml_str(&text, "x")
+                .and_then(|c| c.validate().map(|_| c))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains(key), "{line}: {e}");
+        }
+        // the old shared bound is gone: named as unknown
+        let e = Config::from_toml_str("[validation]\nmax_tolerance = 1.0\n", "x").unwrap_err();
+        assert!(e.to_string().contains("max_tolerance"), "{e}");
+        let c = Config::from_toml_str(
+            "[validation]\ngoal_x_min_m = -1.0\ngoal_x_max_m = 4.0\nmax_yaw_tolerance_rad = 0.2\n",
+            "x",
+        )
+        .unwrap();
+        c.validate().unwrap();
+        let l = c.validation.limits();
+        assert_eq!((l.goal_x, l.max_yaw_tolerance), ((-1.0, 4.0), 0.2));
     }
 
     #[test]

@@ -19,13 +19,15 @@ pub struct CycleInput {
     pub object: Option<ObjectState>,
     /// The newest accepted goal, if any. A goal with a new `id` restarts the task.
     pub goal: Option<PushGoal>,
-    /// The robot state is older than the configured age (→ safe stop).
+    /// The newest accepted robot state is older than the configured age (→ safe stop).
     pub robot_stale: bool,
     /// The object state is older than the configured age (→ safe stop).
     pub object_stale: bool,
     /// The HAL reports a fault (→ safe stop).
     pub hal_fault: bool,
-    /// An input was rejected by validation this cycle.
+    /// An input was rejected by validation this cycle. Information only (recorded,
+    /// replayed): a rejected sample never stops the task; the stream's last valid
+    /// sample stays in `robot`/`object`/`goal` until it goes stale.
     pub rejected_input: bool,
     /// Shutdown was requested: stop within the base's limits.
     pub shutdown: bool,

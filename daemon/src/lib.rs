@@ -8,4 +8,5 @@ pub mod config;
 pub mod controller;
 pub mod mpc;
 pub mod runtime;
+pub mod safe_stop;
 pub mod task;

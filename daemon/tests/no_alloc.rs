@@ -5,10 +5,9 @@
 //! allocator that counts every allocation the control thread makes
 //! (`allocation-counter`: per thread, nested measurements).
 //!
-//! Finding: iceoryx2 0.10 allocates one 48-byte `Rc` per published sample inside
-//! `Publisher::loan_uninit` and frees it on send; no public API avoids it. The test
-//! counts that apart: everything else must allocate nothing, and iceoryx2's share
-//! must stay at most one balanced allocation per command.
+//! Nothing is counted apart: iceoryx2 0.10 as released allocated one 48-byte `Rc`
+//! per published sample inside `Publisher::loan_uninit`; the workspace patches it
+//! (vendor/README.md), and this test is what holds it to zero.
 
 use std::sync::atomic::AtomicBool;
 
@@ -26,7 +25,7 @@ use ringbuf::HeapRb;
 use ringbuf::traits::{Consumer, Split};
 
 mod support;
-use support::marked_hal::{MarkedHal, PublishAllocations};
+
 
 /// A proportional go-to-goal law: enough arithmetic and branching to exercise the
 /// output path (the real `Controller` runs in `no_alloc_controller.rs`).
@@ -60,7 +59,8 @@ impl ControlLaw for GoToGoal {
 #[test]
 fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     const WARM_UP: u64 = 300;
-    const CYCLES: u64 = 10_000;
+    // BASEPUSH_NO_ALLOC_CYCLES=100000 for the issue's long count (100 s at 1 ms)
+    let cycles = support::no_alloc_cycles(10_000);
     let prefix = format!("noalloc{}", std::process::id());
     let names = ServiceNames::new(prefix.clone());
 
@@ -96,7 +96,7 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
         basepush_daemon::config::RobotPoseSource::MotionCapture,
     )
     .unwrap();
-    let mut sink = MarkedHal::new(HalSink::open(&config).unwrap());
+    let mut sink = HalSink::open(&config).unwrap();
     let mut core = LoopCore::new(CoreSettings::from_config(&config), GoToGoal);
     let mut clock = MonotonicClock::new(config.period_ns());
     let (mut tx, mut rx) = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity).split();
@@ -147,14 +147,13 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
     let mut counted_cycles = 0u64;
     let mut drained = 0u64;
     let mut allocations = 0u64;
-    let mut in_publish = PublishAllocations::default();
-    for i in 0..WARM_UP + CYCLES {
+    let mut bytes = 0u64;
+    for i in 0..WARM_UP + cycles {
         // The peer's side (not the control thread's work) runs uncounted.
         publish(basepush_daemon::runtime::os::monotonic_ns(), i % 97 == 5);
         while rx.try_pop().is_some() {
             drained += 1;
         }
-        sink.take();
         let info = allocation_counter::measure(|| {
             let tick = match clock.next_tick(&stop) {
                 Wait::Tick(t) => t,
@@ -169,26 +168,21 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
                 true,
             );
         });
-        let p = sink.take();
         if i >= WARM_UP {
             counted_cycles += 1;
-            allocations += info.count_total - p.allocations;
-            in_publish += p;
+            allocations += info.count_total;
+            bytes += info.bytes_total;
         }
     }
     let c = *core.counters();
     let d = core.monitor().counters;
     let s = core.monitor().stats();
     println!(
-        "no_alloc: {counted_cycles} counted cycles, {allocations} allocations outside \
-         iceoryx2's publish; inside it {} allocations \
-         ({} still held on return) for {} commands sent; \
+        "no_alloc: {counted_cycles} counted cycles, {allocations} allocations \
+         ({bytes} bytes) on the control thread, iceoryx2's publish included; \
          rejected {} samples, {} HAL errors, {} telemetry records drained, \
          deadline misses {} (skipped periods {}, overruns {}, fallbacks {}); \
          compute p50 {} ns p99 {} ns max {} ns",
-        in_publish.allocations,
-        in_publish.held,
-        in_publish.sends,
         c.rejected_inputs,
         c.hal_errors,
         drained,
@@ -200,18 +194,12 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
         s.compute.p99_ns,
         s.compute.max_ns
     );
-    assert!(counted_cycles >= 10_000);
+    assert!(counted_cycles >= cycles);
     // The paths the proof must cover were really taken.
     assert!(
         c.rejected_inputs > 50,
         "bad samples must have been rejected"
     );
     assert!(drained > 0);
-    assert_eq!(allocations, 0, "the loop body allocated");
-    // iceoryx2's own: one short-lived block per command, freed at once; never more.
-    assert!(
-        in_publish.allocations <= in_publish.sends,
-        "iceoryx2's publish allocated more"
-    );
-    assert_eq!(in_publish.held, 0, "iceoryx2's publish leaked");
+    assert_eq!(allocations, 0, "the loop body allocated ({bytes} bytes)");
 }

@@ -7,15 +7,14 @@
 //! Ticks are synthetic (0.1 s of virtual time each, no wall-clock budget, as in
 //! lockstep), so the run takes as long as the controller computes.
 //!
-//! Finding: iceoryx2 0.10 allocates one 48-byte `Rc` per published sample inside
-//! `Publisher::loan_uninit` and frees it on send; no public API avoids it. The test
-//! counts that apart: everything else must allocate nothing, and iceoryx2's share
-//! must stay at most one balanced allocation per command.
+//! Nothing is counted apart: iceoryx2 0.10 as released allocated one 48-byte `Rc`
+//! per published sample inside `Publisher::loan_uninit`; the workspace patches it
+//! (vendor/README.md), and this test is what holds it to zero.
 
 use basepush_daemon::config::Config;
 use basepush_daemon::runtime::clock::Tick;
 use basepush_daemon::runtime::ports::HalSink;
-use basepush_daemon::runtime::{CoreSettings, Inputs, LoopCore, Sample, Telemetry};
+use basepush_daemon::runtime::{CoreSettings, Inputs, LoopCore, Origin, Sample, Telemetry};
 use basepush_hal::ipc::{self, StreamKind};
 use basepush_ipc_types::{
     ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames, TaskState,
@@ -25,7 +24,7 @@ use ringbuf::HeapRb;
 use ringbuf::traits::{Consumer, Split};
 
 mod support;
-use support::marked_hal::{MarkedHal, PublishAllocations};
+
 
 /// The stand-in world: a unicycle robot that follows its commands exactly and a box
 /// that moves with it while the robot presses on its -x face.
@@ -63,9 +62,9 @@ impl World {
 }
 
 impl Inputs for World {
-    fn drain(&mut self, f: &mut dyn FnMut(Sample)) {
+    fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample)) {
         self.seq += 1;
-        f(Sample::Robot(RobotState {
+        f(Origin::LOCAL, Sample::Robot(RobotState {
             stamp_ns: self.now_ns,
             seq: self.seq,
             pose: self.robot,
@@ -74,7 +73,7 @@ impl Inputs for World {
             source: RobotSource::MotionCapture.code(),
             ..Default::default()
         }));
-        f(Sample::Object(ObjectState {
+        f(Origin::LOCAL, Sample::Object(ObjectState {
             stamp_ns: self.now_ns,
             seq: self.seq,
             pose: self.object,
@@ -84,7 +83,7 @@ impl Inputs for World {
         }));
         if !self.goal_sent {
             self.goal_sent = true;
-            f(Sample::Goal(PushGoal {
+            f(Origin::LOCAL, Sample::Goal(PushGoal {
                 stamp_ns: self.now_ns,
                 seq: 1,
                 id: 1,
@@ -103,7 +102,8 @@ impl Inputs for World {
 #[test]
 fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
     const WARM_UP: u64 = 100;
-    const CYCLES: u64 = 10_000;
+    // BASEPUSH_NO_ALLOC_CYCLES=100000 for the issue's long count
+    let cycles = support::no_alloc_cycles(10_000);
     const PERIOD_NS: u64 = 100_000_000;
     let prefix = format!("noallocctl{}", std::process::id());
     let names = ServiceNames::new(prefix.clone());
@@ -119,7 +119,7 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
 
     let law = basepush_daemon::runtime::law::build(&config).unwrap();
     let mut core = LoopCore::new(CoreSettings::from_config(&config), law);
-    let mut sink = MarkedHal::new(HalSink::open(&config).unwrap());
+    let mut sink = HalSink::open(&config).unwrap();
     let (mut tx, mut rx) = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity).split();
     let mut world = World {
         robot: Pose2::new(-1.2, -0.4, 0.2),
@@ -134,9 +134,8 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
     let mut states = [0u64; 6];
     let mut mpc_cycles = 0u64;
     let mut allocations = 0u64;
-    let mut in_publish = PublishAllocations::default();
     let mut first_allocating = None;
-    for i in 0..WARM_UP + CYCLES {
+    for i in 0..WARM_UP + cycles {
         world.now_ns = (i + 1) * PERIOD_NS;
         odo_pub
             .send_copy(RobotState {
@@ -153,23 +152,20 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
             wake_mono_ns: basepush_daemon::runtime::os::monotonic_ns(),
             ..Default::default()
         };
-        sink.take();
         let info = allocation_counter::measure(|| {
             core.cycle(&tick, &mut world, &mut sink, &mut tx, false, true);
         });
-        let p = sink.take();
         let mut last = None;
         while let Some(r) = rx.try_pop() {
             last = Some(r);
         }
         let r = last.expect("one record per cycle");
         if i >= WARM_UP {
-            let own = info.count_total - p.allocations;
+            let own = info.count_total;
             if own > 0 && first_allocating.is_none() {
                 first_allocating = Some((i, r.output.task.0, own, info.bytes_total));
             }
             allocations += own;
-            in_publish += p;
         }
         states[r.output.task.0.code() as usize % 6] += 1;
         if r.output.solve_ns > 0 {
@@ -184,14 +180,10 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
     }
     let s = core.monitor().stats();
     println!(
-        "no_alloc (Controller): {CYCLES} counted cycles, {allocations} allocations outside \
-         iceoryx2's publish ({} inside it, {} still held on return, {} sends); \
-         cycles per task state [idle, approach, engage, push, done, safe-stop] = {states:?}; \
+        "no_alloc (Controller): {cycles} counted cycles, {allocations} allocations on the \
+         control thread, iceoryx2's publish included; cycles per task state [idle, approach, engage, push, done, safe-stop] = {states:?}; \
          {mpc_cycles} cycles ran the MPC; compute p50 {} µs p99 {} µs max {} µs; \
          solve p50 {} µs p99 {} µs max {} µs; box ended at ({:.2}, {:.2})",
-        in_publish.allocations,
-        in_publish.held,
-        in_publish.sends,
         s.compute.p50_ns / 1000,
         s.compute.p99_ns / 1000,
         s.compute.max_ns / 1000,
@@ -206,6 +198,4 @@ fn ten_thousand_cycles_of_the_real_controller_allocate_nothing() {
         "the loop body with the Controller allocated; first in (cycle, task state, \
          allocations, bytes incl. iceoryx2's) = {first_allocating:?}"
     );
-    assert!(in_publish.allocations <= in_publish.sends);
-    assert_eq!(in_publish.held, 0, "iceoryx2's publish leaked");
 }

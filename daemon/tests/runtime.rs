@@ -9,7 +9,8 @@ use basepush_daemon::config::Config;
 use basepush_daemon::controller::{CycleInput, CycleOutput};
 use basepush_daemon::runtime::clock::Tick;
 use basepush_daemon::runtime::{
-    CommandSink, ControlLaw, CoreSettings, Inputs, LoopCore, Sample, SinkError, Telemetry, Verdict,
+    CommandSink, ControlLaw, CoreSettings, Inputs, LoopCore, Origin, Sample, SinkError, Telemetry,
+    Verdict,
 };
 use basepush_hal::BaseCommand;
 use basepush_ipc_types::{
@@ -21,15 +22,15 @@ use ringbuf::traits::{Consumer, Split};
 
 const PERIOD: u64 = 100_000_000;
 
-/// Samples queued per cycle by the test.
+/// Samples queued per cycle by the test, each with its publisher.
 #[derive(Default)]
-struct Script(VecDeque<Vec<Sample>>);
+struct Script(VecDeque<Vec<(Origin, Sample)>>);
 
 impl Inputs for Script {
-    fn drain(&mut self, f: &mut dyn FnMut(Sample)) {
+    fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample)) {
         if let Some(v) = self.0.pop_front() {
-            for s in v {
-                f(s);
+            for (o, s) in v {
+                f(o, s);
             }
         }
     }
@@ -97,6 +98,17 @@ fn object(seq: u64, t: u64) -> Sample {
     })
 }
 
+fn goal(seq: u64, id: u64, t: u64) -> Sample {
+    Sample::Goal(PushGoal {
+        stamp_ns: t,
+        seq,
+        id,
+        pose: Pose2::new(2.0, 0.0, 0.0),
+        pos_tolerance: 0.05,
+        yaw_tolerance: 0.05,
+    })
+}
+
 fn lockstep_tick(i: u64) -> Tick {
     Tick {
         seq: i,
@@ -125,6 +137,17 @@ impl Rig {
     }
 
     fn step(&mut self, tick: Tick, samples: Vec<Sample>, shutdown: bool) -> (Verdict, Telemetry) {
+        let local = samples.into_iter().map(|s| (Origin::LOCAL, s)).collect();
+        self.step_from(tick, local, shutdown)
+    }
+
+    /// A cycle whose samples come from the given publishers.
+    fn step_from(
+        &mut self,
+        tick: Tick,
+        samples: Vec<(Origin, Sample)>,
+        shutdown: bool,
+    ) -> (Verdict, Telemetry) {
         let mut inputs = Script(VecDeque::from([samples]));
         let v = self.core.cycle(
             &tick,
@@ -196,6 +219,162 @@ fn rejected_samples_are_counted_and_never_used() {
     let (_, rec) = rig.step(lockstep_tick(3), vec![robot(1, 3 * PERIOD), future], false);
     assert_eq!(rec.counters.rejected_inputs, 3);
     assert_eq!(rig.core.law().seen.last().unwrap().robot.unwrap().seq, 1);
+}
+
+#[test]
+fn a_tracker_that_loses_the_box_briefly_does_not_stop_the_base_until_stale() {
+    // issue 17: honest `valid = 0` frames are rejected and counted, the last valid
+    // box state stays in use, and only staleness (3 periods by default) stops.
+    let mut rig = Rig::new();
+    for i in 1..=5 {
+        let t = i * PERIOD;
+        rig.step(lockstep_tick(i), vec![robot(i, t), object(i, t)], false);
+    }
+    let lost = |seq: u64, t: u64| {
+        let mut s = object(seq, t);
+        if let Sample::Object(o) = &mut s {
+            o.valid = 0;
+        }
+        s
+    };
+    let mut stopped_at = None;
+    for i in 6..=12 {
+        let t = i * PERIOD;
+        let (_, rec) = rig.step(lockstep_tick(i), vec![robot(i, t), lost(i, t)], false);
+        assert_eq!(rec.counters.rejected_marked_invalid, i - 5);
+        assert_eq!(rec.counters.rejected_object, i - 5);
+        let seen = rig.core.law().seen.last().unwrap();
+        assert_eq!(seen.object.unwrap().seq, 5, "the last valid box state is kept");
+        if rec.override_reason != SafeStopReason::None && stopped_at.is_none() {
+            stopped_at = Some(i);
+            assert_eq!(rec.override_reason, SafeStopReason::StaleObjectState);
+        }
+        if stopped_at.is_none() {
+            assert_eq!(rec.command.mode, CommandMode::Drive, "cycle {i}");
+            assert_eq!(rec.v, 0.5);
+        }
+    }
+    assert_eq!(stopped_at, Some(9), "stale once older than 3 periods");
+    // the tracker finds the box again: the base drives again at once
+    let (_, rec) = rig.step(
+        lockstep_tick(13),
+        vec![robot(13, 13 * PERIOD), object(13, 13 * PERIOD)],
+        false,
+    );
+    assert_eq!(rec.override_reason, SafeStopReason::None);
+    assert_eq!(rec.counters.rejected_inputs, 7);
+}
+
+#[test]
+fn rejections_are_counted_by_stream_and_cause() {
+    let mut rig = Rig::new();
+    rig.step(lockstep_tick(1), vec![robot(1, PERIOD)], false);
+    let mut nan = robot(2, 2 * PERIOD);
+    if let Sample::Robot(r) = &mut nan {
+        r.v = f64::NAN;
+    }
+    let bad_goal = Sample::Goal(PushGoal::default()); // zero tolerances
+    let future = robot(3, 12 * PERIOD);
+    let replay = robot(1, 2 * PERIOD);
+    let (_, rec) = rig.step(lockstep_tick(2), vec![nan, bad_goal, future, replay], false);
+    let c = rec.counters;
+    assert_eq!(c.rejected_inputs, 4);
+    assert_eq!((c.rejected_robot, c.rejected_object, c.rejected_goal), (3, 0, 1));
+    assert_eq!((c.rejected_content, c.rejected_stamp, c.rejected_seq), (2, 1, 1));
+    assert_eq!(c.rejected_marked_invalid, 0);
+    // and they reach the status
+    let mut w = basepush_daemon::runtime::TelemetryWorker::new(1, 1);
+    let s = w.status_of(&rec);
+    assert_eq!(s.rejected_inputs, 4);
+    assert_eq!((s.rejected_robot, s.rejected_goal, s.rejected_content), (3, 1, 2));
+    assert_eq!((s.rejected_stamp, s.rejected_seq), (1, 1));
+}
+
+#[test]
+fn sequence_numbers_are_checked_per_publisher() {
+    // issue 17: one guard per stream let a stray publisher with a large seq stall
+    // the real one (all its samples "not increasing") until the stream went stale.
+    let (a, b) = (Origin(11), Origin(22));
+    let mut rig = Rig::new();
+    rig.step_from(lockstep_tick(1), vec![(a, robot(1, PERIOD))], false);
+    let (_, rec) = rig.step_from(
+        lockstep_tick(2),
+        vec![(b, robot(u64::MAX, 2 * PERIOD))],
+        false,
+    );
+    assert_eq!(rec.counters.rejected_inputs, 0);
+    let (_, rec) = rig.step_from(lockstep_tick(3), vec![(a, robot(2, 3 * PERIOD))], false);
+    assert_eq!(rec.counters.rejected_inputs, 0, "the stray seq blocks nobody");
+    assert_eq!(rig.core.law().seen.last().unwrap().robot.unwrap().seq, 2);
+    // each publisher's own numbers must still increase
+    let (_, rec) = rig.step_from(
+        lockstep_tick(4),
+        vec![(a, robot(2, 4 * PERIOD)), (b, robot(5, 4 * PERIOD))],
+        false,
+    );
+    assert_eq!(rec.counters.rejected_seq, 2);
+    assert_eq!(rig.core.law().seen.last().unwrap().robot.unwrap().seq, 2);
+}
+
+#[test]
+fn a_new_publisher_beyond_the_slots_takes_the_longest_silent_ones() {
+    let mut rig = Rig::new();
+    let slots = basepush_hal::ipc::MAX_PUBLISHERS as u64;
+    for p in 1..=slots {
+        let t = p * PERIOD;
+        rig.step_from(lockstep_tick(p), vec![(Origin(p.into()), robot(100, t))], false);
+    }
+    // one more publisher than slots: publisher 1, silent longest, must have left
+    let t = (slots + 1) * PERIOD;
+    let newcomer = Origin(u128::from(slots + 1));
+    let (_, rec) = rig.step_from(lockstep_tick(slots + 1), vec![(newcomer, robot(1, t))], false);
+    assert_eq!(rec.counters.rejected_inputs, 0);
+    // publisher 2 kept its guard; publisher 1 starts afresh
+    let t = (slots + 2) * PERIOD;
+    let (_, rec) = rig.step_from(
+        lockstep_tick(slots + 2),
+        vec![(Origin(2), robot(100, t)), (Origin(1), robot(7, t))],
+        false,
+    );
+    assert_eq!(rec.counters.rejected_seq, 1);
+    assert_eq!(rig.core.law().seen.last().unwrap().robot.unwrap().seq, 7);
+}
+
+#[test]
+fn a_goal_with_the_largest_seq_does_not_block_later_goals() {
+    // issue 17: `seq = u64::MAX` used to block every later goal until restart. Each
+    // `basepush goal` is a new publisher, so its goal passes its own guard.
+    let (first, next) = (Origin(1), Origin(2));
+    let mut rig = Rig::new();
+    let (_, rec) = rig.step_from(lockstep_tick(1), vec![(first, goal(u64::MAX, 5, PERIOD))], false);
+    assert_eq!(rec.goal_id, 5);
+    let (_, rec) = rig.step_from(lockstep_tick(2), vec![(first, goal(1, 6, 2 * PERIOD))], false);
+    assert_eq!((rec.goal_id, rec.counters.rejected_seq), (5, 1));
+    let (_, rec) = rig.step_from(lockstep_tick(3), vec![(next, goal(1, 6, 3 * PERIOD))], false);
+    assert_eq!(rec.goal_id, 6);
+    assert_eq!(rig.core.law().seen.last().unwrap().goal.unwrap().id, 6);
+}
+
+#[test]
+fn a_cancel_drops_the_goal_and_the_status_names_it() {
+    let mut rig = Rig::new();
+    let (_, rec) = rig.step(lockstep_tick(1), vec![goal(1, 5, PERIOD)], false);
+    assert_eq!((rec.goal_id, rec.cancelled_goal_id), (5, 0));
+    let cancel = |seq, t| Sample::Goal(PushGoal::cancel(t, seq));
+    let (_, rec) = rig.step(lockstep_tick(2), vec![cancel(2, 2 * PERIOD)], false);
+    assert_eq!((rec.goal_id, rec.cancelled_goal_id), (0, 5));
+    assert_eq!(rig.core.law().seen.last().unwrap().goal, None);
+    let mut w = basepush_daemon::runtime::TelemetryWorker::new(1, 1);
+    let s = w.status_of(&rec);
+    assert_eq!((s.goal_id, s.cancelled_goal_id), (0, 5));
+    // the CLI repeats its cancel until acknowledged: it keeps naming the goal
+    let (_, rec) = rig.step(lockstep_tick(3), vec![cancel(3, 3 * PERIOD)], false);
+    assert_eq!((rec.goal_id, rec.cancelled_goal_id), (0, 5));
+    // the cancel's seq still counts: a replayed older goal is refused
+    let (_, rec) = rig.step(lockstep_tick(4), vec![goal(1, 5, 4 * PERIOD)], false);
+    assert_eq!((rec.goal_id, rec.counters.rejected_seq), (0, 1));
+    let (_, rec) = rig.step(lockstep_tick(5), vec![goal(4, 6, 5 * PERIOD)], false);
+    assert_eq!((rec.goal_id, rec.cancelled_goal_id), (6, 0));
 }
 
 #[test]

@@ -89,7 +89,7 @@ code_enum! {
         Push = 3,
         /// The box is within tolerance of the goal; holding zero velocity.
         Done = 4,
-        /// Stopped because of stale or bad input, a HAL fault or a solver failure.
+        /// Stopped because of stale input, a HAL fault, a solver failure or shutdown.
         SafeStop = 5,
     }
 }
@@ -115,7 +115,9 @@ code_enum! {
         StaleRobotState = 1,
         /// The object state is older than the configured age, or marked invalid.
         StaleObjectState = 2,
-        /// An input sample failed validation.
+        /// Retired: a sample that fails validation is counted and dropped and never
+        /// stops the base by itself (the stream's last valid sample is kept until it
+        /// goes stale). Not produced since; the code stays readable in recordings.
         BadInput = 3,
         /// The hardware-abstraction layer reported a fault.
         HalFault = 4,

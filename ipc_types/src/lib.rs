@@ -26,4 +26,4 @@ pub use payloads::{
     RobotState, SimTruth, Twist2, WheelCommand,
 };
 pub use services::{DEFAULT_PREFIX, ServiceNames};
-pub use validate::{Limits, SeqGuard, StampCheck, Validate, ValidationError};
+pub use validate::{Limits, SeqGuard, SourceLatch, StampCheck, Validate, ValidationError};

@@ -87,7 +87,10 @@ pub struct PushGoal {
     pub stamp_ns: u64,
     /// Per-publisher sequence number, strictly increasing.
     pub seq: u64,
-    /// Caller-chosen goal identifier, echoed in [`ControllerStatus::goal_id`].
+    /// Caller-chosen goal identifier, echoed in [`ControllerStatus::goal_id`]. Id
+    /// `u64::MAX` is a cancel ([`PushGoal::cancel`]): the controller drops its goal, brings the
+    /// base to rest and reports the dropped id in
+    /// [`ControllerStatus::cancelled_goal_id`]; pose and tolerances are ignored.
     pub id: u64,
     /// Target pose of the box centroid.
     pub pose: Pose2,
@@ -95,6 +98,29 @@ pub struct PushGoal {
     pub pos_tolerance: f64,
     /// Heading tolerance, rad (> 0).
     pub yaw_tolerance: f64,
+}
+
+impl PushGoal {
+    /// The goal id that cancels the current goal: the largest, so that neither a
+    /// zeroed sample nor a counting caller sends one by accident.
+    pub const CANCEL_ID: u64 = u64::MAX;
+
+    /// A cancel stamped `stamp_ns` with sequence number `seq`.
+    pub const fn cancel(stamp_ns: u64, seq: u64) -> Self {
+        Self {
+            stamp_ns,
+            seq,
+            id: Self::CANCEL_ID,
+            pose: Pose2::new(0.0, 0.0, 0.0),
+            pos_tolerance: 0.0,
+            yaw_tolerance: 0.0,
+        }
+    }
+
+    /// Whether this sample cancels the current goal instead of setting one.
+    pub const fn is_cancel(&self) -> bool {
+        self.id == Self::CANCEL_ID
+    }
 }
 
 /// A wheel-velocity command to the base.
@@ -141,6 +167,9 @@ pub struct ControllerStatus {
     pub cycle: u64,
     /// The goal being worked on, 0 for none.
     pub goal_id: u64,
+    /// The goal a cancel ([`PushGoal::cancel`]) dropped, 0 when the last goal
+    /// request was not a cancel (or none was dropped).
+    pub cancelled_goal_id: u64,
     /// A [`TaskState`](crate::TaskState) code.
     pub task_state: u32,
     /// A [`ContactState`](crate::ContactState) code.
@@ -153,8 +182,25 @@ pub struct ControllerStatus {
     pub last_solve_ns: u64,
     /// Cycles that overran their deadline, since start.
     pub deadline_misses: u64,
-    /// Input samples rejected by validation, since start.
+    /// Input samples rejected by validation, since start (all streams, all
+    /// causes). A rejected sample is dropped and counted; the last valid sample of
+    /// its stream stays in use until it goes stale, so rejections alone never stop
+    /// the base.
     pub rejected_inputs: u64,
+    /// Rejected RobotState samples, since start.
+    pub rejected_robot: u64,
+    /// Rejected ObjectState samples, since start.
+    pub rejected_object: u64,
+    /// Rejected PushGoal samples, since start.
+    pub rejected_goal: u64,
+    /// Rejections because the tracker marked the object state invalid (`valid != 1`).
+    pub rejected_marked_invalid: u64,
+    /// Rejections because the stamp was too old or too far in the future.
+    pub rejected_stamp: u64,
+    /// Rejections because the sequence number did not increase.
+    pub rejected_seq: u64,
+    /// Rejections because a field was non-finite, out of range or an unknown code.
+    pub rejected_content: u64,
     /// Times contact was lost while pushing, since start.
     pub contact_losses: u64,
     /// MPC cost of the last solve.

@@ -66,6 +66,14 @@ pub enum ValidationError {
     /// The tracker marked the object state invalid.
     #[error("the object state is marked invalid by its source")]
     MarkedInvalid,
+    /// Another publisher than the one followed sent the sample (see [`SourceLatch`]).
+    #[error("sample from publisher {got:#x} while publisher {followed:#x} is live")]
+    OtherPublisher {
+        /// The publisher being followed.
+        followed: u128,
+        /// The one that sent this sample.
+        got: u128,
+    },
 }
 
 /// The time window a sample's stamp must fall into.
@@ -119,8 +127,14 @@ pub struct Limits {
     pub max_yaw_rate: f64,
     /// Largest wheel angular velocity, rad/s. Default 60.
     pub max_wheel_speed: f64,
-    /// Largest goal tolerance, m or rad. Default 10.
-    pub max_tolerance: f64,
+    /// Where a goal may put the box centre: x range, m. Default [−50, 50].
+    pub goal_x: (f64, f64),
+    /// Where a goal may put the box centre: y range, m. Default [−50, 50].
+    pub goal_y: (f64, f64),
+    /// Largest goal position tolerance, m. Default 1.
+    pub max_pos_tolerance: f64,
+    /// Largest goal heading tolerance, rad. Default π.
+    pub max_yaw_tolerance: f64,
 }
 
 impl Default for Limits {
@@ -131,7 +145,10 @@ impl Default for Limits {
             max_speed: 5.0,
             max_yaw_rate: 10.0,
             max_wheel_speed: 60.0,
-            max_tolerance: 10.0,
+            goal_x: (-50.0, 50.0),
+            goal_y: (-50.0, 50.0),
+            max_pos_tolerance: 1.0,
+            max_yaw_tolerance: core::f64::consts::PI,
         }
     }
 }
@@ -239,21 +256,27 @@ impl Validate for ObjectState {
 }
 
 impl Validate for PushGoal {
+    /// A cancel ([`PushGoal::is_cancel`]) carries no target: only its stamp and
+    /// sequence number are checked. A goal must put the box centre inside the
+    /// configured workspace, with tolerances in their own units' bounds.
     fn validate(&self, l: &Limits) -> Result<(), ValidationError> {
-        symmetric("pose.x", self.pose.x, l.max_abs_position)?;
-        symmetric("pose.y", self.pose.y, l.max_abs_position)?;
+        if self.is_cancel() {
+            return Ok(());
+        }
+        within("pose.x", self.pose.x, l.goal_x.0, l.goal_x.1)?;
+        within("pose.y", self.pose.y, l.goal_y.0, l.goal_y.1)?;
         symmetric("pose.theta", self.pose.theta, l.max_abs_heading)?;
         within(
             "pos_tolerance",
             self.pos_tolerance,
             f64::MIN_POSITIVE,
-            l.max_tolerance,
+            l.max_pos_tolerance,
         )?;
         within(
             "yaw_tolerance",
             self.yaw_tolerance,
             f64::MIN_POSITIVE,
-            l.max_tolerance,
+            l.max_yaw_tolerance,
         )
     }
     fn stamp_ns(&self) -> u64 {
@@ -315,10 +338,94 @@ impl SeqGuard {
     }
 }
 
+/// Follows one publisher of a stream that must have exactly one (the daemon's
+/// commands to the bridge, the bridge's heartbeat and odometry to the HAL): samples of
+/// any other publisher are refused while the followed one is live, so a stray
+/// publisher can neither take over nor keep a dead source looking alive. Once the
+/// followed publisher has been silent for longer than `live_ns`, the next one to
+/// speak is followed, with a fresh [`SeqGuard`] (a restarted source).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SourceLatch {
+    followed: Option<u128>,
+    guard: SeqGuard,
+    heard_ns: u64,
+}
+
+impl SourceLatch {
+    /// A latch that follows the first publisher it hears.
+    pub const fn new() -> Self {
+        Self {
+            followed: None,
+            guard: SeqGuard::new(),
+            heard_ns: 0,
+        }
+    }
+
+    /// The publisher followed, if any yet.
+    pub const fn followed(&self) -> Option<u128> {
+        self.followed
+    }
+
+    /// Accepts a sample numbered `seq` from publisher `origin`, received at `now_ns`
+    /// (the receiver's clock): it must come from the followed publisher (or the
+    /// followed one must have been silent for more than `live_ns`), with a sequence
+    /// number larger than that publisher's last.
+    pub fn accept(
+        &mut self,
+        origin: u128,
+        seq: u64,
+        now_ns: u64,
+        live_ns: u64,
+    ) -> Result<(), ValidationError> {
+        match self.followed {
+            Some(followed) if followed != origin => {
+                if now_ns.saturating_sub(self.heard_ns) <= live_ns {
+                    return Err(ValidationError::OtherPublisher {
+                        followed,
+                        got: origin,
+                    });
+                }
+                *self = Self::new();
+            }
+            _ => {}
+        }
+        self.guard.accept(seq)?;
+        self.followed = Some(origin);
+        self.heard_ns = now_ns;
+        Ok(())
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::Pose2;
+
+    #[test]
+    fn a_latch_follows_one_publisher_until_it_falls_silent() {
+        let mut l = SourceLatch::new();
+        assert_eq!(l.accept(7, 1, 100, 50), Ok(()));
+        assert_eq!(l.followed(), Some(7));
+        // a stray publisher, even with a larger seq, is refused while 7 is live
+        assert_eq!(
+            l.accept(9, 1_000, 140, 50),
+            Err(ValidationError::OtherPublisher {
+                followed: 7,
+                got: 9
+            })
+        );
+        assert_eq!(l.accept(7, 2, 145, 50), Ok(()));
+        assert!(matches!(
+            l.accept(7, 2, 150, 50),
+            Err(ValidationError::SeqNotIncreasing { .. })
+        ));
+        // refused samples do not keep the followed publisher alive
+        assert!(l.accept(9, 5, 190, 50).is_err());
+        // 7 silent for more than 50: the next publisher is followed, seq afresh
+        assert_eq!(l.accept(9, 1, 196, 50), Ok(()));
+        assert_eq!(l.followed(), Some(9));
+        assert!(l.accept(7, 3, 197, 50).is_err());
+    }
 
     fn robot() -> RobotState {
         RobotState {
@@ -381,6 +488,58 @@ mod tests {
         );
         let g = PushGoal::default();
         assert!(g.validate(&Limits::default()).is_err());
+    }
+
+    #[test]
+    fn goals_must_lie_in_the_workspace_with_tolerances_in_their_units_bounds() {
+        let l = Limits {
+            goal_x: (-1.0, 4.0),
+            goal_y: (-2.0, 2.0),
+            max_pos_tolerance: 0.5,
+            max_yaw_tolerance: 0.3,
+            ..Limits::default()
+        };
+        let ok = PushGoal {
+            id: 3,
+            pose: Pose2::new(3.9, -1.9, 0.0),
+            pos_tolerance: 0.5,
+            yaw_tolerance: 0.3,
+            ..Default::default()
+        };
+        assert_eq!(ok.validate(&l), Ok(()));
+        let out = |f: fn(&mut PushGoal)| {
+            let mut g = ok;
+            f(&mut g);
+            g.validate(&l).unwrap_err()
+        };
+        let field = |e: ValidationError| match e {
+            ValidationError::OutOfRange { field, .. } => field,
+            e => panic!("{e}"),
+        };
+        assert_eq!(field(out(|g| g.pose.x = 4.01)), "pose.x");
+        assert_eq!(field(out(|g| g.pose.x = -1.5)), "pose.x");
+        assert_eq!(field(out(|g| g.pose.y = 2.5)), "pose.y");
+        // 0.4 is a fine position tolerance in metres but too loose a heading one
+        assert_eq!(field(out(|g| g.yaw_tolerance = 0.4)), "yaw_tolerance");
+        assert_eq!(field(out(|g| g.pos_tolerance = 0.6)), "pos_tolerance");
+        assert!(matches!(
+            out(|g| g.pose.x = f64::NAN),
+            ValidationError::NonFinite { field: "pose.x", .. }
+        ));
+    }
+
+    #[test]
+    fn a_cancel_needs_no_target() {
+        let c = PushGoal::cancel(5, 6);
+        assert!(c.is_cancel());
+        assert_eq!((c.stamp_ns, c.seq), (5, 6));
+        let garbage = PushGoal {
+            pose: Pose2::new(f64::NAN, 1e300, -1e300),
+            pos_tolerance: -1.0,
+            ..c
+        };
+        assert_eq!(garbage.validate(&Limits::default()), Ok(()));
+        assert!(!PushGoal { id: 1, ..c }.is_cancel());
     }
 
     #[test]

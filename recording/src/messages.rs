@@ -24,9 +24,10 @@ json_struct!(WheelCommand, "basepush::WheelCommand", {
     stamp_ns, seq, left, right, mode, reserved
 });
 json_struct!(ControllerStatus, "basepush::ControllerStatus", {
-    stamp_ns, seq, cycle, goal_id, task_state, contact_state, safe_stop_reason,
-    qp_iterations, last_solve_ns, deadline_misses, rejected_inputs, contact_losses,
-    cost, distance_to_goal, yaw_error, lateness, compute, solve
+    stamp_ns, seq, cycle, goal_id, cancelled_goal_id, task_state, contact_state, safe_stop_reason,
+    qp_iterations, last_solve_ns, deadline_misses, rejected_inputs, rejected_robot,
+    rejected_object, rejected_goal, rejected_marked_invalid, rejected_stamp, rejected_seq,
+    rejected_content, contact_losses, cost, distance_to_goal, yaw_error, lateness, compute, solve
 });
 json_struct!(Plan, "basepush::Plan", {
     stamp_ns, seq, node_dt_ns, len, reserved, robot, object

@@ -15,9 +15,10 @@ use super::clock::Tick;
 use super::monitor::DeadlineMonitor;
 use super::os;
 use super::telemetry::{Counters, MAX_REJECTIONS, Rejection, StreamKind, Telemetry};
-use super::{CommandSink, ControlLaw, Inputs, Sample};
+use super::{CommandSink, ControlLaw, Inputs, Origin, Sample};
 use crate::config::Config;
 use crate::controller::{CycleInput, CycleOutput};
+use crate::safe_stop::{Hazards, more_urgent};
 
 /// The numbers the loop body needs, taken from the [`Config`] once.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -70,10 +71,25 @@ pub enum Verdict {
     ShutdownComplete,
 }
 
-/// One input stream's validation state.
+/// Publishers whose sequence numbers one stream tracks: as many as an input service
+/// admits, so that a publisher never seen before means one of them has left.
+const PUBLISHER_SLOTS: usize = basepush_hal::ipc::MAX_PUBLISHERS;
+
+/// The sequence guard of one publisher of a stream.
+#[derive(Debug, Clone, Copy)]
+struct PublisherSlot {
+    origin: Origin,
+    guard: SeqGuard,
+    /// Cycle time of its last sample (accepted or not), ns: the slot of the
+    /// longest-silent publisher is the one a new publisher takes over.
+    heard_ns: u64,
+}
+
+/// One input stream's validation state: a sequence guard per publisher, and the
+/// newest valid sample of any of them (kept until it goes stale).
 #[derive(Debug, Clone, Copy)]
 struct Stream<T> {
-    guard: SeqGuard,
+    publishers: [Option<PublisherSlot>; PUBLISHER_SLOTS],
     latest: Option<T>,
     last_stamp_ns: u64,
 }
@@ -81,7 +97,7 @@ struct Stream<T> {
 impl<T> Default for Stream<T> {
     fn default() -> Self {
         Self {
-            guard: SeqGuard::new(),
+            publishers: [None; PUBLISHER_SLOTS],
             latest: None,
             last_stamp_ns: 0,
         }
@@ -93,24 +109,49 @@ impl<T: Validate + Copy> Stream<T> {
         self.latest.is_none() || now_ns.saturating_sub(self.last_stamp_ns) > max_age_ns
     }
 
-    /// Validates and, on success, keeps the sample. A publisher that restarted
-    /// (its seq went backwards) is accepted again once the stream has gone stale,
-    /// so a restarted simulator or tracker is picked up without a daemon restart,
-    /// while a replayed old sample on a live stream is still rejected.
+    /// The slot of `origin`: its own, else a free one, else the longest-silent
+    /// publisher's (which must have left: the service admits no more publishers
+    /// than there are slots). A new slot starts with a fresh guard.
+    fn slot(&mut self, origin: Origin, now_ns: u64) -> &mut PublisherSlot {
+        let p = &self.publishers;
+        let heard = |i: &usize| p[*i].map_or(0, |p| p.heard_ns);
+        let i = p
+            .iter()
+            .position(|p| p.is_some_and(|p| p.origin == origin))
+            .or_else(|| p.iter().position(Option::is_none))
+            .unwrap_or_else(|| (0..PUBLISHER_SLOTS).min_by_key(heard).unwrap_or(0));
+        let slot = self.publishers[i]
+            .filter(|p| p.origin == origin)
+            .unwrap_or(PublisherSlot {
+                origin,
+                guard: SeqGuard::new(),
+                heard_ns: now_ns,
+            });
+        self.publishers[i].insert(PublisherSlot {
+            heard_ns: now_ns,
+            ..slot
+        })
+    }
+
+    /// Validates and, on success, keeps the sample. Sequence numbers are checked
+    /// per publisher. A publisher whose numbers went backwards (restarted in place,
+    /// without a new iceoryx2 port) is accepted again once the stream has gone
+    /// stale, so it is picked up without a daemon restart, while a replayed old
+    /// sample on a live stream is still rejected.
     fn offer(
         &mut self,
+        origin: Origin,
         s: T,
         limits: &basepush_ipc_types::Limits,
         stamps: &StampCheck,
         stale_age_ns: u64,
     ) -> Result<(), ValidationError> {
-        let r = s.validate_all(limits, stamps, &mut self.guard);
-        let r = match r {
-            Err(ValidationError::SeqNotIncreasing { .. })
-                if self.is_stale(stamps.now_ns, stale_age_ns) =>
-            {
-                self.guard.reset();
-                s.validate_all(limits, stamps, &mut self.guard)
+        let stale = self.is_stale(stamps.now_ns, stale_age_ns);
+        let guard = &mut self.slot(origin, stamps.now_ns).guard;
+        let r = match s.validate_all(limits, stamps, guard) {
+            Err(ValidationError::SeqNotIncreasing { .. }) if stale => {
+                guard.reset();
+                s.validate_all(limits, stamps, guard)
             }
             other => other,
         };
@@ -151,6 +192,8 @@ pub struct LoopCore<L> {
     last_v: f64,
     last_omega: f64,
     hal_fault: bool,
+    /// The goal the newest cancel dropped (0: the newest request was a goal).
+    cancelled_goal_id: u64,
     record: Telemetry,
 }
 
@@ -170,6 +213,7 @@ impl<L: ControlLaw> LoopCore<L> {
             last_v: 0.0,
             last_omega: 0.0,
             hal_fault: false,
+            cancelled_goal_id: 0,
             record: Telemetry::default(),
         }
     }
@@ -200,7 +244,26 @@ impl<L: ControlLaw> LoopCore<L> {
     }
 
     fn note_rejection(&mut self, stream: StreamKind, error: ValidationError) {
-        self.counters.rejected_inputs += 1;
+        let c = &mut self.counters;
+        c.rejected_inputs += 1;
+        match stream {
+            StreamKind::Robot => c.rejected_robot += 1,
+            StreamKind::Object => c.rejected_object += 1,
+            StreamKind::Goal => c.rejected_goal += 1,
+        }
+        match error {
+            ValidationError::MarkedInvalid => c.rejected_marked_invalid += 1,
+            ValidationError::TooOld { .. } | ValidationError::FromTheFuture { .. } => {
+                c.rejected_stamp += 1
+            }
+            // (the daemon keys guards by publisher and never follows only one)
+            ValidationError::SeqNotIncreasing { .. } | ValidationError::OtherPublisher { .. } => {
+                c.rejected_seq += 1
+            }
+            ValidationError::NonFinite { .. }
+            | ValidationError::OutOfRange { .. }
+            | ValidationError::UnknownCode { .. } => c.rejected_content += 1,
+        }
         let n = self.record.rejections_this_cycle as usize;
         if n < MAX_REJECTIONS {
             self.record.rejections[n] = Some(Rejection { stream, error });
@@ -208,7 +271,7 @@ impl<L: ControlLaw> LoopCore<L> {
         self.record.rejections_this_cycle = self.record.rejections_this_cycle.saturating_add(1);
     }
 
-    fn offer(&mut self, sample: Sample) {
+    fn offer(&mut self, origin: Origin, sample: Sample) {
         let s = &self.settings;
         let limits = s.limits;
         let check = |max_age_ns| StampCheck {
@@ -221,25 +284,41 @@ impl<L: ControlLaw> LoopCore<L> {
                 let c = check(s.stale_robot_ns);
                 (
                     StreamKind::Robot,
-                    self.robot.offer(x, &limits, &c, s.stale_robot_ns),
+                    self.robot.offer(origin, x, &limits, &c, s.stale_robot_ns),
                 )
             }
             Sample::Object(x) => {
                 let c = check(s.stale_object_ns);
                 (
                     StreamKind::Object,
-                    self.object.offer(x, &limits, &c, s.stale_object_ns),
+                    self.object.offer(origin, x, &limits, &c, s.stale_object_ns),
                 )
             }
             // A goal is a latched request, valid however long ago it was issued.
             Sample::Goal(x) => {
                 let c = check(u64::MAX);
-                (StreamKind::Goal, self.goal.offer(x, &limits, &c, u64::MAX))
+                let before = self.active_goal();
+                let r = self.goal.offer(origin, x, &limits, &c, u64::MAX);
+                if r.is_ok() {
+                    if !x.is_cancel() {
+                        self.cancelled_goal_id = 0;
+                    } else if let Some(g) = before {
+                        self.cancelled_goal_id = g.id;
+                    }
+                }
+                (StreamKind::Goal, r)
             }
         };
         if let Err(e) = r {
             self.note_rejection(stream, e);
         }
+    }
+
+    /// The goal being worked on: the newest accepted goal request unless it was a
+    /// cancel. (The cancel stays the stream's newest sample, so that its
+    /// publisher's sequence numbers keep being checked.)
+    fn active_goal(&self) -> Option<PushGoal> {
+        self.goal.latest.filter(|g| !g.is_cancel())
     }
 
     /// The command to send when the runtime itself must stop the base: one period of
@@ -275,7 +354,7 @@ impl<L: ControlLaw> LoopCore<L> {
         self.monitor.record_lateness(tick.lateness_ns);
         self.monitor.counters.missed_cycles += tick.missed;
 
-        inputs.drain(&mut |s| self.offer(s));
+        inputs.drain(&mut |o, s| self.offer(o, s));
         self.record.read_mono_ns = os::monotonic_ns();
 
         let now = tick.now_ns;
@@ -291,7 +370,7 @@ impl<L: ControlLaw> LoopCore<L> {
             now_ns: now,
             robot: self.robot.latest,
             object: self.object.latest,
-            goal: self.goal.latest,
+            goal: self.active_goal(),
             robot_stale,
             object_stale,
             hal_fault,
@@ -305,19 +384,14 @@ impl<L: ControlLaw> LoopCore<L> {
 
         // The runtime's own safe stop, whatever the control law says: the base must
         // stop on stale input, a HAL fault or shutdown even if the law misbehaves.
-        let override_reason = if shutdown {
-            SafeStopReason::Shutdown
-        } else if hal_fault {
-            SafeStopReason::HalFault
-        } else if robot_stale {
-            SafeStopReason::StaleRobotState
-        } else if object_stale {
-            SafeStopReason::StaleObjectState
-        } else if !(self.out.v.is_finite() && self.out.omega.is_finite()) {
-            SafeStopReason::SolverFailure
-        } else {
-            SafeStopReason::None
-        };
+        let override_reason = Hazards {
+            shutdown,
+            hal_fault,
+            robot_stale,
+            object_stale,
+            solver_failure: !(self.out.v.is_finite() && self.out.omega.is_finite()),
+        }
+        .reason();
         let late = tick
             .deadline_mono_ns
             .is_some_and(|d| after_law.saturating_add(st.compute_margin_ns) > d);
@@ -378,7 +452,8 @@ impl<L: ControlLaw> LoopCore<L> {
         r.sent = send;
         r.v = v;
         r.omega = omega;
-        r.goal_id = self.goal.latest.map_or(0, |g| g.id);
+        r.goal_id = self.input.goal.map_or(0, |g| g.id);
+        r.cancelled_goal_id = self.cancelled_goal_id;
         r.compute_ns = compute_ns;
         r.robot_stale = robot_stale;
         r.object_stale = object_stale;
@@ -407,17 +482,19 @@ impl<L: ControlLaw> LoopCore<L> {
 }
 
 /// The task state and safe-stop reason a status should show for a record: the
-/// controller's, unless the runtime overrode it with its own safe stop.
+/// controller's, unless the runtime overrode it with its own safe stop; when both
+/// stopped, the reason that wins by [`crate::safe_stop::PRECEDENCE`].
 pub fn reported_task(t: &Telemetry) -> (TaskState, SafeStopReason) {
     let task = t.output.task.0;
-    let reason = t.output.safe_stop_reason.0;
-    if t.override_reason == SafeStopReason::None || reason != SafeStopReason::None {
+    let law = t.output.safe_stop_reason.0;
+    let reason = more_urgent(law, t.override_reason);
+    if t.override_reason == SafeStopReason::None || law != SafeStopReason::None {
         return (task, reason);
     }
     match task {
-        TaskState::Idle | TaskState::Done if t.override_reason != SafeStopReason::Shutdown => {
-            (task, t.override_reason)
-        }
-        _ => (TaskState::SafeStop, t.override_reason),
+        // a goal-less or finished task is not interrupted by a stale stream: it
+        // shows its state and why the base is held
+        TaskState::Idle | TaskState::Done if reason != SafeStopReason::Shutdown => (task, reason),
+        _ => (TaskState::SafeStop, reason),
     }
 }

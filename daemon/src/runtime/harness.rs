@@ -31,7 +31,7 @@ use super::clock::Tick;
 use super::cycle::{CoreSettings, LoopCore};
 use super::ports::{HalSink, hal_config};
 use super::telemetry::Telemetry;
-use super::{ControlLaw, Inputs, Sample, law, os};
+use super::{ControlLaw, Inputs, Origin, Sample, law, os};
 use crate::config::{Config, RobotPoseSource};
 use crate::controller::Controller;
 
@@ -58,15 +58,15 @@ fn buffered<T>(v: &[T]) -> &[T] {
 }
 
 impl Inputs for TickInputs<'_> {
-    fn drain(&mut self, f: &mut dyn FnMut(Sample)) {
+    fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample)) {
         for s in buffered(self.robot) {
-            f(Sample::Robot(*s));
+            f(Origin::LOCAL, Sample::Robot(*s));
         }
         for s in buffered(self.object) {
-            f(Sample::Object(*s));
+            f(Origin::LOCAL, Sample::Object(*s));
         }
         if let Some(g) = self.goal.take() {
-            f(Sample::Goal(g));
+            f(Origin::LOCAL, Sample::Goal(g));
         }
     }
 }

@@ -53,11 +53,22 @@ pub enum Sample {
     Goal(PushGoal),
 }
 
+/// Who published a sample: iceoryx2's unique publisher id (a restarted process has
+/// a new one), or [`Origin::LOCAL`] for in-process sources. Sequence numbers are
+/// checked per origin, so one publisher's numbers never block another's.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct Origin(pub u128);
+
+impl Origin {
+    /// The one source of an in-process input (the harness, tests).
+    pub const LOCAL: Origin = Origin(0);
+}
+
 /// Where the loop reads its samples from.
 pub trait Inputs {
-    /// Hands every sample received since the last call to `f`, oldest first per
-    /// stream. Must not block or allocate.
-    fn drain(&mut self, f: &mut dyn FnMut(Sample));
+    /// Hands every sample received since the last call to `f`, with its publisher,
+    /// oldest first per stream. Must not block or allocate.
+    fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample));
 }
 
 /// A HAL write failure: a static message so that it can travel without allocating.

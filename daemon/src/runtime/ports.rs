@@ -14,7 +14,7 @@ use basepush_ipc_types::{
 };
 use iceoryx2::prelude::ZeroCopySend;
 
-use super::{CommandSink, Inputs, Sample, SinkError, TickSource};
+use super::{CommandSink, Inputs, Origin, Sample, SinkError, TickSource};
 use crate::config::{Config, RobotPoseSource};
 
 /// Creates a node named `name` that leaves signal handling to the daemon.
@@ -77,11 +77,14 @@ fn drain_one<T: Debug + ZeroCopySend + Copy>(
     sub: &IpcSubscriber<T>,
     errors: &mut u64,
     wrap: fn(T) -> Sample,
-    f: &mut dyn FnMut(Sample),
+    f: &mut dyn FnMut(Origin, Sample),
 ) {
     for _ in 0..MAX_DRAIN {
         match sub.receive() {
-            Ok(Some(sample)) => f(wrap(*sample.payload())),
+            Ok(Some(sample)) => {
+                let origin = Origin(sample.header().publisher_id().value());
+                f(origin, wrap(*sample.payload()))
+            }
             Ok(None) => return,
             Err(_) => {
                 *errors += 1;
@@ -92,7 +95,7 @@ fn drain_one<T: Debug + ZeroCopySend + Copy>(
 }
 
 impl Inputs for IoxInputs {
-    fn drain(&mut self, f: &mut dyn FnMut(Sample)) {
+    fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample)) {
         drain_one(&self.robot, &mut self.receive_errors, Sample::Robot, f);
         drain_one(&self.object, &mut self.receive_errors, Sample::Object, f);
         drain_one(&self.goal, &mut self.receive_errors, Sample::Goal, f);

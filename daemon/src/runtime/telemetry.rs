@@ -52,8 +52,23 @@ pub struct Rejection {
 pub struct Counters {
     /// Cycles run (the warm-up cycle included).
     pub cycles: u64,
-    /// Input samples rejected by validation.
+    /// Input samples rejected by validation (every stream, every cause). A
+    /// rejected sample is dropped and counted; it never stops the base by itself.
     pub rejected_inputs: u64,
+    /// Of those, RobotState samples.
+    pub rejected_robot: u64,
+    /// Of those, ObjectState samples.
+    pub rejected_object: u64,
+    /// Of those, PushGoal samples.
+    pub rejected_goal: u64,
+    /// Of those, object states their tracker marked invalid (`valid != 1`).
+    pub rejected_marked_invalid: u64,
+    /// Of those, samples stamped too old or too far in the future.
+    pub rejected_stamp: u64,
+    /// Of those, samples whose sequence number did not increase.
+    pub rejected_seq: u64,
+    /// Of those, samples with a non-finite, out-of-range or unknown-code field.
+    pub rejected_content: u64,
     /// Commands the HAL refused.
     pub hal_errors: u64,
     /// Records lost because the ring was full.
@@ -86,6 +101,8 @@ pub struct Telemetry {
     pub omega: f64,
     /// Id of the goal being worked on, 0 for none.
     pub goal_id: u64,
+    /// Id of the goal the newest cancel dropped, 0 when the newest request was a goal.
+    pub cancelled_goal_id: u64,
     /// Wake-up to telemetry push, ns.
     pub compute_ns: u64,
     /// The robot state was stale.
@@ -136,6 +153,7 @@ impl Default for Telemetry {
             v: 0.0,
             omega: 0.0,
             goal_id: 0,
+            cancelled_goal_id: 0,
             compute_ns: 0,
             robot_stale: false,
             object_stale: false,
@@ -255,6 +273,7 @@ impl TelemetryWorker {
             seq: self.status_seq,
             cycle: t.cycle,
             goal_id: t.goal_id,
+            cancelled_goal_id: t.cancelled_goal_id,
             task_state: task.code(),
             contact_state: t.output.contact.0.code(),
             safe_stop_reason: reason.code(),
@@ -262,6 +281,13 @@ impl TelemetryWorker {
             last_solve_ns: t.output.solve_ns,
             deadline_misses: t.deadline.deadline_misses(),
             rejected_inputs: t.counters.rejected_inputs,
+            rejected_robot: t.counters.rejected_robot,
+            rejected_object: t.counters.rejected_object,
+            rejected_goal: t.counters.rejected_goal,
+            rejected_marked_invalid: t.counters.rejected_marked_invalid,
+            rejected_stamp: t.counters.rejected_stamp,
+            rejected_seq: t.counters.rejected_seq,
+            rejected_content: t.counters.rejected_content,
             contact_losses: t.output.contact_losses,
             cost: t.output.cost,
             distance_to_goal: t.output.distance_to_goal,

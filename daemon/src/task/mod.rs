@@ -36,6 +36,7 @@ use basepush_ipc_types::{ContactState, SafeStopReason, TaskState};
 
 use crate::controller::CycleInput;
 use crate::mpc::ocp::wrap;
+use crate::safe_stop::Hazards;
 use approach::{ApproachConfig, BoxView};
 pub use face::{Face, choose_face};
 
@@ -296,26 +297,20 @@ impl TaskMachine {
             self.yaw_error = f64::NAN;
         }
 
-        // safe stop on anything unhealthy
-        let unhealthy = if input.shutdown {
-            Some(SafeStopReason::Shutdown)
-        } else if input.hal_fault {
-            Some(SafeStopReason::HalFault)
-        } else if input.rejected_input {
-            Some(SafeStopReason::BadInput)
-        } else if input.robot_stale || (robot.is_none() && self.state != TaskState::Idle) {
-            Some(SafeStopReason::StaleRobotState)
-        } else if input.object_stale
-            || (self.state != TaskState::Idle && object.is_none_or(|o| o.valid != 1))
-        {
-            Some(SafeStopReason::StaleObjectState)
-        } else if self.state == TaskState::Push && self.solver_failures >= self.cfg.solver_failures
-        {
-            Some(SafeStopReason::SolverFailure)
-        } else {
-            None
-        };
-        if let Some(reason) = unhealthy {
+        // safe stop on anything unhealthy (the one rule: crate::safe_stop). A sample
+        // rejected by validation is not a hazard: the runtime keeps the last valid one
+        // until it goes stale.
+        let reason = Hazards {
+            shutdown: input.shutdown,
+            hal_fault: input.hal_fault,
+            robot_stale: input.robot_stale || (robot.is_none() && self.state != TaskState::Idle),
+            object_stale: input.object_stale
+                || (self.state != TaskState::Idle && object.is_none_or(|o| o.valid != 1)),
+            solver_failure: self.state == TaskState::Push
+                && self.solver_failures >= self.cfg.solver_failures,
+        }
+        .reason();
+        if reason != SafeStopReason::None {
             // a solver failure stays latched until the next healthy cycle
             return self.safe_stop(reason);
         }

@@ -166,11 +166,10 @@ fn unhealthy_inputs_safe_stop_and_healthy_ones_return_to_idle() {
     let g = Some(goal(2.0, 0.0, 0.0));
     let ok = input(robot(-2.0, 0.0, 0.0), object(0.0, 0.0, 0.0, 0.0), g);
     type Spoil = fn(&mut CycleInput);
-    let cases: [(Spoil, SafeStopReason); 5] = [
+    let cases: [(Spoil, SafeStopReason); 4] = [
         (|i| i.robot_stale = true, SafeStopReason::StaleRobotState),
         (|i| i.object_stale = true, SafeStopReason::StaleObjectState),
         (|i| i.hal_fault = true, SafeStopReason::HalFault),
-        (|i| i.rejected_input = true, SafeStopReason::BadInput),
         (|i| i.shutdown = true, SafeStopReason::Shutdown),
     ];
     for (spoil, reason) in cases {
@@ -202,6 +201,57 @@ fn unhealthy_inputs_safe_stop_and_healthy_ones_return_to_idle() {
     });
     m.update(&lost);
     assert_eq!(m.safe_stop_reason(), SafeStopReason::StaleObjectState);
+}
+
+#[test]
+fn a_rejected_sample_does_not_interrupt_a_push() {
+    // issue 17: one rejected sample (a NaN, or an honest `valid = 0` from a tracker
+    // that lost the box for a frame) used to safe-stop with BadInput and send the
+    // task back to approach. The runtime now keeps the last valid sample, so the
+    // machine sees the same states with `rejected_input` set, and keeps pushing.
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
+    assert_eq!(m.update(&touching), Action::Push { face: m.face() });
+    for _ in 0..5 {
+        let rejected = CycleInput {
+            rejected_input: true,
+            ..touching
+        };
+        m.report_mpc(true, 0.1);
+        assert_eq!(m.update(&rejected), Action::Push { face: m.face() });
+        assert_eq!(m.state(), TaskState::Push);
+        assert_eq!(m.safe_stop_reason(), SafeStopReason::None);
+    }
+    assert_eq!(m.contact_losses(), 0);
+}
+
+#[test]
+fn simultaneous_hazards_stop_for_the_most_urgent_reason() {
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let ok = input(robot(-2.0, 0.0, 0.0), object(0.0, 0.0, 0.0, 0.0), g);
+    let mut m = machine();
+    m.update(&ok);
+    let all = CycleInput {
+        robot_stale: true,
+        object_stale: true,
+        hal_fault: true,
+        ..ok
+    };
+    m.update(&all);
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::HalFault);
+    m.update(&CycleInput {
+        shutdown: true,
+        ..all
+    });
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::Shutdown);
+    m.update(&CycleInput {
+        hal_fault: false,
+        ..all
+    });
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::StaleRobotState);
 }
 
 #[test]

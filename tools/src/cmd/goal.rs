@@ -4,7 +4,12 @@
 //! ```text
 //! basepush goal 1.5 0.3 0.0 [--pos-tol 0.05] [--yaw-tol-deg 5] [--id N]
 //!               [--prefix basepush] [--timeout 5]
+//! basepush goal --cancel [--prefix basepush] [--timeout 5]
 //! ```
+//!
+//! `--cancel` sends a cancel ([`PushGoal::cancel`]): the daemon drops its goal and
+//! brings the base to rest; the command returns once the status shows no goal and
+//! names the cancelled one (`cancelled_goal_id`, also in `basepush status`).
 //!
 //! The goal is re-published every 100 ms until the status carries its id: a sample
 //! of a publisher that has exited may never reach the daemon. It is stamped with the
@@ -12,8 +17,8 @@
 //! realtime and a lockstep daemon alike. Sequence numbers are the monotonic clock in
 //! ns, so that successive invocations keep increasing.
 //!
-//! Exit codes: 0 once the daemon took the goal; 2 for bad arguments; 1 when no
-//! daemon acknowledged it within `--timeout`.
+//! Exit codes: 0 once the daemon took the goal (or the cancel); 2 for bad
+//! arguments; 1 when no daemon acknowledged it within `--timeout`.
 
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
@@ -60,36 +65,64 @@ impl GoalLink {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Goal x of the box centroid, m (world frame).
-    #[arg(allow_negative_numbers = true)]
-    pub x: f64,
+    #[arg(allow_negative_numbers = true, required_unless_present = "cancel")]
+    pub x: Option<f64>,
     /// Goal y, m.
-    #[arg(allow_negative_numbers = true)]
-    pub y: f64,
+    #[arg(allow_negative_numbers = true, required_unless_present = "cancel")]
+    pub y: Option<f64>,
     /// Goal heading θ, rad.
-    #[arg(allow_negative_numbers = true)]
-    pub theta: f64,
+    #[arg(allow_negative_numbers = true, required_unless_present = "cancel")]
+    pub theta: Option<f64>,
+    /// Cancel the daemon's current goal instead of sending one (the base comes to
+    /// rest; `basepush status` then names the cancelled goal).
+    #[arg(long, conflicts_with_all = ["x", "y", "theta", "id"])]
+    pub cancel: bool,
     /// Position tolerance, m.
     #[arg(long, default_value_t = 0.05)]
     pub pos_tol: f64,
     /// Heading tolerance, degrees.
     #[arg(long, default_value_t = 5.0)]
     pub yaw_tol_deg: f64,
-    /// Goal id (default: a fresh one from the monotonic clock).
+    /// Goal id (default: a fresh one from the monotonic clock); 18446744073709551615
+    /// (u64::MAX) is reserved for `--cancel`.
     #[arg(long)]
     pub id: Option<u64>,
     /// Service-name prefix of the daemon.
     #[arg(long, default_value = basepush_ipc_types::DEFAULT_PREFIX)]
     pub prefix: String,
-    /// Seconds to wait for the daemon to take the goal.
+    /// Seconds to wait for the daemon to take the goal (at most a day).
     #[arg(long, default_value_t = 5.0)]
     pub timeout: f64,
 }
 
+/// The longest `--timeout` a command takes, s: a day. Anything longer is a typo, and
+/// a huge value must be refused, not overflow a `Duration`.
+pub const MAX_TIMEOUT_S: f64 = 86_400.0;
+
+/// `--timeout` as a duration: `flag = v` must lie in (0, [`MAX_TIMEOUT_S`]] seconds.
+pub fn timeout_arg(flag: &str, v: f64) -> Result<Duration, String> {
+    if v.is_finite() && v > 0.0 && v <= MAX_TIMEOUT_S {
+        Duration::try_from_secs_f64(v).map_err(|e| format!("{flag} = {v}: {e}"))
+    } else {
+        Err(format!(
+            "{flag} = {v} must be > 0 s and at most {MAX_TIMEOUT_S} s"
+        ))
+    }
+}
+
 fn check(a: &Args) -> Result<(), String> {
     for (name, v) in [("X", a.x), ("Y", a.y), ("THETA", a.theta)] {
-        if !v.is_finite() {
+        if let Some(v) = v
+            && !v.is_finite()
+        {
             return Err(format!("{name} = {v} is not a finite number"));
         }
+    }
+    if a.id == Some(PushGoal::CANCEL_ID) {
+        return Err(format!(
+            "--id {} is reserved for cancels (use --cancel)",
+            PushGoal::CANCEL_ID
+        ));
     }
     if !(a.pos_tol.is_finite() && a.pos_tol > 0.0) {
         return Err(format!("--pos-tol = {} must be > 0 m", a.pos_tol));
@@ -97,10 +130,47 @@ fn check(a: &Args) -> Result<(), String> {
     if !(a.yaw_tol_deg.is_finite() && a.yaw_tol_deg > 0.0) {
         return Err(format!("--yaw-tol-deg = {} must be > 0°", a.yaw_tol_deg));
     }
-    if !(a.timeout.is_finite() && a.timeout > 0.0) {
-        return Err(format!("--timeout = {} must be > 0 s", a.timeout));
-    }
+    timeout_arg("--timeout", a.timeout)?;
     Ok(())
+}
+
+/// What the command waits for in the daemon's status.
+fn acknowledged(a: &Args, id: u64, s: &ControllerStatus) -> Option<String> {
+    if a.cancel {
+        return (s.goal_id == 0).then(|| match s.cancelled_goal_id {
+            0 => "no goal to cancel: the daemon has none".to_owned(),
+            g => format!("goal {g} cancelled; the base comes to rest"),
+        });
+    }
+    (s.goal_id == id).then(|| {
+        let task = TaskState::from_code(s.task_state).map_or("unknown", |t| t.as_str());
+        format!(
+            "goal {id} taken: ({}, {}, {}) ± {} m / {}°; task {task}, distance {:.3} m",
+            a.x.unwrap_or(f64::NAN),
+            a.y.unwrap_or(f64::NAN),
+            a.theta.unwrap_or(f64::NAN),
+            a.pos_tol,
+            a.yaw_tol_deg,
+            s.distance_to_goal
+        )
+    })
+}
+
+/// The sample to (re-)publish, stamped `stamp_ns` on the daemon's clock.
+fn request(a: &Args, id: u64, stamp_ns: u64) -> PushGoal {
+    let seq = monotonic_ns();
+    match (a.cancel, a.x, a.y, a.theta) {
+        (false, Some(x), Some(y), Some(theta)) => PushGoal {
+            stamp_ns,
+            seq,
+            id,
+            pose: Pose2::new(x, y, theta),
+            pos_tolerance: a.pos_tol,
+            yaw_tolerance: a.yaw_tol_deg.to_radians(),
+        },
+        // clap demands X Y THETA unless --cancel
+        _ => PushGoal::cancel(stamp_ns, seq),
+    }
 }
 
 /// Runs `basepush goal`.
@@ -113,9 +183,13 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let link = GoalLink::open(&format!("basepush-goal-{}", std::process::id()), &names)?;
     let (goal_pub, status_sub) = (&link.goal, &link.status);
 
-    let id = a.id.unwrap_or_else(monotonic_ns);
+    let id = if a.cancel {
+        PushGoal::CANCEL_ID
+    } else {
+        a.id.unwrap_or_else(monotonic_ns)
+    };
     let start = Instant::now();
-    let timeout = Duration::from_secs_f64(a.timeout);
+    let timeout = timeout_arg("--timeout", a.timeout).map_err(anyhow::Error::msg)?;
     let mut last_sent: Option<Instant> = None;
     // The goal is stamped on the daemon's clock, read from its newest status: the
     // monotonic clock in realtime, the simulator's time in lockstep, where a stamp of
@@ -128,33 +202,27 @@ pub fn run(a: Args) -> Result<ExitCode> {
         {
             let s = *s.payload();
             daemon_now = Some(daemon_now.map_or(s.stamp_ns, |t| t.max(s.stamp_ns)));
-            if s.goal_id == id {
-                let task = TaskState::from_code(s.task_state).map_or("unknown", |t| t.as_str());
-                println!(
-                    "goal {id} taken: ({}, {}, {}) ± {} m / {}°; task {task}, distance {:.3} m",
-                    a.x, a.y, a.theta, a.pos_tol, a.yaw_tol_deg, s.distance_to_goal
-                );
+            if let Some(line) = acknowledged(&a, id, &s) {
+                println!("{line}");
                 return Ok(ExitCode::SUCCESS);
             }
         }
         if let Some(stamp_ns) = daemon_now
             && last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
         {
-            let goal = PushGoal {
-                stamp_ns,
-                seq: monotonic_ns(),
-                id,
-                pose: Pose2::new(a.x, a.y, a.theta),
-                pos_tolerance: a.pos_tol,
-                yaw_tolerance: a.yaw_tol_deg.to_radians(),
-            };
+            let goal = request(&a, id, stamp_ns);
             ipc::send(goal_pub, goal).map_err(|e| anyhow::anyhow!("sending the goal: {e:?}"))?;
             last_sent = Some(Instant::now());
         }
         std::thread::sleep(Duration::from_millis(5));
     }
+    let what = if a.cancel {
+        "the cancel".to_owned()
+    } else {
+        format!("goal {id}")
+    };
     eprintln!(
-        "basepush goal: no basepushd under prefix {:?} took goal {id} within {} s \
+        "basepush goal: no basepushd under prefix {:?} took {what} within {} s \
          (is the daemon running?)",
         a.prefix, a.timeout
     );

@@ -51,6 +51,7 @@ pub fn to_json(s: &ControllerStatus) -> serde_json::Value {
         "seq": s.seq,
         "cycle": s.cycle,
         "goal_id": s.goal_id,
+        "cancelled_goal_id": s.cancelled_goal_id,
         "task_state": name(s.task_state, TaskState::from_code, TaskState::as_str),
         "contact_state": name(s.contact_state, ContactState::from_code, ContactState::as_str),
         "safe_stop_reason": name(s.safe_stop_reason, SafeStopReason::from_code, SafeStopReason::as_str),
@@ -58,6 +59,13 @@ pub fn to_json(s: &ControllerStatus) -> serde_json::Value {
         "last_solve_ns": s.last_solve_ns,
         "deadline_misses": s.deadline_misses,
         "rejected_inputs": s.rejected_inputs,
+        "rejected_robot": s.rejected_robot,
+        "rejected_object": s.rejected_object,
+        "rejected_goal": s.rejected_goal,
+        "rejected_marked_invalid": s.rejected_marked_invalid,
+        "rejected_stamp": s.rejected_stamp,
+        "rejected_seq": s.rejected_seq,
+        "rejected_content": s.rejected_content,
         "contact_losses": s.contact_losses,
         "cost": finite(s.cost),
         "distance_to_goal_m": finite(s.distance_to_goal),
@@ -68,14 +76,19 @@ pub fn to_json(s: &ControllerStatus) -> serde_json::Value {
     })
 }
 
-/// A status as one human-readable line.
+/// A status as one human-readable line (a cancelled goal shows as `goal - (N
+/// cancelled)`).
 pub fn to_line(s: &ControllerStatus) -> String {
     let us = |ns: u64| ns as f64 / 1e3;
+    let goal = match (s.goal_id, s.cancelled_goal_id) {
+        (0, c) if c != 0 => format!("- ({c} cancelled)"),
+        (g, _) => g.to_string(),
+    };
     format!(
         "cycle {:>7}  goal {:>4}  {:<9} {:<7} stop:{:<17} dist {:>7.3} m  yaw {:>6.1}°  \
          misses {}  rejects {}  compute p50/p99/max {:.0}/{:.0}/{:.0} µs  solve p99 {:.0} µs",
         s.cycle,
-        s.goal_id,
+        goal,
         name(s.task_state, TaskState::from_code, TaskState::as_str),
         name(
             s.contact_state,
@@ -100,10 +113,13 @@ pub fn to_line(s: &ControllerStatus) -> String {
 
 /// Runs `basepush status`.
 pub fn run(a: Args) -> Result<ExitCode> {
-    if !(a.timeout.is_finite() && a.timeout > 0.0) {
-        eprintln!("basepush status: --timeout = {} must be > 0 s", a.timeout);
-        return Ok(ExitCode::from(2));
-    }
+    let timeout = match super::goal::timeout_arg("--timeout", a.timeout) {
+        Ok(t) => t,
+        Err(e) => {
+            eprintln!("basepush status: {e}");
+            return Ok(ExitCode::from(2));
+        }
+    };
     let names = ServiceNames::new(a.prefix.clone());
     let node = ipc::create_node(&format!("basepush-status-{}", std::process::id()), true)?;
     let service = ipc::open_service::<ControllerStatus>(
@@ -128,7 +144,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
                 return Ok(ExitCode::SUCCESS);
             }
         }
-        if a.once && start.elapsed() > Duration::from_secs_f64(a.timeout) {
+        if a.once && start.elapsed() > timeout {
             eprintln!(
                 "basepush status: no ControllerStatus under prefix {:?} within {} s",
                 a.prefix, a.timeout
