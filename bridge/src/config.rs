@@ -225,6 +225,19 @@ fn positive(key: &'static str, v: f64) -> Result<(), ConfigError> {
     )
 }
 
+/// The longest period or timeout any bridge key takes, s (an hour): a larger value
+/// is a mistake, and would overflow a `Duration` if huge.
+pub const MAX_PERIOD_S: f64 = 3600.0;
+
+fn seconds(key: &'static str, v: f64) -> Result<(), ConfigError> {
+    check(
+        v.is_finite() && v > 0.0 && v <= MAX_PERIOD_S,
+        key,
+        v,
+        "must be a number of seconds in (0, 3600]",
+    )
+}
+
 fn ros_name(key: &'static str, v: &str, global: bool) -> Result<(), ConfigError> {
     let body = if global { v.strip_prefix('/') } else { Some(v) };
     let ok = body.is_some_and(|b| {
@@ -286,8 +299,8 @@ impl BridgeConfig {
         ros_name("ros.node_name", &r.node_name, false)?;
         ros_name("ros.cmd_vel_topic", &r.cmd_vel_topic, true)?;
         ros_name("ros.odom_topic", &r.odom_topic, true)?;
-        positive("ros.reconnect_period_s", r.reconnect_period_s)?;
-        positive("ros.health_period_s", r.health_period_s)?;
+        seconds("ros.reconnect_period_s", r.reconnect_period_s)?;
+        seconds("ros.health_period_s", r.health_period_s)?;
         check(
             !self.ipc.prefix.is_empty()
                 && !self.ipc.prefix.ends_with('/')
@@ -314,7 +327,7 @@ impl BridgeConfig {
         positive("base.accel_max", b.accel_max)?;
         positive("base.alpha_max", b.alpha_max)?;
         let t = &self.timing;
-        positive("timing.command_timeout_s", t.command_timeout_s)?;
+        seconds("timing.command_timeout_s", t.command_timeout_s)?;
         check(
             (1..=100).contains(&t.stop_repeats),
             "timing.stop_repeats",
@@ -340,10 +353,11 @@ impl BridgeConfig {
             "must be in [0.00001, 0.05]",
         )?;
         check(
-            t.max_command_future_s.is_finite() && t.max_command_future_s >= 0.0,
+            t.max_command_future_s.is_finite()
+                && (0.0..=MAX_PERIOD_S).contains(&t.max_command_future_s),
             "timing.max_command_future_s",
             t.max_command_future_s,
-            "must be a finite number >= 0",
+            "must be a number of seconds in [0, 3600]",
         )?;
         check(
             (1..=1024).contains(&self.clock.window),
@@ -381,6 +395,26 @@ mod tests {
         assert!(err.to_string().contains("master_url"), "{err}");
         let err = BridgeConfig::from_toml("[rosx]\n", "t").unwrap_err();
         assert!(err.to_string().contains("rosx"), "{err}");
+    }
+
+    #[test]
+    fn huge_durations_are_refused_with_their_key() {
+        for key in [
+            "ros.reconnect_period_s",
+            "ros.health_period_s",
+            "timing.command_timeout_s",
+            "timing.max_command_future_s",
+        ] {
+            let (table, leaf) = key.split_once('.').unwrap();
+            for v in ["1e300", "3600.5"] {
+                let text = format!("[{table}]\n{leaf} = {v}\n");
+                let err = BridgeConfig::from_toml(&text, "t").unwrap_err();
+                let msg = err.to_string();
+                assert!(msg.contains(key) && msg.contains("3600"), "{text}: {msg}");
+            }
+        }
+        let ok = "[ros]\nreconnect_period_s = 3600.0\n";
+        assert!(BridgeConfig::from_toml(ok, "t").is_ok());
     }
 
     #[test]

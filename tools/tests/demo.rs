@@ -137,3 +137,43 @@ fn bad_arguments_exit_2() -> anyhow::Result<()> {
     ensure!(run.status.code() == Some(2), "exit {}", run.status);
     Ok(())
 }
+
+/// issue 17: huge but finite durations used to panic in `Duration::from_secs_f64`;
+/// every duration flag now names itself and its range, with exit 2.
+#[test]
+fn huge_durations_and_bad_goal_flags_exit_2() -> anyhow::Result<()> {
+    let basepush = PathBuf::from(env!("CARGO_BIN_EXE_basepush"));
+    let cases: [(&[&str], &str); 5] = [
+        (&["goal", "1", "0", "0", "--timeout", "1e300"], "--timeout"),
+        (&["status", "--once", "--timeout", "1e300"], "--timeout"),
+        (&["demo", "--timeout", "1e300"], "--timeout"),
+        (&["goal", "--cancel", "--timeout", "1e19"], "--timeout"),
+        (&["goal", "1", "0", "0", "--id", "18446744073709551615"], "--cancel"),
+    ];
+    for (args, needle) in cases {
+        let run = Command::new(&basepush)
+            .current_dir(workspace_root())
+            .args(args)
+            .output()?;
+        let err = String::from_utf8_lossy(&run.stderr);
+        ensure!(run.status.code() == Some(2), "{args:?}: exit {} {err}", run.status);
+        ensure!(err.contains(needle), "{args:?}: {err}");
+        ensure!(!err.contains("panicked"), "{args:?}: {err}");
+    }
+    // --cancel takes no target
+    let run = Command::new(&basepush)
+        .args(["goal", "--cancel", "1", "0", "0"])
+        .output()?;
+    ensure!(run.status.code() == Some(2), "exit {}", run.status);
+    let sim = basepush.with_file_name("basepush-sim");
+    if !sim.exists() {
+        build_children(&basepush)?;
+    }
+    let run = Command::new(sim)
+        .args(["--lockstep-timeout", "1e300"])
+        .output()?;
+    let err = String::from_utf8_lossy(&run.stderr);
+    ensure!(run.status.code() == Some(2), "sim: exit {} {err}", run.status);
+    ensure!(err.contains("--lockstep-timeout") && !err.contains("panicked"), "{err}");
+    Ok(())
+}

@@ -130,7 +130,7 @@ fn check(a: &Args) -> Result<Plan, String> {
     positive("--pos-tol", a.pos_tol)?;
     positive("--yaw-tol-deg", a.yaw_tol_deg)?;
     positive("--period", a.period)?;
-    let timeout = positive("--timeout", a.timeout)?;
+    let timeout = super::goal::timeout_arg("--timeout", a.timeout)?;
     let prefix = match &a.prefix {
         Some(p) => {
             if p.is_empty()
@@ -155,7 +155,7 @@ fn check(a: &Args) -> Result<Plan, String> {
         goal: Pose2::new(x, y, theta),
         scenario,
         prefix,
-        timeout: Duration::from_secs_f64(timeout),
+        timeout,
     })
 }
 

@@ -146,6 +146,10 @@ impl Config {
 /// A configuration error: names the key, the value and what is allowed.
 struct ConfigError(String);
 
+/// The longest `--lockstep-timeout`, s (a day): a larger value is refused rather
+/// than overflowing a `Duration`.
+const MAX_LOCKSTEP_TIMEOUT_S: u64 = 86_400;
+
 fn positive(key: &str, value: f64, unit: &str) -> Result<f64, ConfigError> {
     if value.is_finite() && value > 0.0 {
         Ok(value)
@@ -242,6 +246,14 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
         }
     };
     let timeout = positive("--lockstep-timeout", args.lockstep_timeout, " s")?;
+    let timeout = std::time::Duration::try_from_secs_f64(timeout)
+        .ok()
+        .filter(|t| t.as_secs() <= MAX_LOCKSTEP_TIMEOUT_S)
+        .ok_or_else(|| {
+            ConfigError(format!(
+                "--lockstep-timeout = {timeout}: must be at most {MAX_LOCKSTEP_TIMEOUT_S} s"
+            ))
+        })?;
     let hold = args.hold;
     if !(hold.is_finite() && hold >= 0.0) {
         return Err(ConfigError(format!(
@@ -270,7 +282,7 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
         ticks,
         truth_out: args.truth_out,
         prefix: args.prefix,
-        lockstep_timeout: std::time::Duration::from_secs_f64(timeout),
+        lockstep_timeout: timeout,
         hold_ns: (hold * 1e9).round() as u64,
         report_every: args.report_every,
         goal,
