@@ -8,8 +8,10 @@
 //! Command rules:
 //! - a command is used only when it validates (finite, known mode, plausible wheel
 //!   speeds), its stamp is at most `command_timeout_s` old and at most
-//!   `max_command_future_s` ahead, and its `seq` increased (the sequence guard is reset
-//!   whenever the stream went stale, so a restarted daemon is accepted);
+//!   `max_command_future_s` ahead, it comes from the one publisher the bridge follows
+//!   (the first to send; another is refused while that one is live, so a stray
+//!   publisher cannot take over), and its `seq` increased. When the stream went
+//!   stale the latch is reset, so a restarted daemon is accepted;
 //! - wheel speeds become (v, ω), clamped into the velocity limits per axis
 //!   ([`clamp_velocity`]) and ramped within the acceleration limits ([`AccelLimiter`]);
 //!   a `Stop` command ramps to rest;
@@ -26,8 +28,8 @@ use crate::odometry::{OdomSample, to_robot_state};
 use anyhow::{Context, Result};
 use basepush_hal::ipc::{self, IpcPublisher, StreamKind};
 use basepush_ipc_types::{
-    BridgeHeartbeat, CommandMode, Limits, RobotState, SeqGuard, ServiceNames, StampCheck, Validate,
-    WheelCommand,
+    BridgeHeartbeat, CommandMode, Limits, RobotState, ServiceNames, SourceLatch, StampCheck,
+    Validate, ValidationError, WheelCommand,
 };
 use iceoryx2::node::NodeWaitFailure;
 use std::sync::mpsc::{Receiver, TryRecvError, sync_channel};
@@ -41,9 +43,25 @@ fn worth_logging(count: u64) -> bool {
     count <= 5 || count.is_multiple_of(100)
 }
 
+/// Whether a wheel command from publisher `origin` may drive the base: valid
+/// content, a stamp within `stamps`, from the publisher `latch` follows (another is
+/// refused while that one was heard within `live_ns`), with an increasing `seq`.
+fn accept_command(
+    cmd: &WheelCommand,
+    origin: u128,
+    limits: &Limits,
+    stamps: &StampCheck,
+    latch: &mut SourceLatch,
+    live_ns: u64,
+) -> Result<(), ValidationError> {
+    cmd.validate(limits)?;
+    stamps.check(cmd.stamp_ns)?;
+    latch.accept(origin, cmd.seq, stamps.now_ns, live_ns)
+}
+
 /// The command path's state.
 struct Commands {
-    guard: SeqGuard,
+    latch: SourceLatch,
     target: BodyTwist,
     limiter: AccelLimiter,
     last_rx_ns: u64,
@@ -89,7 +107,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     let mut odom_seq: u64 = 0;
     let mut next_hb_ns = 0;
     let mut c = Commands {
-        guard: SeqGuard::new(),
+        latch: SourceLatch::new(),
         target: BodyTwist::default(),
         limiter: AccelLimiter::new(),
         last_rx_ns: 0,
@@ -103,8 +121,8 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
         let now = monotonic_ns();
         let mut fresh = false;
         loop {
-            let sample = match commands.receive() {
-                Ok(Some(s)) => *s.payload(),
+            let (sample, origin) = match commands.receive() {
+                Ok(Some(s)) => (*s.payload(), s.header().publisher_id().value()),
                 Ok(None) => break,
                 Err(e) => {
                     tracing::error!(error = ?e, "receiving wheel commands failed");
@@ -116,7 +134,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
                 max_age_ns: timeout_ns,
                 max_future_ns: (t.max_command_future_s * 1e9) as u64,
             };
-            match sample.validate_all(&limits, &stamps, &mut c.guard) {
+            match accept_command(&sample, origin, &limits, &stamps, &mut c.latch, timeout_ns) {
                 Ok(()) => {
                     hb.commands_received += 1;
                     let wanted = if sample.mode == CommandMode::Stop.code() {
@@ -152,7 +170,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
             c.commanding = false;
             c.stops_left = t.stop_repeats;
             c.limiter.reset();
-            c.guard = SeqGuard::new();
+            c.latch = SourceLatch::new();
             hb.stale_stops += 1;
             tracing::warn!(
                 timeout_s = t.command_timeout_s,
@@ -276,5 +294,48 @@ fn drain_odometry(
                 }
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cmd(seq: u64, stamp_ns: u64) -> WheelCommand {
+        WheelCommand {
+            stamp_ns,
+            seq,
+            left: 1.0,
+            right: 1.0,
+            mode: CommandMode::Drive.code(),
+            reserved: 0,
+        }
+    }
+
+    #[test]
+    fn only_the_followed_publisher_drives_until_it_goes_quiet() {
+        let live = 200;
+        let limits = Limits::default();
+        let at = |now_ns| StampCheck {
+            now_ns,
+            max_age_ns: live,
+            max_future_ns: 10,
+        };
+        let mut latch = SourceLatch::new();
+        let (daemon, stray) = (1, 2);
+        let ok = |r: Result<(), ValidationError>| r.is_ok();
+        assert!(ok(accept_command(&cmd(1, 1000), daemon, &limits, &at(1000), &mut latch, live)));
+        // issue 17: a stray publisher with a higher seq used to be obeyed
+        let r = accept_command(&cmd(99, 1050), stray, &limits, &at(1050), &mut latch, live);
+        assert!(matches!(r, Err(ValidationError::OtherPublisher { .. })), "{r:?}");
+        assert!(ok(accept_command(&cmd(2, 1100), daemon, &limits, &at(1100), &mut latch, live)));
+        // content and stamps are checked before the publisher
+        let mut nan = cmd(3, 1150);
+        nan.left = f64::NAN;
+        assert!(!ok(accept_command(&nan, daemon, &limits, &at(1150), &mut latch, live)));
+        let future = cmd(3, 1300);
+        assert!(!ok(accept_command(&future, daemon, &limits, &at(1150), &mut latch, live)));
+        // the daemon falls silent (killed): a restarted one is followed
+        assert!(ok(accept_command(&cmd(1, 1400), stray, &limits, &at(1400), &mut latch, live)));
     }
 }

@@ -43,6 +43,12 @@ pub enum HalHealth {
         /// Its age, ns.
         age_ns: u64,
     },
+    /// The newest feedback is stamped further ahead of now than the feedback
+    /// timeout: its clock is off or the stamp forged; it does not count as fresh.
+    FutureFeedback {
+        /// How far ahead, ns.
+        ahead_ns: u64,
+    },
     /// The last command could not be delivered.
     SendFailed,
 }
@@ -63,8 +69,11 @@ pub struct HalStats {
     pub send_failures: u64,
     /// Commands refused before sending (non-finite, sequence not increasing).
     pub refused: u64,
-    /// Feedback samples received.
+    /// Feedback samples accepted.
     pub feedback_samples: u64,
+    /// Feedback samples refused: implausible content, a publisher other than the one
+    /// followed, or a sequence number that did not increase.
+    pub feedback_rejected: u64,
 }
 
 /// Why [`Hal::send`] failed. On every error the command was not sent.

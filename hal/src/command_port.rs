@@ -6,7 +6,7 @@
 
 use basepush_ipc_types::{CommandMode, SeqGuard, ValidationError, WheelCommand};
 
-use crate::api::{BaseCommand, HalHealth, HalStats, SendError, SendReport, StopError};
+use crate::api::{BaseCommand, HalStats, SendError, SendReport, StopError};
 use crate::ipc::{self, IpcPublisher};
 use crate::limits::{ClampReport, CommandLimiter};
 
@@ -177,20 +177,5 @@ impl CommandPort {
             .map_err(|(previous, got)| StopError::SeqNotIncreasing { previous, got })?;
         let receivers = self.publish(wheel, stats).map_err(StopError::Transport)?;
         Ok(SendReport { clamp, receivers })
-    }
-}
-
-/// Health from the age of the newest feedback sample: none yet, too old, or fine.
-pub(crate) fn feedback_health(last_ns: Option<u64>, now_ns: u64, timeout_ns: u64) -> HalHealth {
-    match last_ns {
-        None => HalHealth::NoFeedback,
-        Some(t) => {
-            let age_ns = now_ns.saturating_sub(t);
-            if age_ns > timeout_ns {
-                HalHealth::StaleFeedback { age_ns }
-            } else {
-                HalHealth::Ok
-            }
-        }
     }
 }

@@ -13,6 +13,7 @@
 
 pub mod api;
 mod command_port;
+mod feedback_port;
 pub mod ipc;
 pub mod limits;
 pub mod sim;

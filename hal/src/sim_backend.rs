@@ -8,20 +8,19 @@ use crate::api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
     SendError, SendReport, StopError,
 };
-use crate::command_port::{CommandPort, feedback_health};
-use crate::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
+use crate::command_port::CommandPort;
+use crate::feedback_port::{FeedbackPort, monotonic_ns};
+use crate::ipc::{self, IpcNode, IpcPubSub, StreamKind};
 use crate::limits::CommandLimiter;
 
 /// The simulator backend. Construct it through [`crate::open`].
 pub struct SimHal {
     // Ports before their services, services before the node: fields drop in order.
     commands: CommandPort,
-    odometry: IpcSubscriber<RobotState>,
+    odometry: FeedbackPort,
     _command_service: IpcPubSub<WheelCommand>,
     _odometry_service: IpcPubSub<RobotState>,
     _node: IpcNode,
-    last_feedback_ns: Option<u64>,
-    feedback_timeout_ns: u64,
     stats: HalStats,
 }
 
@@ -40,12 +39,10 @@ impl SimHal {
         let odometry = ipc::subscriber(&odometry_service, &odo_name)?;
         Ok(Self {
             commands: CommandPort::new(commands, CommandLimiter::new(config.robot, config.period)),
-            odometry,
+            odometry: FeedbackPort::new(odometry, config.feedback_timeout_ns, monotonic_ns),
             _command_service: command_service,
             _odometry_service: odometry_service,
             _node: node,
-            last_feedback_ns: None,
-            feedback_timeout_ns: config.feedback_timeout_ns,
             stats: HalStats::default(),
         })
     }
@@ -61,19 +58,14 @@ impl Hal for SimHal {
     }
 
     fn feedback(&mut self) -> Result<Option<RobotState>, FeedbackError> {
-        let latest = ipc::receive_latest(&self.odometry).map_err(FeedbackError::Transport)?;
-        if let Some(s) = latest {
-            self.stats.feedback_samples += 1;
-            self.last_feedback_ns = Some(s.stamp_ns);
-        }
-        Ok(latest)
+        self.odometry.read(&mut self.stats)
     }
 
     fn health(&self, now_ns: u64) -> HalHealth {
         if self.commands.send_failed() {
             return HalHealth::SendFailed;
         }
-        feedback_health(self.last_feedback_ns, now_ns, self.feedback_timeout_ns)
+        self.odometry.health(now_ns)
     }
 
     fn stats(&self) -> HalStats {
@@ -180,6 +172,30 @@ mod tests {
             matches!(hal.health(2_000 * MS), HalHealth::StaleFeedback { age_ns } if age_ns == 1_000 * MS)
         );
         assert!(hal.health(2_000 * MS).is_fault());
+
+        // issue 17: a stray publisher on the odometry service is refused while the
+        // simulator's is live, whatever its stamps and sequence numbers
+        let stray = ipc::publisher(&odo_s, "stray").unwrap();
+        let forged = RobotState {
+            stamp_ns: 1_050 * MS,
+            seq: u64::MAX,
+            ..odo
+        };
+        ipc::send(&stray, forged).unwrap();
+        assert_eq!(hal.feedback().unwrap(), None);
+        assert_eq!(hal.stats().feedback_rejected, 1);
+        // and a future stamp from the followed one does not count as fresh
+        let ahead = RobotState {
+            stamp_ns: 60_000 * MS,
+            seq: 1,
+            ..odo
+        };
+        ipc::send(&odo_pub, ahead).unwrap();
+        assert_eq!(hal.feedback().unwrap(), Some(ahead));
+        assert!(matches!(
+            hal.health(1_100 * MS),
+            HalHealth::FutureFeedback { .. }
+        ));
     }
 
     #[test]

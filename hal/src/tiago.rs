@@ -9,18 +9,22 @@
 //! - no heartbeat came for `heartbeat_timeout_ns` (the bridge is gone or hung), or
 //! - the bridge says its ROS link is down (master gone: commands cannot reach the base),
 //!
-//! on top of the stale-feedback and failed-send rules of every backend. [`HalHealth`]
+//! on top of the stale-feedback and failed-send rules of every backend. Heartbeats
+//! and odometry count only from the one bridge followed ([`SourceLatch`]): a stray
+//! publisher on either service is refused (`HalStats::feedback_rejected`) while the
+//! bridge is live, so it can neither hide a dead bridge nor feed the HAL. [`HalHealth`]
 //! has no variants of its own for these yet, so they surface as
 //! `StaleFeedback { age_ns: heartbeat age }` (bridge gone) and `SendFailed` (ROS link
 //! down); [`TiagoHal::bridge_status`] tells them apart.
 
-use basepush_ipc_types::{BridgeHeartbeat, RobotState, ServiceNames, WheelCommand};
+use basepush_ipc_types::{BridgeHeartbeat, RobotState, ServiceNames, SourceLatch, WheelCommand};
 
 use crate::api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
     SendError, SendReport, StopError,
 };
-use crate::command_port::{CommandPort, feedback_health};
+use crate::command_port::CommandPort;
+use crate::feedback_port::{FeedbackPort, monotonic_ns};
 use crate::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
 use crate::limits::CommandLimiter;
 
@@ -68,28 +72,19 @@ impl BridgeStatus {
 pub struct TiagoHal {
     // Ports before their services, services before the node: fields drop in order.
     commands: CommandPort,
-    odometry: IpcSubscriber<RobotState>,
+    odometry: FeedbackPort,
     heartbeat: IpcSubscriber<BridgeHeartbeat>,
+    /// Heartbeats count only from the one bridge followed: a stray publisher must
+    /// not make a dead bridge look alive.
+    heartbeat_latch: SourceLatch,
     _command_service: IpcPubSub<WheelCommand>,
     _odometry_service: IpcPubSub<RobotState>,
     _heartbeat_service: IpcPubSub<BridgeHeartbeat>,
     _node: IpcNode,
-    last_feedback_ns: Option<u64>,
     last_heartbeat: Option<(BridgeHeartbeat, u64)>,
     heartbeat_timeout_ns: u64,
-    feedback_timeout_ns: u64,
     clock: fn() -> u64,
     stats: HalStats,
-}
-
-fn monotonic_ns() -> u64 {
-    let mut ts = libc::timespec {
-        tv_sec: 0,
-        tv_nsec: 0,
-    };
-    // SAFETY: `ts` is a valid, writable timespec and CLOCK_MONOTONIC always exists.
-    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
-    (ts.tv_sec as u64) * 1_000_000_000 + ts.tv_nsec as u64
 }
 
 impl TiagoHal {
@@ -123,16 +118,15 @@ impl TiagoHal {
         let heartbeat = ipc::subscriber(&heartbeat_service, &hb_name)?;
         Ok(Self {
             commands: CommandPort::new(commands, CommandLimiter::new(config.robot, config.period)),
-            odometry,
+            odometry: FeedbackPort::new(odometry, config.feedback_timeout_ns, clock),
             heartbeat,
+            heartbeat_latch: SourceLatch::new(),
             _command_service: command_service,
             _odometry_service: odometry_service,
             _heartbeat_service: heartbeat_service,
             _node: node,
-            last_feedback_ns: None,
             last_heartbeat: None,
             heartbeat_timeout_ns,
-            feedback_timeout_ns: config.feedback_timeout_ns,
             clock,
             stats: HalStats::default(),
         })
@@ -154,8 +148,17 @@ impl TiagoHal {
     }
 
     fn read_heartbeats(&mut self) -> Result<(), FeedbackError> {
-        if let Some(hb) = ipc::receive_latest(&self.heartbeat).map_err(FeedbackError::Transport)? {
-            self.last_heartbeat = Some((hb, (self.clock)()));
+        while let Some(sample) = self.heartbeat.receive().map_err(FeedbackError::Transport)? {
+            let hb = *sample.payload();
+            let origin = sample.header().publisher_id().value();
+            let rx_ns = (self.clock)();
+            match self
+                .heartbeat_latch
+                .accept(origin, hb.seq, rx_ns, self.heartbeat_timeout_ns)
+            {
+                Ok(()) => self.last_heartbeat = Some((hb, rx_ns)),
+                Err(_) => self.stats.feedback_rejected += 1,
+            }
         }
         Ok(())
     }
@@ -172,12 +175,7 @@ impl Hal for TiagoHal {
 
     fn feedback(&mut self) -> Result<Option<RobotState>, FeedbackError> {
         self.read_heartbeats()?;
-        let latest = ipc::receive_latest(&self.odometry).map_err(FeedbackError::Transport)?;
-        if let Some(s) = latest {
-            self.stats.feedback_samples += 1;
-            self.last_feedback_ns = Some(s.stamp_ns);
-        }
-        Ok(latest)
+        self.odometry.read(&mut self.stats)
     }
 
     fn health(&self, now_ns: u64) -> HalHealth {
@@ -190,7 +188,7 @@ impl Hal for TiagoHal {
             BridgeStatus::Gone { age_ns } => return HalHealth::StaleFeedback { age_ns },
             BridgeStatus::RosLinkDown => return HalHealth::SendFailed,
         }
-        feedback_health(self.last_feedback_ns, now_ns, self.feedback_timeout_ns)
+        self.odometry.health(now_ns)
     }
 
     fn stats(&self) -> HalStats {

@@ -15,7 +15,8 @@ use crate::api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
     SendError, SendReport, StopError,
 };
-use crate::command_port::{CommandShaper, feedback_health};
+use crate::command_port::CommandShaper;
+use crate::feedback_port::feedback_health;
 use crate::limits::CommandLimiter;
 
 /// The in-process simulator link: [`SimHal`](crate::SimHal) without the shared
