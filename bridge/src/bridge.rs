@@ -324,18 +324,56 @@ mod tests {
         let mut latch = SourceLatch::new();
         let (daemon, stray) = (1, 2);
         let ok = |r: Result<(), ValidationError>| r.is_ok();
-        assert!(ok(accept_command(&cmd(1, 1000), daemon, &limits, &at(1000), &mut latch, live)));
+        assert!(ok(accept_command(
+            &cmd(1, 1000),
+            daemon,
+            &limits,
+            &at(1000),
+            &mut latch,
+            live
+        )));
         // issue 17: a stray publisher with a higher seq used to be obeyed
         let r = accept_command(&cmd(99, 1050), stray, &limits, &at(1050), &mut latch, live);
-        assert!(matches!(r, Err(ValidationError::OtherPublisher { .. })), "{r:?}");
-        assert!(ok(accept_command(&cmd(2, 1100), daemon, &limits, &at(1100), &mut latch, live)));
+        assert!(
+            matches!(r, Err(ValidationError::OtherPublisher { .. })),
+            "{r:?}"
+        );
+        assert!(ok(accept_command(
+            &cmd(2, 1100),
+            daemon,
+            &limits,
+            &at(1100),
+            &mut latch,
+            live
+        )));
         // content and stamps are checked before the publisher
         let mut nan = cmd(3, 1150);
         nan.left = f64::NAN;
-        assert!(!ok(accept_command(&nan, daemon, &limits, &at(1150), &mut latch, live)));
+        assert!(!ok(accept_command(
+            &nan,
+            daemon,
+            &limits,
+            &at(1150),
+            &mut latch,
+            live
+        )));
         let future = cmd(3, 1300);
-        assert!(!ok(accept_command(&future, daemon, &limits, &at(1150), &mut latch, live)));
+        assert!(!ok(accept_command(
+            &future,
+            daemon,
+            &limits,
+            &at(1150),
+            &mut latch,
+            live
+        )));
         // the daemon falls silent (killed): a restarted one is followed
-        assert!(ok(accept_command(&cmd(1, 1400), stray, &limits, &at(1400), &mut latch, live)));
+        assert!(ok(accept_command(
+            &cmd(1, 1400),
+            stray,
+            &limits,
+            &at(1400),
+            &mut latch,
+            live
+        )));
     }
 }

@@ -808,11 +808,23 @@ mod tests {
         let bad = [
             ("goal_x_min_m = -2000.0", "validation.goal_x_min_m"),
             ("goal_y_min_m = nan", "validation.goal_y_min_m"),
-            ("goal_x_min_m = 3.0\ngoal_x_max_m = 3.0", "validation.goal_x_max_m"),
+            (
+                "goal_x_min_m = 3.0\ngoal_x_max_m = 3.0",
+                "validation.goal_x_max_m",
+            ),
             ("goal_y_max_m = 1e9", "validation.goal_y_max_m"),
-            ("max_pos_tolerance_m = 0.0", "validation.max_pos_tolerance_m"),
-            ("max_pos_tolerance_m = 11.0", "validation.max_pos_tolerance_m"),
-            ("max_yaw_tolerance_rad = 3.2", "validation.max_yaw_tolerance_rad"),
+            (
+                "max_pos_tolerance_m = 0.0",
+                "validation.max_pos_tolerance_m",
+            ),
+            (
+                "max_pos_tolerance_m = 11.0",
+                "validation.max_pos_tolerance_m",
+            ),
+            (
+                "max_yaw_tolerance_rad = 3.2",
+                "validation.max_yaw_tolerance_rad",
+            ),
         ];
         for (line, key) in bad {
             let text = format!("[validation]\n{line}\n");

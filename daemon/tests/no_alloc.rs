@@ -26,7 +26,6 @@ use ringbuf::traits::{Consumer, Split};
 
 mod support;
 
-
 /// A proportional go-to-goal law: enough arithmetic and branching to exercise the
 /// output path (the real `Controller` runs in `no_alloc_controller.rs`).
 struct GoToGoal;

@@ -25,7 +25,6 @@ use ringbuf::traits::{Consumer, Split};
 
 mod support;
 
-
 /// The stand-in world: a unicycle robot that follows its commands exactly and a box
 /// that moves with it while the robot presses on its -x face.
 struct World {
@@ -64,33 +63,42 @@ impl World {
 impl Inputs for World {
     fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample)) {
         self.seq += 1;
-        f(Origin::LOCAL, Sample::Robot(RobotState {
-            stamp_ns: self.now_ns,
-            seq: self.seq,
-            pose: self.robot,
-            v: self.v,
-            omega: self.omega,
-            source: RobotSource::MotionCapture.code(),
-            ..Default::default()
-        }));
-        f(Origin::LOCAL, Sample::Object(ObjectState {
-            stamp_ns: self.now_ns,
-            seq: self.seq,
-            pose: self.object,
-            twist: Twist2::default(),
-            valid: 1,
-            source: ObjectSource::MotionCapture.code(),
-        }));
+        f(
+            Origin::LOCAL,
+            Sample::Robot(RobotState {
+                stamp_ns: self.now_ns,
+                seq: self.seq,
+                pose: self.robot,
+                v: self.v,
+                omega: self.omega,
+                source: RobotSource::MotionCapture.code(),
+                ..Default::default()
+            }),
+        );
+        f(
+            Origin::LOCAL,
+            Sample::Object(ObjectState {
+                stamp_ns: self.now_ns,
+                seq: self.seq,
+                pose: self.object,
+                twist: Twist2::default(),
+                valid: 1,
+                source: ObjectSource::MotionCapture.code(),
+            }),
+        );
         if !self.goal_sent {
             self.goal_sent = true;
-            f(Origin::LOCAL, Sample::Goal(PushGoal {
-                stamp_ns: self.now_ns,
-                seq: 1,
-                id: 1,
-                pose: Pose2::new(2.0, 0.5, 0.3),
-                pos_tolerance: 0.05,
-                yaw_tolerance: 0.1,
-            }));
+            f(
+                Origin::LOCAL,
+                Sample::Goal(PushGoal {
+                    stamp_ns: self.now_ns,
+                    seq: 1,
+                    id: 1,
+                    pose: Pose2::new(2.0, 0.5, 0.3),
+                    pos_tolerance: 0.05,
+                    yaw_tolerance: 0.1,
+                }),
+            );
         }
     }
 }

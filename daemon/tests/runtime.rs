@@ -244,7 +244,11 @@ fn a_tracker_that_loses_the_box_briefly_does_not_stop_the_base_until_stale() {
         assert_eq!(rec.counters.rejected_marked_invalid, i - 5);
         assert_eq!(rec.counters.rejected_object, i - 5);
         let seen = rig.core.law().seen.last().unwrap();
-        assert_eq!(seen.object.unwrap().seq, 5, "the last valid box state is kept");
+        assert_eq!(
+            seen.object.unwrap().seq,
+            5,
+            "the last valid box state is kept"
+        );
         if rec.override_reason != SafeStopReason::None && stopped_at.is_none() {
             stopped_at = Some(i);
             assert_eq!(rec.override_reason, SafeStopReason::StaleObjectState);
@@ -279,14 +283,23 @@ fn rejections_are_counted_by_stream_and_cause() {
     let (_, rec) = rig.step(lockstep_tick(2), vec![nan, bad_goal, future, replay], false);
     let c = rec.counters;
     assert_eq!(c.rejected_inputs, 4);
-    assert_eq!((c.rejected_robot, c.rejected_object, c.rejected_goal), (3, 0, 1));
-    assert_eq!((c.rejected_content, c.rejected_stamp, c.rejected_seq), (2, 1, 1));
+    assert_eq!(
+        (c.rejected_robot, c.rejected_object, c.rejected_goal),
+        (3, 0, 1)
+    );
+    assert_eq!(
+        (c.rejected_content, c.rejected_stamp, c.rejected_seq),
+        (2, 1, 1)
+    );
     assert_eq!(c.rejected_marked_invalid, 0);
     // and they reach the status
     let mut w = basepush_daemon::runtime::TelemetryWorker::new(1, 1);
     let s = w.status_of(&rec);
     assert_eq!(s.rejected_inputs, 4);
-    assert_eq!((s.rejected_robot, s.rejected_goal, s.rejected_content), (3, 1, 2));
+    assert_eq!(
+        (s.rejected_robot, s.rejected_goal, s.rejected_content),
+        (3, 1, 2)
+    );
     assert_eq!((s.rejected_stamp, s.rejected_seq), (1, 1));
 }
 
@@ -297,14 +310,17 @@ fn sequence_numbers_are_checked_per_publisher() {
     let (a, b) = (Origin(11), Origin(22));
     let mut rig = Rig::new();
     rig.step_from(lockstep_tick(1), vec![(a, robot(1, PERIOD))], false);
-    let (_, rec) = rig.step_from(
-        lockstep_tick(2),
-        vec![(b, robot(u64::MAX, 2 * PERIOD))],
-        false,
-    );
+    let mut stray = robot(1, 2 * PERIOD);
+    if let Sample::Robot(r) = &mut stray {
+        r.seq = u64::MAX;
+    }
+    let (_, rec) = rig.step_from(lockstep_tick(2), vec![(b, stray)], false);
     assert_eq!(rec.counters.rejected_inputs, 0);
     let (_, rec) = rig.step_from(lockstep_tick(3), vec![(a, robot(2, 3 * PERIOD))], false);
-    assert_eq!(rec.counters.rejected_inputs, 0, "the stray seq blocks nobody");
+    assert_eq!(
+        rec.counters.rejected_inputs, 0,
+        "the stray seq blocks nobody"
+    );
     assert_eq!(rig.core.law().seen.last().unwrap().robot.unwrap().seq, 2);
     // each publisher's own numbers must still increase
     let (_, rec) = rig.step_from(
@@ -322,12 +338,20 @@ fn a_new_publisher_beyond_the_slots_takes_the_longest_silent_ones() {
     let slots = basepush_hal::ipc::MAX_PUBLISHERS as u64;
     for p in 1..=slots {
         let t = p * PERIOD;
-        rig.step_from(lockstep_tick(p), vec![(Origin(p.into()), robot(100, t))], false);
+        rig.step_from(
+            lockstep_tick(p),
+            vec![(Origin(p.into()), robot(100, t))],
+            false,
+        );
     }
     // one more publisher than slots: publisher 1, silent longest, must have left
     let t = (slots + 1) * PERIOD;
     let newcomer = Origin(u128::from(slots + 1));
-    let (_, rec) = rig.step_from(lockstep_tick(slots + 1), vec![(newcomer, robot(1, t))], false);
+    let (_, rec) = rig.step_from(
+        lockstep_tick(slots + 1),
+        vec![(newcomer, robot(1, t))],
+        false,
+    );
     assert_eq!(rec.counters.rejected_inputs, 0);
     // publisher 2 kept its guard; publisher 1 starts afresh
     let t = (slots + 2) * PERIOD;
@@ -346,11 +370,23 @@ fn a_goal_with_the_largest_seq_does_not_block_later_goals() {
     // `basepush goal` is a new publisher, so its goal passes its own guard.
     let (first, next) = (Origin(1), Origin(2));
     let mut rig = Rig::new();
-    let (_, rec) = rig.step_from(lockstep_tick(1), vec![(first, goal(u64::MAX, 5, PERIOD))], false);
+    let (_, rec) = rig.step_from(
+        lockstep_tick(1),
+        vec![(first, goal(u64::MAX, 5, PERIOD))],
+        false,
+    );
     assert_eq!(rec.goal_id, 5);
-    let (_, rec) = rig.step_from(lockstep_tick(2), vec![(first, goal(1, 6, 2 * PERIOD))], false);
+    let (_, rec) = rig.step_from(
+        lockstep_tick(2),
+        vec![(first, goal(1, 6, 2 * PERIOD))],
+        false,
+    );
     assert_eq!((rec.goal_id, rec.counters.rejected_seq), (5, 1));
-    let (_, rec) = rig.step_from(lockstep_tick(3), vec![(next, goal(1, 6, 3 * PERIOD))], false);
+    let (_, rec) = rig.step_from(
+        lockstep_tick(3),
+        vec![(next, goal(1, 6, 3 * PERIOD))],
+        false,
+    );
     assert_eq!(rec.goal_id, 6);
     assert_eq!(rig.core.law().seen.last().unwrap().goal.unwrap().id, 6);
 }

@@ -50,7 +50,10 @@ impl FeedbackPort {
 
     /// Takes every pending sample and returns the newest accepted one; the others
     /// are counted in `stats.feedback_rejected`. Does not allocate.
-    pub(crate) fn read(&mut self, stats: &mut HalStats) -> Result<Option<RobotState>, FeedbackError> {
+    pub(crate) fn read(
+        &mut self,
+        stats: &mut HalStats,
+    ) -> Result<Option<RobotState>, FeedbackError> {
         let mut latest = None;
         while let Some(sample) = self.sub.receive().map_err(FeedbackError::Transport)? {
             let s = *sample.payload();

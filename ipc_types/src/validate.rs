@@ -524,7 +524,10 @@ mod tests {
         assert_eq!(field(out(|g| g.pos_tolerance = 0.6)), "pos_tolerance");
         assert!(matches!(
             out(|g| g.pose.x = f64::NAN),
-            ValidationError::NonFinite { field: "pose.x", .. }
+            ValidationError::NonFinite {
+                field: "pose.x",
+                ..
+            }
         ));
     }
 

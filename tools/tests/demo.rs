@@ -148,7 +148,10 @@ fn huge_durations_and_bad_goal_flags_exit_2() -> anyhow::Result<()> {
         (&["status", "--once", "--timeout", "1e300"], "--timeout"),
         (&["demo", "--timeout", "1e300"], "--timeout"),
         (&["goal", "--cancel", "--timeout", "1e19"], "--timeout"),
-        (&["goal", "1", "0", "0", "--id", "18446744073709551615"], "--cancel"),
+        (
+            &["goal", "1", "0", "0", "--id", "18446744073709551615"],
+            "--cancel",
+        ),
     ];
     for (args, needle) in cases {
         let run = Command::new(&basepush)
@@ -156,7 +159,11 @@ fn huge_durations_and_bad_goal_flags_exit_2() -> anyhow::Result<()> {
             .args(args)
             .output()?;
         let err = String::from_utf8_lossy(&run.stderr);
-        ensure!(run.status.code() == Some(2), "{args:?}: exit {} {err}", run.status);
+        ensure!(
+            run.status.code() == Some(2),
+            "{args:?}: exit {} {err}",
+            run.status
+        );
         ensure!(err.contains(needle), "{args:?}: {err}");
         ensure!(!err.contains("panicked"), "{args:?}: {err}");
     }
@@ -170,10 +177,18 @@ fn huge_durations_and_bad_goal_flags_exit_2() -> anyhow::Result<()> {
         build_children(&basepush)?;
     }
     let run = Command::new(sim)
+        .current_dir(workspace_root())
         .args(["--lockstep-timeout", "1e300"])
         .output()?;
     let err = String::from_utf8_lossy(&run.stderr);
-    ensure!(run.status.code() == Some(2), "sim: exit {} {err}", run.status);
-    ensure!(err.contains("--lockstep-timeout") && !err.contains("panicked"), "{err}");
+    ensure!(
+        run.status.code() == Some(2),
+        "sim: exit {} {err}",
+        run.status
+    );
+    ensure!(
+        err.contains("--lockstep-timeout") && !err.contains("panicked"),
+        "{err}"
+    );
     Ok(())
 }
