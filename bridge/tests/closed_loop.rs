@@ -8,9 +8,9 @@
 
 mod common;
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{ObjectSource, ObjectState, Pose2, PushGoal, ServiceNames};
-use basepush_ipc_types::clock::monotonic_ns;
 use common::*;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};

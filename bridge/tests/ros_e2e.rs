@@ -6,10 +6,10 @@
 
 mod common;
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::{CommandMode, RobotSource, WheelCommand};
 use basepush_tiago_bridge::config::BaseConfig;
 use basepush_tiago_bridge::kinematics::{BodyTwist, body_to_wheels, wheels_to_body};
-use basepush_ipc_types::clock::monotonic_ns;
 use common::*;
 use std::time::Duration;
 

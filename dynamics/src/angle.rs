@@ -34,7 +34,17 @@ mod tests {
 
     #[test]
     fn wrap_keeps_angles_in_range_exactly() {
-        for a in [0.0, 1e-300, -1e-300, 1.0, -1.0, 3.0, -3.0, PI - 1e-15, -PI + 1e-15] {
+        for a in [
+            0.0,
+            1e-300,
+            -1e-300,
+            1.0,
+            -1.0,
+            3.0,
+            -3.0,
+            PI - 1e-15,
+            -PI + 1e-15,
+        ] {
             assert_eq!(wrap_angle(a).to_bits(), a.to_bits(), "{a}");
         }
     }

@@ -6,9 +6,9 @@
 
 use basepush_ipc_types::{CommandMode, SeqGuard, ValidationError, WheelCommand};
 
-use crate::api::{BaseCommand, HalHealth, HalStats, SendError, SendReport, StopError};
-use basepush_ipc_types::ipc::{self, IpcPublisher};
+use crate::api::{BaseCommand, HalStats, SendError, SendReport, StopError};
 use crate::limits::{ClampReport, CommandLimiter};
+use basepush_ipc_types::ipc::{self, IpcPublisher};
 
 /// What every backend does to a command before it leaves: refuse non-finite values
 /// and sequence numbers that do not increase, limit it to the base's speeds and
@@ -177,20 +177,5 @@ impl CommandPort {
             .map_err(|(previous, got)| StopError::SeqNotIncreasing { previous, got })?;
         let receivers = self.publish(wheel, stats).map_err(StopError::Transport)?;
         Ok(SendReport { clamp, receivers })
-    }
-}
-
-/// Health from the age of the newest feedback sample: none yet, too old, or fine.
-pub(crate) fn feedback_health(last_ns: Option<u64>, now_ns: u64, timeout_ns: u64) -> HalHealth {
-    match last_ns {
-        None => HalHealth::NoFeedback,
-        Some(t) => {
-            let age_ns = now_ns.saturating_sub(t);
-            if age_ns > timeout_ns {
-                HalHealth::StaleFeedback { age_ns }
-            } else {
-                HalHealth::Ok
-            }
-        }
     }
 }

@@ -8,20 +8,19 @@ use crate::api::{
     BaseCommand, FeedbackError, Hal, HalBackend, HalConfig, HalHealth, HalStats, OpenError,
     SendError, SendReport, StopError,
 };
-use crate::command_port::{CommandPort, feedback_health};
-use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, Qos};
+use crate::command_port::CommandPort;
+use crate::feedback_port::{FeedbackPort, monotonic_ns};
 use crate::limits::CommandLimiter;
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, Qos};
 
 /// The simulator backend. Construct it through [`crate::open`].
 pub struct SimHal {
     // Ports before their services, services before the node: fields drop in order.
     commands: CommandPort,
-    odometry: IpcSubscriber<RobotState>,
+    odometry: FeedbackPort,
     _command_service: IpcPubSub<WheelCommand>,
     _odometry_service: IpcPubSub<RobotState>,
     _node: IpcNode,
-    last_feedback_ns: Option<u64>,
-    feedback_timeout_ns: u64,
     stats: HalStats,
 }
 
@@ -31,21 +30,17 @@ impl SimHal {
         let names = ServiceNames::new(config.prefix.clone());
         let node = ipc::create_node(&config.node_name, false)?;
         let cmd_name = names.sim_wheel_command();
-        let command_service =
-            ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
+        let command_service = ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
         let commands = ipc::publisher(&command_service, &cmd_name)?;
         let odo_name = names.robot_odometry();
-        let odometry_service =
-            ipc::open_service::<RobotState>(&node, &odo_name, Qos::Samples)?;
+        let odometry_service = ipc::open_service::<RobotState>(&node, &odo_name, Qos::Samples)?;
         let odometry = ipc::subscriber(&odometry_service, &odo_name)?;
         Ok(Self {
             commands: CommandPort::new(commands, CommandLimiter::new(config.robot, config.period)),
-            odometry,
+            odometry: FeedbackPort::new(odometry, config.feedback_timeout_ns, monotonic_ns),
             _command_service: command_service,
             _odometry_service: odometry_service,
             _node: node,
-            last_feedback_ns: None,
-            feedback_timeout_ns: config.feedback_timeout_ns,
             stats: HalStats::default(),
         })
     }
@@ -61,19 +56,14 @@ impl Hal for SimHal {
     }
 
     fn feedback(&mut self) -> Result<Option<RobotState>, FeedbackError> {
-        let latest = ipc::receive_latest(&self.odometry).map_err(FeedbackError::Transport)?;
-        if let Some(s) = latest {
-            self.stats.feedback_samples += 1;
-            self.last_feedback_ns = Some(s.stamp_ns);
-        }
-        Ok(latest)
+        self.odometry.read(&mut self.stats)
     }
 
     fn health(&self, now_ns: u64) -> HalHealth {
         if self.commands.send_failed() {
             return HalHealth::SendFailed;
         }
-        feedback_health(self.last_feedback_ns, now_ns, self.feedback_timeout_ns)
+        self.odometry.health(now_ns)
     }
 
     fn stats(&self) -> HalStats {
@@ -120,16 +110,12 @@ mod tests {
         let cfg = config("a");
         let names = ServiceNames::new(cfg.prefix.clone());
         let node = ipc::create_node(&format!("{}_peer", cfg.prefix), false).unwrap();
-        let cmd_s = ipc::open_service::<WheelCommand>(
-            &node,
-            &names.sim_wheel_command(),
-            Qos::Commands,
-        )
-        .unwrap();
+        let cmd_s =
+            ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), Qos::Commands)
+                .unwrap();
         let sim_side = ipc::subscriber(&cmd_s, "cmd").unwrap();
         let odo_s =
-            ipc::open_service::<RobotState>(&node, &names.robot_odometry(), Qos::Samples)
-                .unwrap();
+            ipc::open_service::<RobotState>(&node, &names.robot_odometry(), Qos::Samples).unwrap();
         let odo_pub = ipc::publisher(&odo_s, "odo").unwrap();
 
         let mut hal = open(&cfg).unwrap();
@@ -180,6 +166,30 @@ mod tests {
             matches!(hal.health(2_000 * MS), HalHealth::StaleFeedback { age_ns } if age_ns == 1_000 * MS)
         );
         assert!(hal.health(2_000 * MS).is_fault());
+
+        // issue 17: a stray publisher on the odometry service is refused while the
+        // simulator's is live, whatever its stamps and sequence numbers
+        let stray = ipc::publisher(&odo_s, "stray").unwrap();
+        let forged = RobotState {
+            stamp_ns: 1_050 * MS,
+            seq: u64::MAX,
+            ..odo
+        };
+        ipc::send(&stray, forged).unwrap();
+        assert_eq!(hal.feedback().unwrap(), None);
+        assert_eq!(hal.stats().feedback_rejected, 1);
+        // and a future stamp from the followed one does not count as fresh
+        let ahead = RobotState {
+            stamp_ns: 60_000 * MS,
+            seq: 1,
+            ..odo
+        };
+        ipc::send(&odo_pub, ahead).unwrap();
+        assert_eq!(hal.feedback().unwrap(), Some(ahead));
+        assert!(matches!(
+            hal.health(1_100 * MS),
+            HalHealth::FutureFeedback { .. }
+        ));
     }
 
     #[test]

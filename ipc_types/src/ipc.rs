@@ -184,11 +184,7 @@ pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError
 
 /// Opens, or creates, the publish-subscribe service `name` for payload `T` with the
 /// quality of service `qos`.
-pub fn open_service<T>(
-    node: &IpcNode,
-    name: &str,
-    qos: Qos,
-) -> Result<IpcPubSub<T>, IpcError>
+pub fn open_service<T>(node: &IpcNode, name: &str, qos: Qos) -> Result<IpcPubSub<T>, IpcError>
 where
     T: Debug + ZeroCopySend + 'static,
 {

@@ -7,8 +7,8 @@ use basepush_ipc_types::{ControllerStatus, Plan, ServiceNames};
 
 use crate::cycle::{CycleRecord, RunInfo, cycle_topic, run_info_topic};
 use crate::error::WriteError;
-use basepush_ipc_types::clock::monotonic_ns;
 use crate::writer::{ChannelId, RecordingWriter};
+use basepush_ipc_types::clock::monotonic_ns;
 
 /// Writes a daemon recording: the [`RunInfo`] first, then per-cycle records and the
 /// status and plan samples the daemon publishes (on the same topics as the live

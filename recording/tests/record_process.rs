@@ -7,9 +7,9 @@ use std::process::{Command, Stdio};
 use std::sync::atomic::AtomicBool;
 use std::time::{Duration, Instant};
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{Plan, Pose2, RobotState, ServiceNames, WheelCommand};
-use basepush_ipc_types::clock::monotonic_ns;
 use basepush_recording::live::{RecorderOptions, record};
 use basepush_recording::{Recording, RecordingWriter};
 
@@ -77,9 +77,8 @@ fn sigint_closes_the_file_with_every_message() {
     let node = ipc::create_node(&format!("rectest-pub-{}", std::process::id()), false).unwrap();
     let robot_s =
         ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples).unwrap();
-    let cmd_s =
-        ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), Qos::Commands)
-            .unwrap();
+    let cmd_s = ipc::open_service::<WheelCommand>(&node, &names.sim_wheel_command(), Qos::Commands)
+        .unwrap();
     let plan_s = ipc::open_service::<Plan>(&node, &names.plan(), Qos::Samples).unwrap();
     let robot_p = ipc::publisher(&robot_s, "robot").unwrap();
     let cmd_p = ipc::publisher(&cmd_s, "cmd").unwrap();

@@ -247,12 +247,9 @@ impl Controller {
         let node = ipc::create_node(&format!("test-controller-{prefix}"), false)?;
         let tick_s = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), Qos::Ticks)?;
         let truth_s = ipc::open_service::<SimTruth>(&node, &n.sim_truth(), Qos::Samples)?;
-        let mocap_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
-        let odo_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
-        let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let mocap_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+        let odo_s = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
         let cmd_s =
             ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         Ok(Self {

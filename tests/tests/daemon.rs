@@ -63,16 +63,11 @@ impl Peer {
         let node = ipc::create_node(&format!("test-peer-{prefix}"), false)?;
         let cmd_s =
             ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
-        let st_s = ipc::open_service::<ControllerStatus>(
-            &node,
-            &n.controller_status(),
-            Qos::Samples,
-        )?;
+        let st_s =
+            ipc::open_service::<ControllerStatus>(&node, &n.controller_status(), Qos::Samples)?;
         let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
-        let odo_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
-        let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let odo_s = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
         let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
         Ok(Self {
             commands: ipc::subscriber(&cmd_s, "commands")?,

@@ -56,8 +56,7 @@ impl FakeSim {
         let o = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
         let b = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
         let g = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
-        let c =
-            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
+        let c = ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         Ok(Self {
             tick: ipc::publisher(&t, "tick")?,
             robot: ipc::publisher(&r, "robot")?,

@@ -84,8 +84,7 @@ impl Goal {
     fn publish(prefix: &str) -> anyhow::Result<Self> {
         let names = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-goal-{prefix}"), false)?;
-        let service =
-            ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
+        let service = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
         let publisher = ipc::publisher(&service, "goal")?;
         ipc::send(
             &publisher,
@@ -118,11 +117,8 @@ impl StatusWatch {
     fn open(prefix: &str) -> anyhow::Result<Self> {
         let names = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-status-{prefix}"), false)?;
-        let service = ipc::open_service::<ControllerStatus>(
-            &node,
-            &names.controller_status(),
-            Qos::Samples,
-        )?;
+        let service =
+            ipc::open_service::<ControllerStatus>(&node, &names.controller_status(), Qos::Samples)?;
         Ok(Self {
             sub: ipc::subscriber(&service, "status")?,
             _service: service,

@@ -5,9 +5,9 @@
 
 #![allow(dead_code)]
 
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, Qos};
 use basepush_ipc_types::{BridgeHeartbeat, CommandMode, RobotState, ServiceNames, WheelCommand};
-use basepush_ipc_types::clock::monotonic_ns;
 use std::io::{BufRead, BufReader};
 use std::net::{TcpListener, TcpStream};
 use std::os::unix::process::CommandExt;
@@ -335,11 +335,9 @@ impl Daemon {
             names.robot_odometry(),
             names.tiago_heartbeat(),
         );
-        let cs =
-            ipc::open_service::<WheelCommand>(&node, &c, Qos::Commands).expect("service");
+        let cs = ipc::open_service::<WheelCommand>(&node, &c, Qos::Commands).expect("service");
         let os = ipc::open_service::<RobotState>(&node, &o, Qos::Samples).expect("service");
-        let hs =
-            ipc::open_service::<BridgeHeartbeat>(&node, &h, Qos::Samples).expect("service");
+        let hs = ipc::open_service::<BridgeHeartbeat>(&node, &h, Qos::Samples).expect("service");
         let commands = ipc::publisher(&cs, &c).expect("command publisher");
         let odometry = ipc::subscriber(&os, &o).expect("odometry subscriber");
         let heartbeat = ipc::subscriber(&hs, &h).expect("heartbeat subscriber");

@@ -18,7 +18,7 @@ use nalgebra::SMatrix;
 use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 
 use super::linearisation::{Horizon, Input, NU, NX, State};
-use super::ocp::{OcpLimits, MpcConfig, Target, contact_coordinate, ix, v_min_at};
+use super::ocp::{MpcConfig, OcpLimits, Target, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
 use super::{MpcError, QpOutcome};
 

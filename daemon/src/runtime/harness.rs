@@ -19,11 +19,11 @@
 //! The simulator publishes a tick's samples before the tick, so all of them are there
 //! when the cycle runs.
 
-use basepush_ipc_types::clock::monotonic_ns;
 use anyhow::{Context, Result};
 use basepush_hal::HalStats;
-use basepush_ipc_types::ipc::Qos;
 use basepush_hal::sim::{SimLink, TickOutput};
+use basepush_ipc_types::clock::monotonic_ns;
+use basepush_ipc_types::ipc::Qos;
 use basepush_ipc_types::{ObjectState, PushGoal, RobotState, WheelCommand};
 use ringbuf::traits::{Consumer, Split};
 use ringbuf::{HeapCons, HeapProd, HeapRb};
@@ -32,7 +32,7 @@ use super::clock::Tick;
 use super::cycle::{CoreSettings, LoopCore};
 use super::ports::{HalSink, hal_config};
 use super::telemetry::Telemetry;
-use super::{ControlLaw, Inputs, Sample, law, os};
+use super::{ControlLaw, Inputs, Origin, Sample, law};
 use crate::config::{Config, RobotPoseSource};
 use crate::controller::Controller;
 
@@ -59,15 +59,15 @@ fn buffered<T>(v: &[T]) -> &[T] {
 }
 
 impl Inputs for TickInputs<'_> {
-    fn drain(&mut self, f: &mut dyn FnMut(Sample)) {
+    fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample)) {
         for s in buffered(self.robot) {
-            f(Sample::Robot(*s));
+            f(Origin::LOCAL, Sample::Robot(*s));
         }
         for s in buffered(self.object) {
-            f(Sample::Object(*s));
+            f(Origin::LOCAL, Sample::Object(*s));
         }
         if let Some(g) = self.goal.take() {
-            f(Sample::Goal(g));
+            f(Origin::LOCAL, Sample::Goal(g));
         }
     }
 }

@@ -65,8 +65,8 @@ pub fn choose_face(pose: [f64; 3], goal: [f64; 3]) -> Face {
         let face = Face(f);
         let th = face.heading(pose[2]);
         let thg = face.heading(goal[2]);
-        let score =
-            w * (wrap_angle(psi - th).abs() + wrap_angle(thg - psi).abs()) + (1.0 - w) * wrap_angle(thg - th).abs();
+        let score = w * (wrap_angle(psi - th).abs() + wrap_angle(thg - psi).abs())
+            + (1.0 - w) * wrap_angle(thg - th).abs();
         if score < best_score - 1e-9 {
             best = face;
             best_score = score;

@@ -9,7 +9,9 @@
 //! unknown mode or a sequence number that does not increase are refused and counted.
 
 use basepush_dynamics::RobotParams;
-use basepush_ipc_types::{CommandMode, InputBounds, SeqGuard, Validate, ValidationError, WheelCommand};
+use basepush_ipc_types::{
+    CommandMode, InputBounds, SeqGuard, Validate, ValidationError, WheelCommand,
+};
 
 use crate::limits::{ClampFlags, clamp_wheel_speeds};
 

@@ -26,7 +26,7 @@
 use std::cell::RefCell;
 use std::time::Instant;
 
-use basepush_daemon::mpc::ocp::{self, OcpLimits, MpcConfig, Target, contact_coordinate, ix};
+use basepush_daemon::mpc::ocp::{self, MpcConfig, OcpLimits, Target, contact_coordinate, ix};
 use basepush_dynamics::prediction::{Input, Linearisation, NU, NX, PredictionModel, State};
 use optimization_engine::alm::{AlmCache, AlmOptimizer, AlmProblem};
 use optimization_engine::constraints::Rectangle;

@@ -17,8 +17,8 @@ use std::time::{Duration, Instant};
 use anyhow::{Context, bail};
 use basepush_dynamics::FrictionModel;
 use basepush_dynamics::scenario::Scenario;
-use basepush_ipc_types::ipc::{self, Qos};
 use basepush_hal::sim::{SimCore, SimOptions};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{CommandMode, LockstepTick, ServiceNames, WheelCommand};
 
 /// Arguments of `bench sim`.

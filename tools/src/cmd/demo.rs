@@ -24,8 +24,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, Result, anyhow};
-use basepush_ipc_types::clock::monotonic_ns;
 use basepush_dynamics::scenario::Scenario;
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, IpcSubscriber};
 use basepush_ipc_types::{
     ControllerStatus, Pose2, PushGoal, SafeStopReason, ServiceNames, TaskState,
@@ -130,7 +130,7 @@ fn check(a: &Args) -> Result<Plan, String> {
     positive("--pos-tol", a.pos_tol)?;
     positive("--yaw-tol-deg", a.yaw_tol_deg)?;
     positive("--period", a.period)?;
-    let timeout = positive("--timeout", a.timeout)?;
+    let timeout = super::goal::timeout_arg("--timeout", a.timeout)?;
     let prefix = match &a.prefix {
         Some(p) => {
             if p.is_empty()
@@ -155,7 +155,7 @@ fn check(a: &Args) -> Result<Plan, String> {
         goal: Pose2::new(x, y, theta),
         scenario,
         prefix,
-        timeout: Duration::from_secs_f64(timeout),
+        timeout,
     })
 }
 
@@ -480,7 +480,9 @@ fn finish(
         .ok_or_else(|| anyhow!("{}: no truth rows", truth_path.display()))?;
     let g = plan.goal;
     let pos_err = (end.object.x - g.x).hypot(end.object.y - g.y);
-    let yaw_err = basepush_dynamics::wrap_angle(end.object.theta - g.theta).abs().to_degrees();
+    let yaw_err = basepush_dynamics::wrap_angle(end.object.theta - g.theta)
+        .abs()
+        .to_degrees();
     let (mut success, mut failure, time_to_goal_s) = match outcome {
         Outcome::Done { stamp_ns, taken_ns } => (
             true,

@@ -21,9 +21,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::time::Duration;
 
 use anyhow::{Context, Result, bail};
+use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{ObjectState, PushGoal, RobotState, ServiceNames, WheelCommand};
-use basepush_ipc_types::clock::monotonic_ns;
 use basepush_recording::plot::{Figure, Panel, Series, SeriesKind, write_figure};
 use basepush_recording::{CycleRecord, Recording, Stamped};
 use serde_json::{Value, json};
@@ -312,10 +312,8 @@ fn print_report(r: &Value) {
 fn measure_live(a: &Args, plan: &[(u64, Input)], goal: Option<PushGoal>) -> Result<Value> {
     let names = ServiceNames::new(a.prefix.clone());
     let node = ipc::create_node(&format!("basepush-latency-{}", std::process::id()), true)?;
-    let robot_s =
-        ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples)?;
-    let object_s =
-        ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)?;
+    let robot_s = ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples)?;
+    let object_s = ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)?;
     let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
     let cmd_name = match a.backend.as_str() {
         "sim" => names.sim_wheel_command(),

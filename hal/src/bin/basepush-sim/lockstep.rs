@@ -14,9 +14,9 @@
 use std::time::{Duration, Instant};
 
 use anyhow::bail;
-use basepush_ipc_types::ipc;
 use basepush_hal::sim::SimCore;
 use basepush_ipc_types::LockstepTick;
+use basepush_ipc_types::ipc;
 
 use crate::Config;
 use crate::ports::Ports;

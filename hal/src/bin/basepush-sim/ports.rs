@@ -1,9 +1,9 @@
 //! The simulator's iceoryx2 node, services and ports.
 
+use basepush_hal::sim::TickOutput;
 use basepush_ipc_types::ipc::{
     self, IpcError, IpcNode, IpcPubSub, IpcPublisher, IpcSubscriber, Qos,
 };
-use basepush_hal::sim::TickOutput;
 use basepush_ipc_types::{
     LockstepTick, ObjectState, PushGoal, RobotState, ServiceNames, SimTruth, WheelCommand,
 };

@@ -12,10 +12,10 @@ use std::time::Duration;
 
 use anyhow::Context;
 use basepush_hal::sim::SimCore;
+use basepush_ipc_types::clock::monotonic_ns;
 use hdrhistogram::Histogram;
 use nix::errno::Errno;
 use nix::sys::time::TimeSpec;
-use basepush_ipc_types::clock::monotonic_ns;
 use nix::time::{ClockId, ClockNanosleepFlags, clock_nanosleep};
 
 use crate::Config;

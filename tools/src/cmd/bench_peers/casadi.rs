@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 use anyhow::{Context, Result, bail};
-use basepush_daemon::mpc::ocp::{OcpLimits, MpcConfig, Target};
+use basepush_daemon::mpc::ocp::{MpcConfig, OcpLimits, Target};
 use basepush_dynamics::FrictionLaw;
 use basepush_dynamics::friction::FrictionPoints;
 use basepush_dynamics::prediction::{Input, PredictionModel, Scheme, State};

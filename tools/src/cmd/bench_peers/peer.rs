@@ -13,7 +13,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use basepush_daemon::controller::ControllerConfig;
-use basepush_daemon::mpc::ocp::{OcpLimits, MpcConfig};
+use basepush_daemon::mpc::ocp::{MpcConfig, OcpLimits};
 use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::mpc::{CommandSource, Mpc, MpcRequest, MpcResult};
 use basepush_dynamics::prediction::{Input, PredictionModel, State};

@@ -42,14 +42,14 @@
 use anyhow::{Context, Result, bail};
 use basepush_daemon::config::{BoxConfig, Config};
 use basepush_daemon::controller::{Controller, ControllerConfig};
-use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::mpc::MpcRequest;
-use basepush_dynamics::wrap_angle;
+use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::runtime::harness::SimHarness;
 use basepush_daemon::runtime::law;
 use basepush_dynamics::BoxParams;
 use basepush_dynamics::geometry::{Footprint, disk_contact};
 use basepush_dynamics::scenario::Scenario;
+use basepush_dynamics::wrap_angle;
 use basepush_dynamics::{FrictionLaw, FrictionModel};
 use basepush_hal::sim::{SimCore, SimOptions};
 use basepush_ipc_types::{Pose2, PushGoal, TaskState, WheelCommand};
@@ -410,7 +410,9 @@ pub fn run_episode_with(
                 let c = disk_contact(&footprint, s.object, [s.robot[0], s.robot[1]], radius);
                 let push_dir = (-c.normal[1]).atan2(-c.normal[0]);
                 let bad = u64::from(s.v < -1e-3)
-                    + u64::from(wrap_angle(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2)
+                    + u64::from(
+                        wrap_angle(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2,
+                    )
                     + u64::from(((s.v - prev_v) / dt).abs() > a_max + 1e-6);
                 if pushing {
                     res.violations += bad;
