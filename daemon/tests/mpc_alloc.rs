@@ -1,23 +1,29 @@
 //! `Mpc::solve` and `Controller::cycle` do not allocate after start-up: a counting
 //! global allocator (`allocation-counter`, per thread) around the steady-state calls.
 
-use basepush_daemon::mpc::{Formulation, Input, Mpc, MpcConfig, MpcRequest, Target};
+use basepush_daemon::mpc::{Formulation, Input, Mpc, MpcConfig, MpcRequest, QpSolver, Target};
 use basepush_dynamics::{BoxParams, RobotParams};
 
 #[test]
 fn mpc_solve_does_not_allocate() {
-    solve_does_not_allocate(Formulation::MultipleShooting);
+    solve_does_not_allocate(Formulation::MultipleShooting, QpSolver::Clarabel);
 }
 
 #[test]
 fn condensed_mpc_solve_does_not_allocate() {
-    solve_does_not_allocate(Formulation::Condensed);
+    solve_does_not_allocate(Formulation::Condensed, QpSolver::Clarabel);
 }
 
-fn solve_does_not_allocate(formulation: Formulation) {
+#[test]
+fn riccati_mpc_solve_does_not_allocate() {
+    solve_does_not_allocate(Formulation::MultipleShooting, QpSolver::Riccati);
+}
+
+fn solve_does_not_allocate(formulation: Formulation, qp_solver: QpSolver) {
     let mut m = Mpc::new(
         MpcConfig {
             formulation,
+            qp_solver,
             ..MpcConfig::default()
         },
         BoxParams::paper(),
@@ -56,5 +62,8 @@ fn solve_does_not_allocate(formulation: Formulation) {
         }
     });
     let n = info.count_total;
-    assert_eq!(n, 0, "{n} allocations in 5 MPC solves ({formulation:?})");
+    assert_eq!(
+        n, 0,
+        "{n} allocations in 5 MPC solves ({formulation:?}, {qp_solver:?})"
+    );
 }

@@ -59,6 +59,10 @@ enum BenchCommand {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    if matches!(cli.command, Command::Bench(_)) {
+        // wall-clock figures on a shared machine: say what it was doing and offers
+        println!("{}", cmd::machine::banner());
+    }
     let result = match cli.command {
         Command::Demo(a) => cmd::demo::run(a),
         Command::Goal(a) => cmd::goal::run(a),

@@ -32,6 +32,7 @@ use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 use super::linearisation::{Input, NU, NX};
 use super::ocp::{MpcConfig, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
+use super::riccati_qp::RiccatiQp;
 use super::sparse::{MultipleShootingQp, QpData, node_gradient, node_hessian};
 use super::{MpcError, QpOutcome};
 use sensitivity::Sensitivity;
@@ -468,6 +469,9 @@ pub enum Qp {
     MultipleShooting(Box<MultipleShootingQp>),
     /// Inputs and slacks only (this module).
     Condensed(Box<CondensedQp>),
+    /// The multiple-shooting QP in stage form, Riccati interior point
+    /// ([`super::riccati_qp`]).
+    Riccati(Box<RiccatiQp>),
 }
 
 impl Qp {
@@ -478,6 +482,11 @@ impl Qp {
         deadline: Arc<AtomicU64>,
         epoch: Instant,
     ) -> Result<Self, MpcError> {
+        if cfg.qp_solver == super::ocp::QpSolver::Riccati {
+            return Ok(Self::Riccati(Box::new(RiccatiQp::new(
+                cfg, d, deadline, epoch,
+            ))));
+        }
         Ok(match cfg.formulation {
             super::Formulation::MultipleShooting => {
                 Self::MultipleShooting(Box::new(MultipleShootingQp::new(cfg, d, deadline, epoch)?))
@@ -493,6 +502,7 @@ impl Qp {
         match self {
             Self::MultipleShooting(q) => q.size(),
             Self::Condensed(q) => q.size(),
+            Self::Riccati(q) => q.size(),
         }
     }
 
@@ -501,6 +511,7 @@ impl Qp {
         match self {
             Self::MultipleShooting(q) => q.nnz(),
             Self::Condensed(q) => q.nnz(),
+            Self::Riccati(_) => (0, 0),
         }
     }
 
@@ -509,6 +520,7 @@ impl Qp {
         match self {
             Self::MultipleShooting(q) => q.timing(),
             Self::Condensed(q) => q.timing(),
+            Self::Riccati(q) => q.timing(),
         }
     }
 
@@ -517,6 +529,7 @@ impl Qp {
         match self {
             Self::MultipleShooting(q) => q.solve(d, u_out),
             Self::Condensed(q) => q.solve(d, u_out),
+            Self::Riccati(q) => q.solve(d, u_out),
         }
     }
 }

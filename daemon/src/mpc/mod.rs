@@ -30,6 +30,8 @@ pub mod linearisation;
 pub mod ocp;
 mod pattern;
 pub mod push_solver;
+pub mod riccati;
+pub mod riccati_qp;
 pub mod sparse;
 
 use std::sync::Arc;
@@ -42,13 +44,14 @@ use basepush_dynamics::prediction::{
     self, PredictionConfig, PredictionError, PredictionModel, Scheme,
 };
 use basepush_dynamics::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, RobotParams};
-use clarabel::solver::SolverStatus;
+/// The status of a QP solve (Clarabel's statuses; the Riccati backend maps its own onto them).
+pub use clarabel::solver::SolverStatus;
 use thiserror::Error;
 
 pub use clarabel_qp::QpTiming;
 use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
-pub use ocp::{Formulation, OcpLimits, MpcConfig, Target};
+pub use ocp::{Formulation, MpcConfig, OcpLimits, QpSolver, Target};
 use basepush_dynamics::wrap_angle;
 use ocp::ix;
 use sparse::QpData;
@@ -397,6 +400,44 @@ impl Mpc {
         Input::new(a, alpha)
     }
 
+    /// The cost's reference for `req`: the goal's heading unwrapped to within ±π of the
+    /// box's, then the [`ocp::carrot`].
+    fn reference(&self, req: &MpcRequest) -> Target {
+        let mut target = req.target;
+        target.theta = req.x0[ix::TO] + wrap_angle(target.theta - req.x0[ix::TO]);
+        ocp::carrot(
+            &target,
+            [req.x0[ix::XO], req.x0[ix::YO]],
+            self.cfg.lookahead,
+        )
+    }
+
+    /// The QP an SQP iteration of `req` would solve when linearised about the inputs
+    /// `u` (clamped to the limits; length N): for comparing QP solvers on the MPC's own
+    /// problems (tests, benchmarks). The plan and warm start are not touched.
+    pub fn linearise(&mut self, req: &MpcRequest, u: &[Input]) -> QpData<'_> {
+        let o = req.orientation.min(1);
+        let lim = self.limits[o];
+        for (w, p) in self.u_work.iter_mut().zip(u) {
+            *w = *p;
+            clamp_input(w, &lim);
+        }
+        let target = self.reference(req);
+        rollout(
+            &self.models[o],
+            &req.x0,
+            &self.u_work,
+            &mut self.hz,
+            &mut self.step_lin,
+        );
+        QpData {
+            lin: &self.hz,
+            target,
+            u_prev: req.u_prev,
+            limits: lim,
+        }
+    }
+
     /// One MPC cycle. Never allocates; never fails (see the module's fallback rules).
     pub fn solve(&mut self, req: &MpcRequest) -> MpcResult {
         let t0 = Instant::now();
@@ -421,13 +462,7 @@ impl Mpc {
             *w = if self.have_plan { *p } else { Input::zeros() };
             clamp_input(w, &lim);
         }
-        let mut target = req.target;
-        target.theta = req.x0[ix::TO] + wrap_angle(target.theta - req.x0[ix::TO]);
-        let target = ocp::carrot(
-            &target,
-            [req.x0[ix::XO], req.x0[ix::YO]],
-            self.cfg.lookahead,
-        );
+        let target = self.reference(req);
         let mut result = MpcResult::default();
         let finite = req.x0.iter().all(|v| v.is_finite());
         for i in 0..self.cfg.sqp_iterations {

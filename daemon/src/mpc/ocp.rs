@@ -94,6 +94,18 @@ pub enum Formulation {
     Condensed,
 }
 
+/// Which QP solver the SQP iteration uses.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum QpSolver {
+    /// Clarabel on the QP of `formulation` (the reference solver).
+    #[default]
+    Clarabel,
+    /// The stage-structured Riccati interior-point solver (`mpc::riccati`); it solves
+    /// the multiple-shooting QP in stage form and ignores `formulation`.
+    Riccati,
+}
+
 /// The MPC's configuration: horizon, solver caps, the OCP's weights and limits.
 /// `Default` gives the documented defaults (like Clarabel's settings structs).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -105,8 +117,10 @@ pub struct MpcConfig {
     pub sqp_iterations: usize,
     /// Interior-point iteration cap per QP. Default 20.
     pub qp_max_iter: u32,
-    /// QP formulation. Default multiple shooting.
+    /// QP formulation (Clarabel only). Default multiple shooting.
     pub formulation: Formulation,
+    /// QP solver. Default Clarabel.
+    pub qp_solver: QpSolver,
     /// Friction steepness k inside the prediction model, s/m (`None`: the prediction
     /// model's default, 50). Default 15: with the stiff k of the truth the
     /// linearisation about a box at rest is a near-rigid viscous damper, and the QP
@@ -178,6 +192,7 @@ impl Default for MpcConfig {
             sqp_iterations: 2,
             qp_max_iter: 20,
             formulation: Formulation::MultipleShooting,
+            qp_solver: QpSolver::Clarabel,
             prediction_k: Some(15.0),
             prediction_substeps: None,
             lookahead: 0.8,

@@ -12,7 +12,7 @@ use std::sync::Arc;
 use std::sync::atomic::AtomicU64;
 use std::time::Instant;
 
-use clarabel::solver::DefaultSettings;
+use clarabel::solver::{DefaultSettings, DefaultSettingsBuilder};
 use nalgebra::SMatrix;
 
 use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
@@ -382,6 +382,25 @@ impl MultipleShootingQp {
         epoch: Instant,
     ) -> Result<Self, MpcError> {
         Self::with_settings(cfg, d, settings(cfg)?, deadline, epoch)
+    }
+
+    /// [`Self::new`] with tight tolerances (1e-10, 200 iterations, iterative
+    /// refinement on) and no deadline: the reference solution other QP solvers are
+    /// compared with.
+    pub fn reference(cfg: &MpcConfig, d: &QpData<'_>) -> Result<Self, MpcError> {
+        let settings = DefaultSettingsBuilder::default()
+            .verbose(false)
+            .presolve_enable(false)
+            .input_sparse_dropzeros(false)
+            .max_iter(200)
+            .tol_gap_abs(1e-10)
+            .tol_gap_rel(1e-10)
+            .tol_feas(1e-10)
+            .tol_ktratio(1e-8)
+            .build()
+            .map_err(|e| MpcError::Solver(format!("settings: {e}")))?;
+        let deadline = Arc::new(AtomicU64::new(u64::MAX));
+        Self::with_settings(cfg, d, settings, deadline, Instant::now())
     }
 
     /// [`Self::new`] with other Clarabel settings (tests: tight tolerances).

@@ -8,6 +8,11 @@
 //! the loop), without a time budget (every step runs its full SQP iterations), and each
 //! step is timed. Figures are printed, never asserted.
 //!
+//! `--qp riccati,clarabel` measures the Riccati interior-point backend and the Clarabel
+//! backend (of each `--formulation` asked for) on the same recorded states in one run,
+//! and prints the ratios riccati/clarabel of the step's p50 and p99 (ratios from one
+//! run are what a shared machine can compare).
+//!
 //! Breakdown per step: rollout with linearisation (Jacobians, push-force gradients),
 //! QP refill (assembly; condensing for the condensed QP), and Clarabel's share split by
 //! its own timers into KKT factorisations, KKT solves (triangular solves with iterative
@@ -18,7 +23,7 @@ use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use basepush_daemon::controller::ControllerConfig;
-use basepush_daemon::mpc::{CommandSource, Formulation, Mpc, MpcRequest};
+use basepush_daemon::mpc::{CommandSource, Formulation, Mpc, MpcRequest, QpSolver};
 use basepush_dynamics::scenario::Scenario;
 
 use super::eval::episode::{EpisodeSpec, Task, draw_task, run_episode, task_seed};
@@ -32,6 +37,15 @@ pub enum Which {
     Condensed,
     /// Both, on the same recorded states.
     Both,
+}
+
+/// A QP solver backend.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum QpChoice {
+    /// The stage-structured Riccati interior point (`mpc.qp_solver = "riccati"`).
+    Riccati,
+    /// Clarabel (`mpc.qp_solver = "clarabel"`), on the `--formulation` QP.
+    Clarabel,
 }
 
 /// Arguments of `basepush bench mpc`.
@@ -49,6 +63,9 @@ pub struct Args {
     /// QP formulation(s) to measure.
     #[arg(long, value_enum, default_value_t = Which::Both)]
     pub formulation: Which,
+    /// QP solver backend(s) to measure, comma-separated: `riccati`, `clarabel`.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "clarabel")]
+    pub qp: Vec<QpChoice>,
     /// The peer solvers are benchmarked by `basepush bench peers`.
     #[arg(long)]
     pub peers: bool,
@@ -85,12 +102,14 @@ struct Samples {
     iters_step: Vec<f64>,
     iters_qp: Vec<f64>,
     us_per_iter: Vec<f64>,
+    solver_per_iter: Vec<f64>,
     fallbacks: usize,
     rejected: usize,
 }
 
 fn measure(
     formulation: Formulation,
+    qp_solver: QpSolver,
     cfg: &ControllerConfig,
     robot: basepush_dynamics::RobotParams,
     episodes: &[(Task, Vec<MpcRequest>)],
@@ -99,6 +118,7 @@ fn measure(
     let mut s = Samples::default();
     let mpc_cfg = basepush_daemon::mpc::MpcConfig {
         formulation,
+        qp_solver,
         ..cfg.mpc.clone()
     };
     let mut last = None;
@@ -123,6 +143,8 @@ fn measure(
                 s.iters_qp.push(t.iterations as f64 / t.solves as f64);
             }
             if t.iterations > 0 {
+                s.solver_per_iter
+                    .push(us(t.clarabel_ns) / t.iterations as f64);
                 s.us_per_iter
                     .push(us(t.factor_ns + t.kkt_solve_ns) / t.iterations as f64);
             }
@@ -139,18 +161,28 @@ fn measure(
     Ok((s, mpc))
 }
 
-fn report(name: &str, mpc: &Mpc, s: Samples) {
+/// Prints one backend's table; returns its step p50 and p99, µs.
+fn report(name: &str, mpc: &Mpc, s: Samples) -> (f64, f64) {
     let ((nv, nr), (pnz, anz)) = mpc.qp_size();
     let (knz, lnz) = mpc.qp_timing().kkt_nnz;
     println!(
         "{name}: QP {nv} variables x {nr} rows, nnz P {pnz}, A {anz}; KKT nnz {knz}, LDL factor nnz {lnz}"
     );
     let n = s.total.len();
+    let mut total = s.total.clone();
+    total.sort_by(f64::total_cmp);
+    let p = (pct(&total, 50.0), pct(&total, 99.0));
+    let mut lin = s.lin.clone();
+    lin.sort_by(f64::total_cmp);
+    let lin50 = pct(&lin, 50.0);
     println!("{}", line("per MPC step", "us", s.total));
     println!("{}", line("rollout + linearisation", "us", s.lin));
     println!("{}", line("QP refill (+ condensing)", "us", s.refill));
-    println!("{}", line("Clarabel update + solve", "us", s.clarabel));
-    println!("{}", line("  KKT factorisations", "us", s.factor));
+    println!("{}", line("QP solver (update + solve)", "us", s.clarabel));
+    println!(
+        "{}",
+        line("  KKT factorisations (Clarabel)", "us", s.factor)
+    );
     println!("{}", line("  KKT solves (+ refinement)", "us", s.kkt_solve));
     println!(
         "{}",
@@ -163,9 +195,19 @@ fn report(name: &str, mpc: &Mpc, s: Samples) {
         line("factor + solves per IP iter", "us", s.us_per_iter)
     );
     println!(
+        "{}",
+        line("solver time per IP iter", "us", s.solver_per_iter)
+    );
+    println!(
+        "{:>30}: {:.0} % of the step at p50",
+        "linearisation share",
+        100.0 * lin50 / p.0
+    );
+    println!(
         "{:>30}: {n} steps, {} fell back, {} with an SQP iteration rejected",
         "steps", s.fallbacks, s.rejected
     );
+    p
 }
 
 /// Runs the benchmark.
@@ -202,11 +244,12 @@ pub fn run(args: Args) -> Result<ExitCode> {
         bail!("the episodes recorded no push cycle");
     }
     println!(
-        "MPC: N = {}, {} SQP iterations, qp_max_iter {}, default formulation {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
+        "MPC: N = {}, {} SQP iterations, qp_max_iter {}, default formulation {:?}, default QP solver {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
         cfg.mpc.horizon,
         cfg.mpc.sqp_iterations,
         cfg.mpc.qp_max_iter,
         cfg.mpc.formulation,
+        cfg.mpc.qp_solver,
         episodes.iter().map(|(_, r)| r.len()).sum::<usize>(),
         args.episodes,
         args.seed
@@ -219,9 +262,34 @@ pub fn run(args: Args) -> Result<ExitCode> {
             (Formulation::Condensed, "condensed"),
         ],
     };
-    for &(f, name) in which {
-        let (s, m) = measure(f, &cfg, spec.scenario.robot, &episodes)?;
-        report(name, &m, s);
+    let mut riccati = None;
+    let mut clarabel = Vec::new();
+    if args.qp.contains(&QpChoice::Riccati) {
+        let (s, m) = measure(
+            Formulation::MultipleShooting,
+            QpSolver::Riccati,
+            &cfg,
+            spec.scenario.robot,
+            &episodes,
+        )?;
+        riccati = Some(report("riccati (stage-structured interior point)", &m, s));
+    }
+    if args.qp.contains(&QpChoice::Clarabel) {
+        for &(f, name) in which {
+            let (s, m) = measure(f, QpSolver::Clarabel, &cfg, spec.scenario.robot, &episodes)?;
+            clarabel.push((name, report(&format!("clarabel, {name}"), &m, s)));
+        }
+    }
+    if let Some((r50, r99)) = riccati {
+        for (name, (c50, c99)) in clarabel {
+            println!(
+                "riccati / clarabel ({name}), same run: p50 {:.3} ({:.1}x faster), p99 {:.3} ({:.1}x faster)",
+                r50 / c50,
+                c50 / r50,
+                r99 / c99,
+                c99 / r99
+            );
+        }
     }
     Ok(ExitCode::SUCCESS)
 }

@@ -183,15 +183,10 @@ pub fn run(args: Args) -> anyhow::Result<ExitCode> {
          mean over {} representative states",
         states(&PredictionModel::new(PredictionConfig::paper_default())?).len()
     );
-    if let Ok(load) = std::fs::read_to_string("/proc/loadavg") {
-        println!(
-            "load average (1, 5, 15 min): {} — figures are the fastest of {WINDOWS} windows",
-            load.split_whitespace()
-                .take(3)
-                .collect::<Vec<_>>()
-                .join(" ")
-        );
-    }
+    println!(
+        "load average (1, 5, 15 min): {} — figures are the fastest of {WINDOWS} windows",
+        super::machine::load_average()
+    );
     println!(
         "{:<6} {:>4} {:>6} {:>10} {:>12} {:>12} {:>9} {:>14}",
         "scheme", "sub", "k", "step ns", "jac ns", "lin ns", "newton", "lin ×N×SQP µs"

@@ -9,7 +9,10 @@ pub mod demo;
 pub mod eval;
 pub mod goal;
 pub mod latency;
+pub mod machine;
 pub mod plot;
+#[cfg(test)]
+mod qp_agreement;
 pub mod record;
 pub mod replay;
 pub mod rollout;

@@ -1,0 +1,489 @@
+//! The interior-point iteration of [`super`]: iterates, residuals, the two
+//! right-hand sides of each Newton system and the step.
+
+use nalgebra::{SMatrix, SVector};
+
+use super::lq::{Lq, LqData};
+use super::{Info, Problem, Settings, SolveError, Status};
+
+/// The largest α ∈ (0, 1] with v + α Δv ≥ 0 (1 if no component decreases).
+fn max_step(alpha: f64, v: f64, dv: f64) -> f64 {
+    if dv < 0.0 { alpha.min(-v / dv) } else { alpha }
+}
+
+/// The solver's iterate and workspace for one horizon and row layout.
+#[derive(Debug, Clone)]
+pub struct Solver<const NX: usize, const NU: usize> {
+    settings: Settings,
+    n: usize,
+    x: Vec<SVector<f64, NX>>,
+    u: Vec<SVector<f64, NU>>,
+    pi: Vec<SVector<f64, NX>>,
+    /// Row slacks and multipliers.
+    t: Vec<f64>,
+    lam: Vec<f64>,
+    /// Bound slacks and multipliers (lower, upper), and 1/0 masks of finite bounds.
+    tl: Vec<SVector<f64, NU>>,
+    tu: Vec<SVector<f64, NU>>,
+    ll: Vec<SVector<f64, NU>>,
+    lu: Vec<SVector<f64, NU>>,
+    ml: Vec<SVector<f64, NU>>,
+    mu: Vec<SVector<f64, NU>>,
+    /// Residuals.
+    rp: Vec<f64>,
+    rpl: Vec<SVector<f64, NU>>,
+    rpu: Vec<SVector<f64, NU>>,
+    e: Vec<SVector<f64, NX>>,
+    gx: Vec<SVector<f64, NX>>,
+    gu: Vec<SVector<f64, NU>>,
+    /// Linear terms of the Newton system.
+    hx: Vec<SVector<f64, NX>>,
+    hu: Vec<SVector<f64, NU>>,
+    /// Directions (π: the Newton system's multipliers, i.e. the new π).
+    dx: Vec<SVector<f64, NX>>,
+    du: Vec<SVector<f64, NU>>,
+    pnew: Vec<SVector<f64, NX>>,
+    dt: Vec<f64>,
+    dlam: Vec<f64>,
+    dtl: Vec<SVector<f64, NU>>,
+    dtu: Vec<SVector<f64, NU>>,
+    dll: Vec<SVector<f64, NU>>,
+    dlu: Vec<SVector<f64, NU>>,
+    /// Predictor products Δt∘Δλ.
+    aff: Vec<f64>,
+    affl: Vec<SVector<f64, NU>>,
+    affu: Vec<SVector<f64, NU>>,
+    kkt: LqData<NX, NU>,
+    lq: Lq<NX, NU>,
+}
+
+impl<const NX: usize, const NU: usize> Solver<NX, NU> {
+    /// A solver for problems shaped like `p` (horizon and rows per stage).
+    pub fn new(p: &Problem<NX, NU>, settings: Settings) -> Self {
+        let n = p.horizon();
+        let m = p.d.len();
+        let vx = || vec![SVector::<f64, NX>::zeros(); n + 1];
+        let vu = || vec![SVector::<f64, NU>::zeros(); n];
+        Self {
+            settings,
+            n,
+            x: vx(),
+            u: vu(),
+            pi: vx(),
+            t: vec![0.0; m],
+            lam: vec![0.0; m],
+            tl: vu(),
+            tu: vu(),
+            ll: vu(),
+            lu: vu(),
+            ml: vu(),
+            mu: vu(),
+            rp: vec![0.0; m],
+            rpl: vu(),
+            rpu: vu(),
+            e: vec![SVector::zeros(); n],
+            gx: vx(),
+            gu: vu(),
+            hx: vx(),
+            hu: vu(),
+            dx: vx(),
+            du: vu(),
+            pnew: vx(),
+            dt: vec![0.0; m],
+            dlam: vec![0.0; m],
+            dtl: vu(),
+            dtu: vu(),
+            dll: vu(),
+            dlu: vu(),
+            aff: vec![0.0; m],
+            affl: vu(),
+            affu: vu(),
+            kkt: LqData::new(n),
+            lq: Lq::new(n),
+        }
+    }
+
+    /// The settings.
+    pub fn settings_mut(&mut self) -> &mut Settings {
+        &mut self.settings
+    }
+
+    /// States x_0 … x_N of the last solve.
+    pub fn x(&self) -> &[SVector<f64, NX>] {
+        &self.x
+    }
+
+    /// Inputs u_0 … u_{N−1} of the last solve.
+    pub fn u(&self) -> &[SVector<f64, NU>] {
+        &self.u
+    }
+
+    /// Multipliers of the general rows of the last solve.
+    pub fn row_multipliers(&self) -> &[f64] {
+        &self.lam
+    }
+
+    /// Solves `p` from the inputs `u_init` (states simulated from them); `stop` is
+    /// asked before every iteration with the iterations done. `p` must have the shape
+    /// the solver was built for.
+    pub fn solve(
+        &mut self,
+        p: &Problem<NX, NU>,
+        u_init: &[SVector<f64, NU>],
+        mut stop: impl FnMut(u32) -> bool,
+    ) -> Result<Info, SolveError> {
+        p.check()?;
+        debug_assert_eq!(p.horizon(), self.n);
+        debug_assert_eq!(p.d.len(), self.t.len());
+        self.init(p, u_init);
+        let (dscale, gscale) = scales(p);
+        let mut iter = 0u32;
+        loop {
+            let (rp, rd, gap, m) = self.residuals(p);
+            let obj = p.objective(&self.x, &self.u);
+            if !(rp.is_finite() && rd.is_finite() && gap.is_finite() && obj.is_finite()) {
+                return Err(SolveError::Breakdown { iteration: iter });
+            }
+            let s = &self.settings;
+            let converged = rp <= s.tol_feas * dscale
+                && rd <= s.tol_feas * gscale
+                && gap <= s.tol_gap_abs.max(s.tol_gap_rel * obj.abs());
+            let status = if converged {
+                Some(Status::Solved)
+            } else if iter >= s.max_iter {
+                Some(Status::MaxIterations)
+            } else if stop(iter) {
+                Some(Status::Stopped)
+            } else {
+                None
+            };
+            if let Some(status) = status {
+                return Ok(Info {
+                    status,
+                    iterations: iter,
+                    objective: obj,
+                    primal_residual: rp,
+                    dual_residual: rd,
+                    gap,
+                });
+            }
+            let mu = if m > 0 { gap / m as f64 } else { 0.0 };
+            self.factor(p).map_err(SolveError::Singular)?;
+            // predictor
+            self.rhs(p, None);
+            self.direction(p, None);
+            let alpha_a = self.step_to_boundary(1.0);
+            let mut mu_a = 0.0;
+            self.for_each_pair(|v, dv, l, dl| mu_a += (v + alpha_a * dv) * (l + alpha_a * dl));
+            let sigma = if m > 0 && mu > 0.0 {
+                (mu_a / m as f64 / mu).clamp(0.0, 1.0).powi(3)
+            } else {
+                0.0
+            };
+            self.store_affine_products();
+            // corrector
+            let target = sigma * mu;
+            self.rhs(p, Some(target));
+            self.direction(p, Some(target));
+            let alpha =
+                (self.settings.tau * self.step_to_boundary(1.0 / self.settings.tau)).min(1.0);
+            if !alpha.is_finite() || alpha <= 0.0 {
+                return Err(SolveError::Breakdown { iteration: iter });
+            }
+            self.take_step(alpha);
+            iter += 1;
+        }
+    }
+
+    fn init(&mut self, p: &Problem<NX, NU>, u_init: &[SVector<f64, NU>]) {
+        let tmin = self.settings.t_min;
+        let l0 = self.settings.lambda0;
+        self.x[0] = p.x0;
+        for k in 0..self.n {
+            self.u[k] = u_init.get(k).copied().unwrap_or_else(SVector::zeros);
+            self.x[k + 1] = p.a[k] * self.x[k] + p.b[k] * self.u[k] + p.c[k];
+            for j in 0..NU {
+                let (lb, ub, u) = (p.lb[k][j], p.ub[k][j], self.u[k][j]);
+                let fl = lb.is_finite();
+                let fu = ub.is_finite();
+                self.ml[k][j] = if fl { 1.0 } else { 0.0 };
+                self.mu[k][j] = if fu { 1.0 } else { 0.0 };
+                self.tl[k][j] = if fl { (u - lb).max(tmin) } else { 1.0 };
+                self.tu[k][j] = if fu { (ub - u).max(tmin) } else { 1.0 };
+                self.ll[k][j] = if fl { l0 } else { 0.0 };
+                self.lu[k][j] = if fu { l0 } else { 0.0 };
+            }
+        }
+        for k in 0..=self.n {
+            for i in p.rows(k) {
+                let mut g = p.cx[i].dot(&self.x[k]) - p.d[i];
+                if k < self.n {
+                    g += p.cu[i].dot(&self.u[k]);
+                }
+                self.t[i] = (-g).max(tmin);
+                self.lam[i] = l0;
+            }
+        }
+        for v in self.pi.iter_mut() {
+            *v = SVector::zeros();
+        }
+    }
+
+    /// Residuals at the iterate: (primal ∞-norm, dual ∞-norm, tᵀλ, constraint count).
+    fn residuals(&mut self, p: &Problem<NX, NU>) -> (f64, f64, f64, usize) {
+        let n = self.n;
+        let mut rpn = 0.0f64;
+        let mut rdn = 0.0f64;
+        let mut gap = 0.0;
+        let mut m = 0usize;
+        for k in 0..=n {
+            let x = &self.x[k];
+            let mut gx = p.q[k] * x + p.qv[k];
+            if k < n {
+                let u = &self.u[k];
+                gx += p.s[k].tr_mul(u);
+                self.gu[k] = p.s[k] * x + p.r[k] * u + p.rv[k];
+                self.e[k] = p.a[k] * x + p.b[k] * u + p.c[k] - self.x[k + 1];
+                rpn = rpn.max(self.e[k].amax());
+            }
+            self.gx[k] = gx;
+        }
+        for k in 0..=n {
+            let mut rx = self.gx[k] - self.pi[k];
+            let mut ru = SVector::<f64, NU>::zeros();
+            if k < n {
+                rx += p.a[k].tr_mul(&self.pi[k + 1]);
+                ru = self.gu[k] + p.b[k].tr_mul(&self.pi[k + 1]) - self.ll[k] + self.lu[k];
+                for j in 0..NU {
+                    let u = self.u[k][j];
+                    // (a masked, infinite bound has no residual: 0 · ∞ would be NaN)
+                    self.rpl[k][j] = if self.ml[k][j] != 0.0 {
+                        p.lb[k][j] - u + self.tl[k][j]
+                    } else {
+                        0.0
+                    };
+                    self.rpu[k][j] = if self.mu[k][j] != 0.0 {
+                        u - p.ub[k][j] + self.tu[k][j]
+                    } else {
+                        0.0
+                    };
+                    rpn = rpn.max(self.rpl[k][j].abs()).max(self.rpu[k][j].abs());
+                    gap += self.ml[k][j] * self.tl[k][j] * self.ll[k][j]
+                        + self.mu[k][j] * self.tu[k][j] * self.lu[k][j];
+                }
+                m += self.ml[k].sum() as usize + self.mu[k].sum() as usize;
+            }
+            for i in p.rows(k) {
+                let mut g = p.cx[i].dot(&self.x[k]) - p.d[i];
+                rx += p.cx[i] * self.lam[i];
+                if k < n {
+                    g += p.cu[i].dot(&self.u[k]);
+                    ru += p.cu[i] * self.lam[i];
+                }
+                self.rp[i] = g + self.t[i];
+                rpn = rpn.max(self.rp[i].abs());
+                gap += self.t[i] * self.lam[i];
+                m += 1;
+            }
+            if k >= 1 {
+                rdn = rdn.max(rx.amax());
+            }
+            if k < n {
+                rdn = rdn.max(ru.amax());
+            }
+        }
+        (rpn, rdn, gap, m)
+    }
+
+    /// The Newton system's stage blocks: the Hessian plus Σ (λ/t) c cᵀ.
+    fn factor(&mut self, p: &Problem<NX, NU>) -> Result<(), super::Singular> {
+        let n = self.n;
+        for k in 0..=n {
+            let mut q = p.q[k];
+            let mut s = if k < n { p.s[k] } else { SMatrix::zeros() };
+            let mut r = if k < n { p.r[k] } else { SMatrix::zeros() };
+            for i in p.rows(k) {
+                let w = self.lam[i] / self.t[i];
+                q.ger(w, &p.cx[i], &p.cx[i], 1.0);
+                if k < n {
+                    s.ger(w, &p.cu[i], &p.cx[i], 1.0);
+                    r.ger(w, &p.cu[i], &p.cu[i], 1.0);
+                }
+            }
+            self.kkt.q[k] = q;
+            if k < n {
+                for j in 0..NU {
+                    r[(j, j)] += self.ml[k][j] * self.ll[k][j] / self.tl[k][j]
+                        + self.mu[k][j] * self.lu[k][j] / self.tu[k][j];
+                }
+                self.kkt.s[k] = s;
+                self.kkt.r[k] = r;
+            }
+        }
+        self.lq.factor(&p.a, &p.b, &self.kkt)
+    }
+
+    /// r_c of a constraint: t λ (predictor, `target` None) or t λ + Δt_a Δλ_a − σμ.
+    #[inline]
+    fn rc(t: f64, l: f64, aff: f64, target: Option<f64>) -> f64 {
+        match target {
+            None => t * l,
+            Some(s) => t * l + aff - s,
+        }
+    }
+
+    /// The Newton system's linear terms ĝ for the predictor or corrector.
+    fn rhs(&mut self, p: &Problem<NX, NU>, target: Option<f64>) {
+        let n = self.n;
+        for k in 0..=n {
+            let mut hx = self.gx[k];
+            let mut hu = if k < n { self.gu[k] } else { SVector::zeros() };
+            for i in p.rows(k) {
+                let (t, l) = (self.t[i], self.lam[i]);
+                let nu = l + (l * self.rp[i] - Self::rc(t, l, self.aff[i], target)) / t;
+                hx += p.cx[i] * nu;
+                if k < n {
+                    hu += p.cu[i] * nu;
+                }
+            }
+            if k < n {
+                for j in 0..NU {
+                    if self.ml[k][j] != 0.0 {
+                        let (t, l) = (self.tl[k][j], self.ll[k][j]);
+                        let rc = Self::rc(t, l, self.affl[k][j], target);
+                        hu[j] -= l + (l * self.rpl[k][j] - rc) / t;
+                    }
+                    if self.mu[k][j] != 0.0 {
+                        let (t, l) = (self.tu[k][j], self.lu[k][j]);
+                        let rc = Self::rc(t, l, self.affu[k][j], target);
+                        hu[j] += l + (l * self.rpu[k][j] - rc) / t;
+                    }
+                }
+                self.hu[k] = hu;
+            }
+            self.hx[k] = hx;
+        }
+    }
+
+    /// Solves the factored Newton system and recovers Δt, Δλ.
+    fn direction(&mut self, p: &Problem<NX, NU>, target: Option<f64>) {
+        let n = self.n;
+        self.lq.solve(
+            &p.a,
+            &p.b,
+            &self.hx,
+            &self.hu,
+            &self.e,
+            &mut self.dx,
+            &mut self.du,
+            &mut self.pnew,
+        );
+        for k in 0..=n {
+            for i in p.rows(k) {
+                let mut cdz = p.cx[i].dot(&self.dx[k]);
+                if k < n {
+                    cdz += p.cu[i].dot(&self.du[k]);
+                }
+                let (t, l) = (self.t[i], self.lam[i]);
+                let dt = -self.rp[i] - cdz;
+                self.dt[i] = dt;
+                self.dlam[i] = (-Self::rc(t, l, self.aff[i], target) - l * dt) / t;
+            }
+            if k < n {
+                for j in 0..NU {
+                    let du = self.du[k][j];
+                    let dtl = self.ml[k][j] * (-self.rpl[k][j] + du);
+                    let dtu = self.mu[k][j] * (-self.rpu[k][j] - du);
+                    let (t, l) = (self.tl[k][j], self.ll[k][j]);
+                    self.dtl[k][j] = dtl;
+                    self.dll[k][j] =
+                        self.ml[k][j] * (-Self::rc(t, l, self.affl[k][j], target) - l * dtl) / t;
+                    let (t, l) = (self.tu[k][j], self.lu[k][j]);
+                    self.dtu[k][j] = dtu;
+                    self.dlu[k][j] =
+                        self.mu[k][j] * (-Self::rc(t, l, self.affu[k][j], target) - l * dtu) / t;
+                }
+            }
+        }
+    }
+
+    /// Calls `f(t, Δt, λ, Δλ)` for every constraint (masked bounds contribute zeros).
+    fn for_each_pair(&self, mut f: impl FnMut(f64, f64, f64, f64)) {
+        for i in 0..self.t.len() {
+            f(self.t[i], self.dt[i], self.lam[i], self.dlam[i]);
+        }
+        for k in 0..self.n {
+            for j in 0..NU {
+                if self.ml[k][j] != 0.0 {
+                    f(self.tl[k][j], self.dtl[k][j], self.ll[k][j], self.dll[k][j]);
+                }
+                if self.mu[k][j] != 0.0 {
+                    f(self.tu[k][j], self.dtu[k][j], self.lu[k][j], self.dlu[k][j]);
+                }
+            }
+        }
+    }
+
+    /// The largest step ≤ `cap` keeping every slack and multiplier non-negative.
+    fn step_to_boundary(&self, cap: f64) -> f64 {
+        let mut a = cap;
+        self.for_each_pair(|t, dt, l, dl| {
+            a = max_step(max_step(a, t, dt), l, dl);
+        });
+        a
+    }
+
+    fn store_affine_products(&mut self) {
+        for i in 0..self.t.len() {
+            self.aff[i] = self.dt[i] * self.dlam[i];
+        }
+        for k in 0..self.n {
+            self.affl[k] = self.dtl[k].component_mul(&self.dll[k]);
+            self.affu[k] = self.dtu[k].component_mul(&self.dlu[k]);
+        }
+    }
+
+    fn take_step(&mut self, alpha: f64) {
+        for k in 0..=self.n {
+            self.x[k] += self.dx[k] * alpha;
+            if k >= 1 {
+                let step = (self.pnew[k] - self.pi[k]) * alpha;
+                self.pi[k] += step;
+            }
+        }
+        for k in 0..self.n {
+            self.u[k] += self.du[k] * alpha;
+            self.tl[k] += self.dtl[k] * alpha;
+            self.tu[k] += self.dtu[k] * alpha;
+            self.ll[k] += self.dll[k] * alpha;
+            self.lu[k] += self.dlu[k] * alpha;
+        }
+        for i in 0..self.t.len() {
+            self.t[i] += alpha * self.dt[i];
+            self.lam[i] += alpha * self.dlam[i];
+        }
+    }
+}
+
+/// 1 + the largest constraint bound, 1 + the largest linear cost term.
+fn scales<const NX: usize, const NU: usize>(p: &Problem<NX, NU>) -> (f64, f64) {
+    let mut d = p.d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    for k in 0..p.horizon() {
+        for j in 0..NU {
+            for b in [p.lb[k][j], p.ub[k][j]] {
+                if b.is_finite() {
+                    d = d.max(b.abs());
+                }
+            }
+        }
+        d = d.max(p.c[k].amax());
+    }
+    let mut g = 0.0f64;
+    for k in 0..=p.horizon() {
+        g = g.max(p.qv[k].amax());
+        if k < p.horizon() {
+            g = g.max(p.rv[k].amax());
+        }
+    }
+    (1.0 + d, 1.0 + g)
+}

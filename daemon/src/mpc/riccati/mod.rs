@@ -1,0 +1,286 @@
+//! A primal–dual interior-point solver for optimal-control-structured QPs, each Newton
+//! step a Riccati recursion on fixed-size blocks (nalgebra `SMatrix` with compile-time
+//! dimensions `NX` states, `NU` inputs). No I/O; nothing allocates after
+//! [`Solver::new`]; the same data give the same bits on every run (fixed operation
+//! order, no threads, no pivoting that depends on timing).
+//!
+//! # Problem
+//!
+//! ```text
+//!   min  Σ_{k=0}^{N} ½ x_kᵀ Q_k x_k + u_kᵀ S_k x_k + ½ u_kᵀ R_k u_k + q_kᵀ x_k + r_kᵀ u_k
+//!   s.t. x_{k+1} = A_k x_k + B_k u_k + c_k,      x_0 = x̂ (fixed)
+//!        lb_k ≤ u_k ≤ ub_k                        (bounds, ±∞ allowed)
+//!        C_k x_k + D_k u_k ≤ d_k                  (general rows, m_k per stage)
+//! ```
+//!
+//! (no u_N; its terms are absent). x_0 being fixed, Q_0 and q_0 only shift the
+//! objective; every R̄_k of the recursion (see [`lq`]) must be positive definite, which
+//! R_k ≻ 0 guarantees with Q_k ⪰ 0: zero-weight states need no regularisation.
+//!
+//! # Method (Mehrotra predictor–corrector)
+//!
+//! Every inequality gᵢ(z) = cᵢᵀ z − dᵢ ≤ 0 (a general row or one side of a finite
+//! bound) gets a slack tᵢ > 0 and a multiplier λᵢ > 0; the dynamics get multipliers
+//! π_{k+1}. With r_p = c_iᵀ z + t_i − d_i, the dynamics defects e_k and
+//! μ = tᵀλ / m, one iteration is:
+//!
+//! 1. the Newton system of the KKT conditions with tᵢλᵢ = σμ, t and λ eliminated
+//!    (Δt = −r_p − cᵀΔz, Δλ = (λ r_p − r_c + λ cᵀΔz)/t), is the LQ problem of [`lq`]
+//!    with the Hessian H + Σᵢ (λᵢ/tᵢ) cᵢ cᵢᵀ and the linear term
+//!    ĝ = ∇f(z) + Σᵢ cᵢ (λᵢ + (λᵢ r_p,i − r_c,i)/tᵢ); its multipliers are the new π;
+//! 2. predictor: r_c = t∘λ; the largest step α_a ≤ 1 keeping t, λ ≥ 0, the
+//!    centring σ = (μ_a/μ)³ with μ_a the complementarity after that step;
+//! 3. corrector: r_c = t∘λ + Δt_a∘Δλ_a − σμ, same factorisation;
+//! 4. one step α = min(1, τ α_max) (τ = 0.995) for all of z, π, t, λ.
+//!
+//! The iterate starts from the caller's inputs with the states simulated through the
+//! linear dynamics (so it is dynamically feasible and stays so up to rounding),
+//! t = max(d − cᵀz, t_min), λ = λ₀. It stops when the primal residual ‖r_p, e‖∞ ≤
+//! `tol_feas` (1 + ‖d‖∞), the dual residual ‖∇f + Eᵀπ + Cᵀλ‖∞ ≤ `tol_feas` (1 + ‖g‖∞)
+//! and the duality measure m μ ≤ max(`tol_gap_abs`, `tol_gap_rel` |f|); at the
+//! iteration cap; or when the `stop` callback, asked at the top of each iteration with
+//! the iterations done, says so (the deadline, or a recorded iteration count on
+//! replay).
+
+pub mod lq;
+
+use nalgebra::{SMatrix, SVector};
+use thiserror::Error;
+
+pub use lq::Singular;
+
+/// Why a QP could not be solved.
+#[derive(Debug, Clone, Copy, PartialEq, Error)]
+pub enum SolveError {
+    /// A matrix or vector entry of the data is NaN or infinite (bounds may be ±∞).
+    #[error("non-finite {what} at stage {stage}")]
+    NonFinite {
+        /// Which data.
+        what: &'static str,
+        /// The stage.
+        stage: usize,
+    },
+    /// A lower bound above its upper bound (or a NaN bound): no input satisfies it.
+    #[error("infeasible bound at stage {stage}, input {index}: {lb} > {ub}")]
+    InfeasibleBound {
+        /// The stage.
+        stage: usize,
+        /// The input.
+        index: usize,
+        /// Lower bound.
+        lb: f64,
+        /// Upper bound.
+        ub: f64,
+    },
+    /// A Newton system's stage block is not positive definite.
+    #[error("singular stage block at stage {}", .0.stage)]
+    Singular(Singular),
+    /// The iterate became non-finite.
+    #[error("numerical breakdown at iteration {iteration}")]
+    Breakdown {
+        /// The iteration.
+        iteration: u32,
+    },
+}
+
+/// How a solve ended (when it returned an iterate).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Status {
+    /// Converged to the tolerances.
+    Solved,
+    /// The iteration cap was reached first.
+    MaxIterations,
+    /// The `stop` callback ended it.
+    Stopped,
+}
+
+/// What a solve gave.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Info {
+    /// How it ended.
+    pub status: Status,
+    /// Newton steps taken.
+    pub iterations: u32,
+    /// Objective at the returned iterate.
+    pub objective: f64,
+    /// Primal residual (∞-norm) at the returned iterate.
+    pub primal_residual: f64,
+    /// Dual residual (∞-norm).
+    pub dual_residual: f64,
+    /// Complementarity m μ.
+    pub gap: f64,
+}
+
+/// Settings (`Default`: the values documented on each field).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Settings {
+    /// Iteration cap. Default 30.
+    pub max_iter: u32,
+    /// Primal and dual feasibility tolerance (relative to 1 + data scale). Default 1e-6.
+    pub tol_feas: f64,
+    /// Absolute duality-gap tolerance. Default 1e-6.
+    pub tol_gap_abs: f64,
+    /// Relative duality-gap tolerance. Default 1e-6.
+    pub tol_gap_rel: f64,
+    /// Smallest initial slack. Default 1.
+    pub t_min: f64,
+    /// Initial multiplier. Default 1.
+    pub lambda0: f64,
+    /// Fraction of the step to the boundary. Default 0.995.
+    pub tau: f64,
+}
+
+impl Default for Settings {
+    fn default() -> Self {
+        Self {
+            max_iter: 30,
+            tol_feas: 1e-6,
+            tol_gap_abs: 1e-6,
+            tol_gap_rel: 1e-6,
+            t_min: 1.0,
+            lambda0: 1.0,
+            tau: 0.995,
+        }
+    }
+}
+
+/// The data of one QP, pre-sized at construction and refilled in place.
+#[derive(Debug, Clone)]
+pub struct Problem<const NX: usize, const NU: usize> {
+    n: usize,
+    /// x̂ = x_0.
+    pub x0: SVector<f64, NX>,
+    /// Q_k, k = 0 … N.
+    pub q: Vec<SMatrix<f64, NX, NX>>,
+    /// S_k, k < N.
+    pub s: Vec<SMatrix<f64, NU, NX>>,
+    /// R_k, k < N.
+    pub r: Vec<SMatrix<f64, NU, NU>>,
+    /// q_k, k = 0 … N.
+    pub qv: Vec<SVector<f64, NX>>,
+    /// r_k, k < N.
+    pub rv: Vec<SVector<f64, NU>>,
+    /// A_k, k < N.
+    pub a: Vec<SMatrix<f64, NX, NX>>,
+    /// B_k, k < N.
+    pub b: Vec<SMatrix<f64, NX, NU>>,
+    /// c_k, k < N.
+    pub c: Vec<SVector<f64, NX>>,
+    /// Lower input bounds, k < N (−∞: none).
+    pub lb: Vec<SVector<f64, NU>>,
+    /// Upper input bounds, k < N (+∞: none).
+    pub ub: Vec<SVector<f64, NU>>,
+    row_start: Vec<usize>,
+    /// Row i's state coefficients (C_k rows, all stages concatenated).
+    pub cx: Vec<SVector<f64, NX>>,
+    /// Row i's input coefficients (D_k rows; ignored at stage N).
+    pub cu: Vec<SVector<f64, NU>>,
+    /// Row i's right-hand side.
+    pub d: Vec<f64>,
+}
+
+impl<const NX: usize, const NU: usize> Problem<NX, NU> {
+    /// Zeroed data for horizon `n` with `rows[k]` general rows at stage k
+    /// (`rows.len() == n + 1`), no bounds.
+    pub fn new(rows: &[usize]) -> Self {
+        let n = rows.len().saturating_sub(1);
+        let mut row_start = Vec::with_capacity(n + 2);
+        row_start.push(0);
+        for &m in rows {
+            let last = row_start[row_start.len() - 1];
+            row_start.push(last + m);
+        }
+        let m = row_start[n + 1];
+        Self {
+            n,
+            x0: SVector::zeros(),
+            q: vec![SMatrix::zeros(); n + 1],
+            s: vec![SMatrix::zeros(); n],
+            r: vec![SMatrix::zeros(); n],
+            qv: vec![SVector::zeros(); n + 1],
+            rv: vec![SVector::zeros(); n],
+            a: vec![SMatrix::zeros(); n],
+            b: vec![SMatrix::zeros(); n],
+            c: vec![SVector::zeros(); n],
+            lb: vec![SVector::repeat(f64::NEG_INFINITY); n],
+            ub: vec![SVector::repeat(f64::INFINITY); n],
+            row_start,
+            cx: vec![SVector::zeros(); m],
+            cu: vec![SVector::zeros(); m],
+            d: vec![0.0; m],
+        }
+    }
+
+    /// Horizon N.
+    pub fn horizon(&self) -> usize {
+        self.n
+    }
+
+    /// The rows of stage k (indices into `cx`, `cu`, `d`).
+    pub fn rows(&self, k: usize) -> std::ops::Range<usize> {
+        self.row_start[k]..self.row_start[k + 1]
+    }
+
+    /// The objective at (x, u).
+    pub fn objective(&self, x: &[SVector<f64, NX>], u: &[SVector<f64, NU>]) -> f64 {
+        let mut f = 0.0;
+        for k in 0..=self.n {
+            f += 0.5 * x[k].dot(&(self.q[k] * x[k])) + self.qv[k].dot(&x[k]);
+            if k < self.n {
+                f += u[k].dot(&(self.s[k] * x[k]))
+                    + 0.5 * u[k].dot(&(self.r[k] * u[k]))
+                    + self.rv[k].dot(&u[k]);
+            }
+        }
+        f
+    }
+
+    /// Checks the data: finite (bounds may be infinite) and lb ≤ ub.
+    pub fn check(&self) -> Result<(), SolveError> {
+        let fin = |ok: bool, what, stage| {
+            if ok {
+                Ok(())
+            } else {
+                Err(SolveError::NonFinite { what, stage })
+            }
+        };
+        let all = |it: &[f64]| it.iter().all(|v| v.is_finite());
+        fin(all(self.x0.as_slice()), "x0", 0)?;
+        for k in 0..=self.n {
+            fin(all(self.q[k].as_slice()), "Q", k)?;
+            fin(all(self.qv[k].as_slice()), "q", k)?;
+            for i in self.rows(k) {
+                fin(all(self.cx[i].as_slice()), "row", k)?;
+                fin(k == self.n || all(self.cu[i].as_slice()), "row", k)?;
+                fin(self.d[i].is_finite(), "row bound", k)?;
+            }
+            if k == self.n {
+                break;
+            }
+            fin(all(self.s[k].as_slice()), "S", k)?;
+            fin(all(self.r[k].as_slice()), "R", k)?;
+            fin(all(self.rv[k].as_slice()), "r", k)?;
+            fin(all(self.a[k].as_slice()), "A", k)?;
+            fin(all(self.b[k].as_slice()), "B", k)?;
+            fin(all(self.c[k].as_slice()), "c", k)?;
+            for j in 0..NU {
+                let (lb, ub) = (self.lb[k][j], self.ub[k][j]);
+                if !(lb <= ub) || lb == f64::INFINITY || ub == f64::NEG_INFINITY {
+                    return Err(SolveError::InfeasibleBound {
+                        stage: k,
+                        index: j,
+                        lb,
+                        ub,
+                    });
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+mod ipm;
+pub use ipm::Solver;
+
+#[cfg(test)]
+mod tests;

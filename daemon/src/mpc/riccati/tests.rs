@@ -1,0 +1,341 @@
+//! The solver against Clarabel on small random OCP-structured QPs, and its answers to
+//! bad data.
+
+use super::*;
+use clarabel::algebra::CscMatrix;
+use clarabel::solver::{
+    DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
+};
+
+const NX: usize = 3;
+const NU: usize = 2;
+
+/// A small deterministic pseudo-random generator (xorshift), so that the tests do not
+/// depend on a crate's stream.
+struct Rng(u64);
+
+impl Rng {
+    fn next(&mut self) -> f64 {
+        self.0 ^= self.0 << 13;
+        self.0 ^= self.0 >> 7;
+        self.0 ^= self.0 << 17;
+        (self.0 >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
+    }
+}
+
+/// A random well-posed problem: PSD state weights (one state unweighted), PD input
+/// weights, box bounds (one side infinite on one input), 2 rows per stage.
+fn random_problem(seed: u64, n: usize) -> Problem<NX, NU> {
+    let mut g = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
+    let mut p = Problem::<NX, NU>::new(&vec![2; n + 1]);
+    p.x0 = SVector::from_fn(|_, _| g.next());
+    for k in 0..=n {
+        let m = SMatrix::<f64, NX, NX>::from_fn(|_, _| g.next());
+        let mut q = m.tr_mul(&m);
+        q.row_mut(2).fill(0.0);
+        q.column_mut(2).fill(0.0);
+        p.q[k] = q;
+        p.qv[k] = SVector::from_fn(|_, _| g.next());
+        // no linear cost on the unweighted state: the problem stays bounded below
+        p.qv[k][2] = 0.0;
+        for i in p.rows(k) {
+            p.cx[i] = SVector::from_fn(|_, _| g.next());
+            p.cu[i] = if k < n {
+                SVector::from_fn(|_, _| g.next())
+            } else {
+                SVector::zeros()
+            };
+            p.d[i] = 0.5 + g.next().abs(); // made feasible below
+        }
+        if k == n {
+            break;
+        }
+        p.r[k] = SMatrix::from_fn(|i, j| if i == j { 0.5 + g.next().abs() } else { 0.0 });
+        p.s[k] = SMatrix::from_fn(|_, _| 0.1 * g.next());
+        p.rv[k] = SVector::from_fn(|_, _| g.next());
+        p.a[k] = SMatrix::from_fn(|i, j| 0.3 * g.next() + if i == j { 1.0 } else { 0.0 });
+        p.b[k] = SMatrix::from_fn(|_, _| g.next());
+        p.c[k] = SVector::from_fn(|_, _| 0.1 * g.next());
+        p.lb[k] = SVector::from_fn(|_, _| -0.3 - g.next().abs());
+        p.ub[k] = SVector::from_fn(|_, _| 0.3 + g.next().abs());
+        p.ub[k][1] = f64::INFINITY;
+    }
+    // feasible by construction: u = 0 (inside the bounds) and its trajectory satisfy
+    // every row with a margin of at least 0.5
+    let mut x = p.x0;
+    for k in 0..=n {
+        for i in p.rows(k) {
+            p.d[i] += p.cx[i].dot(&x);
+        }
+        if k < n {
+            x = p.a[k] * x + p.c[k];
+        }
+    }
+    p
+}
+
+/// Solves `p` with Clarabel in the variables [x_1..x_N, u_0..u_{N−1}]; returns the
+/// objective (with the x_0 terms) and the inputs.
+fn clarabel_solve(p: &Problem<NX, NU>) -> Option<(f64, Vec<SVector<f64, NU>>)> {
+    let n = p.horizon();
+    let nv = n * (NX + NU);
+    let xi = |k: usize| (k - 1) * NX;
+    let ui = |k: usize| n * NX + k * NU;
+    let mut hp = vec![vec![0.0; nv]; nv];
+    let mut q = vec![0.0; nv];
+    let konst = 0.5 * p.x0.dot(&(p.q[0] * p.x0)) + p.qv[0].dot(&p.x0);
+    for k in 0..=n {
+        if k >= 1 {
+            for i in 0..NX {
+                for j in 0..NX {
+                    hp[xi(k) + i][xi(k) + j] += p.q[k][(i, j)];
+                }
+                q[xi(k) + i] += p.qv[k][i];
+            }
+        }
+        if k < n {
+            for i in 0..NU {
+                for j in 0..NU {
+                    hp[ui(k) + i][ui(k) + j] += p.r[k][(i, j)];
+                }
+                q[ui(k) + i] += p.rv[k][i];
+                for j in 0..NX {
+                    if k >= 1 {
+                        hp[ui(k) + i][xi(k) + j] += p.s[k][(i, j)];
+                        hp[xi(k) + j][ui(k) + i] += p.s[k][(i, j)];
+                    } else {
+                        q[ui(k) + i] += p.s[k][(i, j)] * p.x0[j];
+                    }
+                }
+            }
+        }
+    }
+    // rows: dynamics (equalities), general rows, bounds
+    let mut rows: Vec<(Vec<(usize, f64)>, f64)> = Vec::new();
+    for k in 0..n {
+        for i in 0..NX {
+            let mut r = vec![(xi(k + 1) + i, 1.0)];
+            let mut rhs = p.c[k][i];
+            for j in 0..NX {
+                if k >= 1 {
+                    r.push((xi(k) + j, -p.a[k][(i, j)]));
+                } else {
+                    rhs += p.a[k][(i, j)] * p.x0[j];
+                }
+            }
+            for j in 0..NU {
+                r.push((ui(k) + j, -p.b[k][(i, j)]));
+            }
+            rows.push((r, rhs));
+        }
+    }
+    let neq = rows.len();
+    for k in 0..=n {
+        for i in p.rows(k) {
+            let mut r = Vec::new();
+            let mut rhs = p.d[i];
+            for j in 0..NX {
+                if k >= 1 {
+                    r.push((xi(k) + j, p.cx[i][j]));
+                } else {
+                    rhs -= p.cx[i][j] * p.x0[j];
+                }
+            }
+            if k < n {
+                for j in 0..NU {
+                    r.push((ui(k) + j, p.cu[i][j]));
+                }
+            }
+            rows.push((r, rhs));
+        }
+        if k < n {
+            for j in 0..NU {
+                if p.lb[k][j].is_finite() {
+                    rows.push((vec![(ui(k) + j, -1.0)], -p.lb[k][j]));
+                }
+                if p.ub[k][j].is_finite() {
+                    rows.push((vec![(ui(k) + j, 1.0)], p.ub[k][j]));
+                }
+            }
+        }
+    }
+    let mut pt = vec![vec![0.0; nv]; nv];
+    for i in 0..nv {
+        for j in i..nv {
+            pt[i][j] = hp[i][j];
+        }
+    }
+    let pm = CscMatrix::from(&pt);
+    let mut am = vec![vec![0.0; nv]; rows.len()];
+    let mut b = Vec::new();
+    for (ri, (r, rhs)) in rows.iter().enumerate() {
+        for &(c, v) in r {
+            am[ri][c] += v;
+        }
+        b.push(*rhs);
+    }
+    let am = CscMatrix::from(&am);
+    let cones = [
+        SupportedConeT::ZeroConeT(neq),
+        SupportedConeT::NonnegativeConeT(rows.len() - neq),
+    ];
+    let settings = DefaultSettingsBuilder::default()
+        .verbose(false)
+        .tol_gap_abs(1e-9)
+        .tol_gap_rel(1e-9)
+        .tol_feas(1e-9)
+        .max_iter(200)
+        .build()
+        .unwrap();
+    let mut s = DefaultSolver::new(&pm, &q, &am, &b, &cones, settings).unwrap();
+    s.solve();
+    // Clarabel sometimes stalls short of 1e-9 (InsufficientProgress): no reference then
+    if s.solution.status != SolverStatus::Solved {
+        return None;
+    }
+    let x = &s.solution.x;
+    let u = (0..n)
+        .map(|k| SVector::from_fn(|i, _| x[ui(k) + i]))
+        .collect();
+    Some((s.solution.obj_val + konst, u))
+}
+
+fn tight() -> Settings {
+    Settings {
+        max_iter: 100,
+        tol_feas: 1e-11,
+        tol_gap_abs: 1e-11,
+        tol_gap_rel: 1e-12,
+        ..Settings::default()
+    }
+}
+
+#[test]
+fn random_structured_qps_have_clarabels_optimum() {
+    let mut compared = 0;
+    for seed in 0..40 {
+        let n = 3 + (seed as usize % 9);
+        let p = random_problem(seed, n);
+        let mut solver = Solver::new(&p, tight());
+        let info = solver
+            .solve(&p, &vec![SVector::zeros(); n], |_| false)
+            .unwrap();
+        assert_eq!(info.status, Status::Solved, "seed {seed}: {info:?}");
+        let Some((obj, u)) = clarabel_solve(&p) else {
+            continue;
+        };
+        compared += 1;
+        let rel = (info.objective - obj).abs() / obj.abs().max(1.0);
+        assert!(rel < 1e-7, "seed {seed}: {} vs {obj}", info.objective);
+        for k in 0..n {
+            let d = (solver.u()[k] - u[k]).amax();
+            assert!(d < 1e-5, "seed {seed}, u_{k}: {d:e}");
+        }
+        assert!(
+            info.iterations < 40,
+            "seed {seed}: {} iterations",
+            info.iterations
+        );
+    }
+    assert!(compared >= 30, "Clarabel solved only {compared} of 40");
+}
+
+#[test]
+fn solves_are_bit_identical() {
+    let p = random_problem(7, 10);
+    let mut a = Solver::new(&p, Settings::default());
+    let mut b = Solver::new(&p, Settings::default());
+    let u0 = vec![SVector::from_element(0.1); 10];
+    let ia = a.solve(&p, &u0, |_| false).unwrap();
+    // b solves something else first: no state may leak into the next solve
+    b.solve(&random_problem(8, 10), &u0, |_| false).unwrap();
+    let ib = b.solve(&p, &u0, |_| false).unwrap();
+    assert_eq!(ia.objective.to_bits(), ib.objective.to_bits());
+    assert_eq!(ia.iterations, ib.iterations);
+    for k in 0..10 {
+        for j in 0..NU {
+            assert_eq!(a.u()[k][j].to_bits(), b.u()[k][j].to_bits());
+        }
+    }
+}
+
+#[test]
+fn the_stop_callback_and_the_cap_end_the_solve_where_asked() {
+    let p = random_problem(3, 8);
+    let u0 = vec![SVector::zeros(); 8];
+    let mut s = Solver::new(&p, Settings::default());
+    let full = s.solve(&p, &u0, |_| false).unwrap();
+    assert!(full.iterations > 3);
+    let cut = s.solve(&p, &u0, |it| it >= 3).unwrap();
+    assert_eq!((cut.status, cut.iterations), (Status::Stopped, 3));
+    // the same cut twice: the same iterate
+    let u_cut: Vec<_> = s.u().to_vec();
+    s.solve(&p, &u0, |it| it >= 3).unwrap();
+    assert_eq!(u_cut, s.u());
+    s.settings_mut().max_iter = 2;
+    let capped = s.solve(&p, &u0, |_| false).unwrap();
+    assert_eq!(
+        (capped.status, capped.iterations),
+        (Status::MaxIterations, 2)
+    );
+    assert!(s.u().iter().all(|u| u.iter().all(|v| v.is_finite())));
+}
+
+#[test]
+fn bad_data_is_a_typed_error() {
+    let n = 5;
+    let base = random_problem(11, n);
+    let u0 = vec![SVector::zeros(); n];
+    let mut s = Solver::new(&base, Settings::default());
+
+    let mut p = base.clone();
+    p.a[2][(1, 0)] = f64::NAN;
+    assert_eq!(
+        s.solve(&p, &u0, |_| false),
+        Err(SolveError::NonFinite {
+            what: "A",
+            stage: 2
+        })
+    );
+    let mut p = base.clone();
+    p.d[3] = f64::INFINITY;
+    assert!(matches!(
+        s.solve(&p, &u0, |_| false),
+        Err(SolveError::NonFinite {
+            what: "row bound",
+            ..
+        })
+    ));
+    let mut p = base.clone();
+    p.lb[1][0] = 1.0;
+    p.ub[1][0] = 0.5;
+    assert!(matches!(
+        s.solve(&p, &u0, |_| false),
+        Err(SolveError::InfeasibleBound {
+            stage: 1,
+            index: 0,
+            ..
+        })
+    ));
+    let mut p = base.clone();
+    p.lb[0][1] = f64::NAN;
+    assert!(matches!(
+        s.solve(&p, &u0, |_| false),
+        Err(SolveError::InfeasibleBound {
+            stage: 0,
+            index: 1,
+            ..
+        })
+    ));
+    // an indefinite input weight makes a stage block singular
+    let mut p = base.clone();
+    p.r[4] = -SMatrix::identity() * 50.0;
+    p.b[4] = SMatrix::zeros();
+    assert!(matches!(
+        s.solve(&p, &u0, |_| false),
+        Err(SolveError::Singular(Singular { stage: 4 }))
+    ));
+    // the solver is still fine afterwards
+    let ok = s.solve(&base, &u0, |_| false).unwrap();
+    assert_eq!(ok.status, Status::Solved);
+}

@@ -1,0 +1,552 @@
+//! The MPC's QP (see [`super::ocp`], the same problem as [`super::sparse`]) in the
+//! stage form of [`super::riccati`], solved by its Riccati interior-point method.
+//!
+//! # Stage form
+//!
+//! The multiple-shooting QP couples neighbouring stages in two places: the input-rate
+//! cost ½ w_da (a_k − a_{k−1})², and the push-force rows of interval k, which act on
+//! x_k, u_k and the slack s_{k+1} of node k + 1. Both become stage-local by carrying
+//! the previous input and the slacks in the state, and the slacks as inputs:
+//!
+//! ```text
+//!   x̃_k = [x_k (11), u_{k−1} (2), s_k (NS)],   ũ_k = [u_k (2), σ_k (NS)],   s_{k+1} = σ_k
+//!   x̃_{k+1} = [A_k x_k + B_k u_k + c_k;  u_k;  σ_k],   c_k = f̄_k − A_k x̄_k − B_k ū_k
+//!   x̃_0 = [x_0, u_prev, 0] (fixed)
+//! ```
+//!
+//! Stage k's cost is node k's state cost on x_k (k ≥ 1), the rate terms on
+//! (u_{k−1}, u_k) through S_k, the input weights, and the slack's ½ ρ₂ σ² + ρ₁ σ on σ_k;
+//! its rows are node k's soft rows on x̃_k (k ≥ 1: they read s_k from the state) and the
+//! push-force rows of interval k on (x_k, u_k, σ_k) (k < N). The bounds are the hard
+//! input bounds and σ ≥ 0: the "s ≥ 0" row of the multiple-shooting QP becomes a bound.
+//! The objective differs from the multiple-shooting one by the constant
+//! ½ (w_da a_prev² + w_dα α_prev²), which is subtracted from the reported cost.
+//!
+//! NS, the number of slack variables per node, is a const parameter of the layout; with
+//! the OCP of today every soft row uses slack 0 ([`slack_of_row`]).
+
+use std::sync::Arc;
+use std::sync::atomic::{AtomicU64, Ordering};
+use std::time::Instant;
+
+use clarabel::solver::SolverStatus;
+use nalgebra::SVector;
+
+use super::clarabel_qp::QpTiming;
+use super::linearisation::{Input, NU, NX};
+use super::ocp::{MpcConfig, contact_coordinate, ix, v_min_at};
+use super::riccati::{Problem, Settings, SolveError, Solver, Status};
+use super::sparse::{QpData, node_gradient, node_hessian};
+use super::{MpcError, QpOutcome};
+
+/// Slack variables per node.
+pub const NS: usize = 1;
+/// Stage state dimension: x, the previous input, the slacks.
+pub const NXA: usize = NX + NU + NS;
+/// Stage input dimension: u and the slacks of the next node.
+pub const NUA: usize = NU + NS;
+/// Soft rows per node besides the push-force samples (the multiple-shooting QP's 13
+/// less its s ≥ 0 row, a bound here).
+const NODE_ROWS: usize = 12;
+/// Index of u_{k−1} in x̃.
+const UP: usize = NX;
+/// Index of the slacks in x̃, and of σ in ũ.
+const SX: usize = NX + NU;
+const SU: usize = NU;
+
+/// Which slack a soft row of a node uses (rows 0..12: the node rows in the order of
+/// [`fill`]; 12..: the push-force rows).
+pub const fn slack_of_row(_row: usize) -> usize {
+    0
+}
+
+/// The stage-form QP and its solver.
+#[derive(Debug, Clone)]
+pub struct RiccatiQp {
+    cfg: MpcConfig,
+    n: usize,
+    n_lambda: usize,
+    p: Problem<NXA, NUA>,
+    solver: Solver<NXA, NUA>,
+    u_init: Vec<SVector<f64, NUA>>,
+    deadline: Arc<AtomicU64>,
+    epoch: Instant,
+    timing: QpTiming,
+}
+
+/// The interior-point settings for the MPC's QPs: the Clarabel backend's tolerances.
+pub fn settings(cfg: &MpcConfig) -> Settings {
+    Settings {
+        max_iter: cfg.qp_max_iter,
+        tol_feas: 1e-5,
+        tol_gap_abs: 1e-4,
+        tol_gap_rel: 1e-4,
+        ..Settings::default()
+    }
+}
+
+impl RiccatiQp {
+    /// Sizes the QP for the horizon and push-force samples of `d` (the data are not
+    /// kept: every solve refills them).
+    pub fn new(cfg: &MpcConfig, d: &QpData<'_>, deadline: Arc<AtomicU64>, epoch: Instant) -> Self {
+        Self::with_settings(cfg, d, settings(cfg), deadline, epoch)
+    }
+
+    /// [`Self::new`] with other settings (tests: tight tolerances).
+    pub fn with_settings(
+        cfg: &MpcConfig,
+        d: &QpData<'_>,
+        settings: Settings,
+        deadline: Arc<AtomicU64>,
+        epoch: Instant,
+    ) -> Self {
+        let n = d.lin.n;
+        let nl = d.lin.n_lambda;
+        let rows: Vec<usize> = (0..=n)
+            .map(|k| {
+                let node = if k >= 1 { NODE_ROWS } else { 0 };
+                let lam = if k < n { nl } else { 0 };
+                node + lam
+            })
+            .collect();
+        let p = Problem::new(&rows);
+        let solver = Solver::new(&p, settings);
+        Self {
+            cfg: cfg.clone(),
+            n,
+            n_lambda: nl,
+            p,
+            solver,
+            u_init: vec![SVector::zeros(); n],
+            deadline,
+            epoch,
+            timing: QpTiming::default(),
+        }
+    }
+
+    /// Variables (x_1 … x_N, u, slacks) and constraint rows (dynamics, soft rows, bound
+    /// sides), counted as in the multiple-shooting QP.
+    pub fn size(&self) -> (usize, usize) {
+        let vars = self.n * (NX + NU + NS);
+        let rows = self.n * NX + self.p.d.len() + self.n * (2 * NU + NS);
+        (vars, rows)
+    }
+
+    /// Where the solves' time went since start-up (`clarabel_ns`: the Riccati solver's
+    /// own time; no factor/solve split).
+    pub fn timing(&self) -> QpTiming {
+        self.timing
+    }
+
+    /// The stage-form problem of the last refill.
+    pub fn problem(&self) -> &Problem<NXA, NUA> {
+        &self.p
+    }
+
+    /// Refills the QP for `d` and solves it; the inputs land in `u_out`.
+    pub fn solve(&mut self, d: &QpData<'_>, u_out: &mut [Input]) -> Result<QpOutcome, MpcError> {
+        let t0 = Instant::now();
+        fill(&mut self.p, &self.cfg, d, self.n_lambda);
+        for (k, w) in self.u_init.iter_mut().enumerate() {
+            let u = d.lin.u[k];
+            *w = SVector::from_fn(|i, _| if i < NU { u[i] } else { 0.0 });
+        }
+        let t1 = Instant::now();
+        let (deadline, epoch) = (&self.deadline, self.epoch);
+        let res = self.solver.solve(&self.p, &self.u_init, |it| {
+            super::stop_now(deadline.load(Ordering::Relaxed), epoch, it)
+        });
+        self.timing.solves += 1;
+        self.timing.refill_ns += t1.duration_since(t0).as_nanos() as u64;
+        self.timing.clarabel_ns += t1.elapsed().as_nanos() as u64;
+        let info = match res {
+            Ok(info) => info,
+            Err(e) => return Ok(failed(e)),
+        };
+        self.timing.iterations += u64::from(info.iterations);
+        let u = self.solver.u();
+        let finite = u.iter().all(|v| v.iter().all(|x| x.is_finite()));
+        let status = match info.status {
+            Status::Solved => SolverStatus::Solved,
+            Status::MaxIterations => SolverStatus::MaxIterations,
+            Status::Stopped => SolverStatus::CallbackTerminated,
+        };
+        let mut slack = 0.0f64;
+        if finite {
+            for (k, out) in u_out.iter_mut().enumerate().take(self.n) {
+                *out = Input::new(u[k][ix::A], u[k][ix::ALPHA]);
+                for g in 0..NS {
+                    slack = slack.max(u[k][SU + g]);
+                }
+            }
+        }
+        let up = d.u_prev;
+        let constant =
+            0.5 * (self.cfg.w_da * up[ix::A].powi(2) + self.cfg.w_dalpha * up[ix::ALPHA].powi(2));
+        Ok(QpOutcome {
+            ok: finite,
+            status,
+            iterations: info.iterations,
+            cost: info.objective - constant,
+            max_slack: slack,
+        })
+    }
+}
+
+/// The outcome of a solve that returned no iterate.
+fn failed(e: SolveError) -> QpOutcome {
+    let (status, iterations) = match e {
+        SolveError::InfeasibleBound { .. } => (SolverStatus::PrimalInfeasible, 0),
+        SolveError::Breakdown { iteration } => (SolverStatus::NumericalError, iteration),
+        SolveError::NonFinite { .. } | SolveError::Singular(_) => (SolverStatus::NumericalError, 0),
+    };
+    QpOutcome {
+        ok: false,
+        status,
+        iterations,
+        cost: f64::NAN,
+        max_slack: f64::NAN,
+    }
+}
+
+/// Writes row `i` of `p`: state coefficients `cx` (on x̃), input `cu` (on ũ), bound `d`.
+fn put_row(p: &mut Problem<NXA, NUA>, i: usize, cx: &[(usize, f64)], cu: &[(usize, f64)], d: f64) {
+    let mut x = SVector::<f64, NXA>::zeros();
+    for &(j, v) in cx {
+        x[j] += v;
+    }
+    let mut u = SVector::<f64, NUA>::zeros();
+    for &(j, v) in cu {
+        u[j] += v;
+    }
+    p.cx[i] = x;
+    p.cu[i] = u;
+    p.d[i] = d;
+}
+
+/// Fills the stage-form data of `d` (see the module documentation).
+pub fn fill(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda: usize) {
+    let lin = d.lin;
+    let lim = &d.limits;
+    let n = lin.n;
+    p.x0 = SVector::zeros();
+    for i in 0..NX {
+        p.x0[i] = lin.x[0][i];
+    }
+    p.x0[UP + ix::A] = d.u_prev[ix::A];
+    p.x0[UP + ix::ALPHA] = d.u_prev[ix::ALPHA];
+    for k in 0..=n {
+        let q = &mut p.q[k];
+        q.fill(0.0);
+        p.qv[k].fill(0.0);
+        if k >= 1 {
+            let (_, g) = contact_coordinate(lin.x[k].as_slice());
+            let qk = node_hessian(cfg, k == n, &g);
+            q.fixed_view_mut::<NX, NX>(0, 0).copy_from(&qk);
+            let gk = node_gradient(cfg, k == n, &d.target, &lin.x[k]);
+            p.qv[k].fixed_rows_mut::<NX>(0).copy_from(&gk);
+        }
+        if k < n {
+            // ½ w_d (u_k − u_{k−1})², u_{k−1} in the state
+            q[(UP + ix::A, UP + ix::A)] = cfg.w_da;
+            q[(UP + ix::ALPHA, UP + ix::ALPHA)] = cfg.w_dalpha;
+            let s = &mut p.s[k];
+            s.fill(0.0);
+            s[(ix::A, UP + ix::A)] = -cfg.w_da;
+            s[(ix::ALPHA, UP + ix::ALPHA)] = -cfg.w_dalpha;
+            let r = &mut p.r[k];
+            r.fill(0.0);
+            r[(ix::A, ix::A)] = cfg.w_a + cfg.w_da;
+            r[(ix::ALPHA, ix::ALPHA)] = cfg.w_alpha + cfg.w_dalpha;
+            p.rv[k].fill(0.0);
+            for g in 0..NS {
+                r[(SU + g, SU + g)] = cfg.rho_l2;
+                p.rv[k][SU + g] = cfg.rho_l1;
+            }
+            // dynamics
+            let a = &mut p.a[k];
+            a.fill(0.0);
+            a.fixed_view_mut::<NX, NX>(0, 0).copy_from(&lin.a[k]);
+            let b = &mut p.b[k];
+            b.fill(0.0);
+            b.fixed_view_mut::<NX, NU>(0, 0).copy_from(&lin.b[k]);
+            for l in 0..NU {
+                b[(UP + l, l)] = 1.0;
+            }
+            for g in 0..NS {
+                b[(SX + g, SU + g)] = 1.0;
+            }
+            let c = lin.f[k] - lin.a[k] * lin.x[k] - lin.b[k] * lin.u[k];
+            p.c[k].fill(0.0);
+            p.c[k].fixed_rows_mut::<NX>(0).copy_from(&c);
+            p.lb[k] = SVector::from_fn(|i, _| match i {
+                ix::A => -lim.a_max,
+                ix::ALPHA => -lim.alpha_max,
+                _ => 0.0,
+            });
+            p.ub[k] = SVector::from_fn(|i, _| match i {
+                ix::A => lim.a_max,
+                ix::ALPHA => lim.alpha_max,
+                _ => f64::INFINITY,
+            });
+        }
+        let mut i = p.rows(k).start;
+        if k >= 1 {
+            let xb = &lin.x[k];
+            let s = |row: usize| (SX + slack_of_row(row), -1.0);
+            let h = lim.half_track;
+            let vmin = v_min_at(cfg, xb.as_slice(), &d.target);
+            put_row(p, i, &[(ix::V, -1.0), s(0)], &[], -vmin);
+            put_row(
+                p,
+                i + 1,
+                &[(ix::TR, 1.0), (ix::TO, -1.0), s(1)],
+                &[],
+                cfg.phi_max,
+            );
+            put_row(
+                p,
+                i + 2,
+                &[(ix::TR, -1.0), (ix::TO, 1.0), s(2)],
+                &[],
+                cfg.phi_max,
+            );
+            put_row(p, i + 3, &[(ix::W, 1.0), s(3)], &[], lim.omega_max);
+            put_row(p, i + 4, &[(ix::W, -1.0), s(4)], &[], lim.omega_max);
+            for (r, sv, sw) in [(5, 1.0, h), (6, -1.0, -h), (7, 1.0, -h), (8, -1.0, h)] {
+                put_row(
+                    p,
+                    i + r,
+                    &[(ix::V, sv), (ix::W, sw), s(r)],
+                    &[],
+                    lim.wheel_speed,
+                );
+            }
+            let (yc, g) = contact_coordinate(xb.as_slice());
+            let c0 = yc - g.iter().map(|&(j, gj)| gj * xb[j]).sum::<f64>();
+            let gm = g.map(|(j, v)| (j, -v));
+            put_row(p, i + 9, &g, &[], lim.yc_max - c0);
+            p.cx[i + 9][SX + slack_of_row(9)] -= 1.0;
+            put_row(p, i + 10, &gm, &[], lim.yc_max + c0);
+            p.cx[i + 10][SX + slack_of_row(10)] -= 1.0;
+            put_row(p, i + 11, &[(ix::V, 1.0), s(11)], &[], cfg.v_push_max);
+            i += NODE_ROWS;
+        }
+        if k < n {
+            // λ_j ≥ λ_min − s_{k+1}, linearised about (x̄_k, ū_k) of interval k
+            for j in 0..n_lambda {
+                let e = k * n_lambda + j;
+                let dx = &lin.lambda_dx[e];
+                let du = &lin.lambda_du[e];
+                let mut cx = SVector::<f64, NXA>::zeros();
+                let mut lin_part = 0.0;
+                for m in 0..NX {
+                    cx[m] = -dx[m];
+                    lin_part += dx[m] * lin.x[k][m];
+                }
+                let mut cu = SVector::<f64, NUA>::zeros();
+                for l in 0..NU {
+                    cu[l] = -du[l];
+                    lin_part += du[l] * lin.u[k][l];
+                }
+                cu[SU + slack_of_row(NODE_ROWS + j)] = -1.0;
+                p.cx[i] = cx;
+                p.cu[i] = cu;
+                p.d[i] = lin.lambda[e] - lin_part - cfg.lambda_min;
+                i += 1;
+            }
+        }
+        debug_assert_eq!(i, p.rows(k).end);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mpc::linearisation::Horizon;
+    use crate::mpc::ocp::{OcpLimits, Target};
+    use crate::mpc::sparse::MultipleShootingQp;
+    use crate::mpc::{Mpc, MpcRequest, prediction_model, rollout};
+    use basepush_dynamics::prediction::Linearisation;
+    use basepush_dynamics::{BoxParams, RobotParams};
+
+    struct Case {
+        cfg: MpcConfig,
+        hz: Horizon,
+        limits: OcpLimits,
+    }
+
+    fn case(plan: impl Fn(usize) -> Input) -> Case {
+        let cfg = MpcConfig::default();
+        let (body, robot) = (BoxParams::paper(), RobotParams::pmb2());
+        let model = prediction_model(&cfg, &body, &robot, false).unwrap();
+        let limits = OcpLimits::resolve(&cfg, &robot, body.width, body.friction_deceleration());
+        let mut hz = Horizon::new(cfg.horizon, model.push_force_points());
+        let x0 = model.pushing_state([0.1, -0.2, 0.3], 0.15, 0.05, 0.0, 0.0);
+        let u: Vec<Input> = (0..cfg.horizon).map(plan).collect();
+        rollout(&model, &x0, &u, &mut hz, &mut Linearisation::default());
+        Case { cfg, hz, limits }
+    }
+
+    fn data(c: &Case) -> QpData<'_> {
+        QpData {
+            lin: &c.hz,
+            target: Target {
+                x: 1.5,
+                y: 0.2,
+                theta: 0.6,
+            },
+            u_prev: Input::new(0.05, -0.1),
+            limits: c.limits,
+        }
+    }
+
+    fn qp(c: &Case) -> RiccatiQp {
+        RiccatiQp::new(
+            &c.cfg,
+            &data(c),
+            Arc::new(AtomicU64::new(u64::MAX)),
+            Instant::now(),
+        )
+    }
+
+    /// The stage form is the multiple-shooting QP: same optimum at tight tolerances,
+    /// also with a linearisation point off the rollout (defects f̄_k ≠ x̄_{k+1}).
+    #[test]
+    fn stage_form_has_the_multiple_shooting_optimum() {
+        for defects in [false, true] {
+            let mut c = case(|k| Input::new(0.1 * (k as f64 * 0.4).sin(), 0.2));
+            if defects {
+                for k in 1..=c.cfg.horizon {
+                    c.hz.x[k] += crate::mpc::State::from_fn(|i, _| 1e-3 * ((i + 3 * k) % 5) as f64);
+                }
+            }
+            let d = data(&c);
+            let tight = Settings {
+                max_iter: 100,
+                tol_feas: 1e-13,
+                tol_gap_abs: 1e-12,
+                tol_gap_rel: 1e-13,
+                ..Settings::default()
+            };
+            let mut r = RiccatiQp::with_settings(
+                &c.cfg,
+                &d,
+                tight,
+                Arc::new(AtomicU64::new(u64::MAX)),
+                Instant::now(),
+            );
+            let n = c.cfg.horizon;
+            let (mut ua, mut ub) = (vec![Input::zeros(); n], vec![Input::zeros(); n]);
+            let a = r.solve(&d, &mut ua).unwrap();
+            let b = MultipleShootingQp::reference(&c.cfg, &d)
+                .unwrap()
+                .solve(&d, &mut ub)
+                .unwrap();
+            assert_eq!(a.status, SolverStatus::Solved, "defects {defects}: {a:?}");
+            assert_eq!(b.status, SolverStatus::Solved);
+            let rel = (a.cost - b.cost).abs() / b.cost.abs().max(1.0);
+            assert!(rel < 1e-7, "defects {defects}: {} vs {}", a.cost, b.cost);
+            let du = ua
+                .iter()
+                .zip(&ub)
+                .map(|(x, y)| (x - y).amax())
+                .fold(0.0, f64::max);
+            assert!(
+                du < 1e-5,
+                "defects {defects}: inputs differ by {du:e}: {a:?} {b:?}"
+            );
+            assert!((a.max_slack - b.max_slack).abs() < 1e-6);
+        }
+    }
+
+    #[test]
+    fn a_non_finite_jacobian_is_an_unusable_outcome() {
+        let mut c = case(|_| Input::zeros());
+        c.hz.a[7][(6, 2)] = f64::NAN;
+        let mut q = qp(&c);
+        let mut u = vec![Input::new(0.3, 0.3); c.cfg.horizon];
+        let out = q.solve(&data(&c), &mut u).unwrap();
+        assert!(!out.ok);
+        assert_eq!(out.status, SolverStatus::NumericalError);
+        assert!(
+            u.iter().all(|u| *u == Input::new(0.3, 0.3)),
+            "inputs left alone"
+        );
+    }
+
+    #[test]
+    fn an_infeasible_input_bound_is_reported_as_such() {
+        let mut c = case(|_| Input::zeros());
+        c.limits.a_max = -0.1;
+        let mut q = qp(&c);
+        let mut u = vec![Input::zeros(); c.cfg.horizon];
+        let out = q.solve(&data(&c), &mut u).unwrap();
+        assert!(!out.ok);
+        assert_eq!(out.status, SolverStatus::PrimalInfeasible);
+    }
+
+    #[test]
+    fn the_iteration_cap_gives_a_finite_usable_iterate() {
+        let mut c = case(|_| Input::zeros());
+        c.cfg.qp_max_iter = 2;
+        let mut q = qp(&c);
+        let mut u = vec![Input::zeros(); c.cfg.horizon];
+        let out = q.solve(&data(&c), &mut u).unwrap();
+        assert_eq!(
+            (out.status, out.iterations),
+            (SolverStatus::MaxIterations, 2)
+        );
+        assert!(out.ok && out.cost.is_finite());
+        assert!(u.iter().all(|u| u.iter().all(|v| v.is_finite())));
+    }
+
+    /// The MPC with the Riccati backend: a NaN state falls back (braking here: no plan
+    /// yet), never a NaN command; a recorded stop point repeats the solve bit for bit.
+    #[test]
+    fn riccati_mpc_falls_back_and_replays_bit_exactly() {
+        let cfg = MpcConfig {
+            qp_solver: crate::mpc::ocp::QpSolver::Riccati,
+            ..MpcConfig::default()
+        };
+        let mut m = Mpc::new(cfg, BoxParams::paper(), RobotParams::pmb2()).unwrap();
+        let x = m
+            .model(0)
+            .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
+        let target = Target {
+            x: 2.5,
+            y: 0.5,
+            theta: 0.4,
+        };
+        let mut req = MpcRequest {
+            orientation: 0,
+            x0: x,
+            target,
+            u_prev: Input::zeros(),
+            budget_ns: None,
+            stops: None,
+        };
+        let mut bad = req;
+        bad.x0[3] = f64::NAN;
+        let r = m.solve(&bad);
+        assert_eq!(r.source, crate::mpc::CommandSource::Braking);
+        assert!(r.input.iter().all(|v| v.is_finite()));
+        let full = m.solve(&req);
+        assert_eq!(full.source, crate::mpc::CommandSource::Solved);
+        assert_eq!(full.sqp_accepted, 2);
+        // a solve cut after 3 interior-point iterations of its second QP, replayed
+        req.stops = Some(crate::mpc::SolveStops {
+            qps: 2,
+            cut: true,
+            cut_at: 3,
+        });
+        m.reset();
+        let a = m.solve(&req);
+        m.reset();
+        let b = m.solve(&req);
+        assert!(a.out_of_time && a.stops == req.stops.unwrap());
+        assert_eq!(a.input[0].to_bits(), b.input[0].to_bits());
+        assert_eq!(a.input[1].to_bits(), b.input[1].to_bits());
+        assert_eq!(a.qp_iterations, b.qp_iterations);
+    }
+}
