@@ -48,12 +48,12 @@ use basepush_dynamics::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, R
 pub use clarabel::solver::SolverStatus;
 use thiserror::Error;
 
+use basepush_dynamics::wrap_angle;
 pub use clarabel_qp::QpTiming;
 use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
-pub use ocp::{Formulation, MpcConfig, OcpLimits, QpSolver, Target};
-use basepush_dynamics::wrap_angle;
 use ocp::ix;
+pub use ocp::{Formulation, MpcConfig, OcpLimits, QpSolver, Target};
 use sparse::QpData;
 
 /// Why the MPC could not be built or refilled.
