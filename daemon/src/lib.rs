@@ -6,6 +6,7 @@
 
 pub mod config;
 pub mod controller;
+pub mod cycle_input;
 pub mod mpc;
 pub mod runtime;
 pub mod task;

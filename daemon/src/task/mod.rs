@@ -32,9 +32,9 @@ pub mod approach;
 pub mod face;
 
 use basepush_dynamics::geometry::{Footprint, disk_contact, to_frame};
-use basepush_ipc_types::{ContactState, SafeStopReason, TaskState};
+use basepush_ipc_types::{ContactState, SafeStopReason, TaskState, Twist2};
 
-use crate::controller::CycleInput;
+use crate::cycle_input::CycleInput;
 use crate::mpc::ocp::wrap;
 use approach::{ApproachConfig, BoxView};
 pub use face::{Face, choose_face};
@@ -265,11 +265,40 @@ impl TaskMachine {
     /// One cycle: transitions on the validated inputs, and what to do.
     pub fn update(&mut self, input: &CycleInput) -> Action {
         // the measurement-derived quantities first (also reported in safe stop)
-        let (robot, object) = match (input.robot, input.object) {
-            (Some(r), Some(o)) => (Some(r), Some(o)),
-            (r, o) => (r, o),
+        let geometry = self.measure(input);
+        if let Some(reason) = self.unhealthy(input) {
+            // a solver failure stays latched until the next healthy cycle
+            return self.safe_stop(reason);
+        }
+        if self.state == TaskState::SafeStop {
+            self.enter(TaskState::Idle);
+            return Action::Stop;
+        }
+        let Some(seen) = self.follow_goal(input, geometry) else {
+            return Action::Drive { v: 0.0, omega: 0.0 };
         };
-        let geometry = match (robot, object) {
+        self.count_touch();
+        // a few transitions may chain within one cycle; the bound only guards the logic
+        for _ in 0..6 {
+            let action = match self.state {
+                TaskState::Idle => self.idle(&seen),
+                TaskState::Approach => self.approach(&seen),
+                TaskState::Engage => self.engage(&seen),
+                TaskState::Push => self.push(&seen),
+                TaskState::Done => self.done(&seen),
+                TaskState::SafeStop => Some(Action::Stop),
+            };
+            if let Some(a) = action {
+                return a;
+            }
+        }
+        Action::Stop
+    }
+
+    /// Contact, gap, distance and heading error from this cycle's states; the robot
+    /// pose, box pose and box twist when both states are there and the box is valid.
+    fn measure(&mut self, input: &CycleInput) -> Option<Geometry> {
+        let geometry = match (input.robot, input.object) {
             (Some(r), Some(o)) if o.valid == 1 => {
                 let rp = [r.pose.x, r.pose.y, r.pose.theta];
                 let op = [o.pose.x, o.pose.y, o.pose.theta];
@@ -295,160 +324,184 @@ impl TaskMachine {
             self.distance = f64::NAN;
             self.yaw_error = f64::NAN;
         }
+        geometry
+    }
 
-        // safe stop on anything unhealthy
-        let unhealthy = if input.shutdown {
+    /// Why this cycle must safe-stop, if it must.
+    fn unhealthy(&self, input: &CycleInput) -> Option<SafeStopReason> {
+        let running = self.state != TaskState::Idle;
+        if input.shutdown {
             Some(SafeStopReason::Shutdown)
         } else if input.hal_fault {
             Some(SafeStopReason::HalFault)
         } else if input.rejected_input {
             Some(SafeStopReason::BadInput)
-        } else if input.robot_stale || (robot.is_none() && self.state != TaskState::Idle) {
+        } else if input.robot_stale || (input.robot.is_none() && running) {
             Some(SafeStopReason::StaleRobotState)
-        } else if input.object_stale
-            || (self.state != TaskState::Idle && object.is_none_or(|o| o.valid != 1))
-        {
+        } else if input.object_stale || (running && input.object.is_none_or(|o| o.valid != 1)) {
             Some(SafeStopReason::StaleObjectState)
         } else if self.state == TaskState::Push && self.solver_failures >= self.cfg.solver_failures
         {
             Some(SafeStopReason::SolverFailure)
         } else {
             None
-        };
-        if let Some(reason) = unhealthy {
-            // a solver failure stays latched until the next healthy cycle
-            return self.safe_stop(reason);
         }
-        if self.state == TaskState::SafeStop {
-            self.enter(TaskState::Idle);
-            return Action::Stop;
-        }
+    }
 
-        // a new goal restarts the task
-        if let Some(g) = input.goal {
-            if self.goal_id != Some(g.id) {
-                self.goal_id = Some(g.id);
-                self.enter(TaskState::Idle);
-            }
-        } else {
+    /// Restarts on a new goal id and idles without a goal or states; else what the
+    /// states see this cycle.
+    fn follow_goal(&mut self, input: &CycleInput, geometry: Option<Geometry>) -> Option<Seen> {
+        let Some(g) = input.goal else {
             self.goal_id = None;
             self.enter(TaskState::Idle);
-            return Action::Drive { v: 0.0, omega: 0.0 };
-        }
-        let (Some(goal), Some((rp, op, twist))) = (input.goal, geometry) else {
-            self.enter(TaskState::Idle);
-            return Action::Drive { v: 0.0, omega: 0.0 };
+            return None;
         };
-        let within =
-            self.distance <= goal.pos_tolerance && self.yaw_error.abs() <= goal.yaw_tolerance;
+        if self.goal_id != Some(g.id) {
+            self.goal_id = Some(g.id);
+            self.enter(TaskState::Idle);
+        }
+        let Some((rp, op, twist)) = geometry else {
+            self.enter(TaskState::Idle);
+            return None;
+        };
+        Some(Seen {
+            rp,
+            op,
+            twist,
+            gp: [g.pose.x, g.pose.y, g.pose.theta],
+            within: self.distance <= g.pos_tolerance && self.yaw_error.abs() <= g.yaw_tolerance,
+        })
+    }
 
-        // touches outside engage/push/done are violations (edge-counted)
+    /// Touches outside engage/push/done are violations (edge-counted).
+    fn count_touch(&mut self) {
         let touching = self.gap <= 0.0;
         if touching && !self.touching && matches!(self.state, TaskState::Approach | TaskState::Idle)
         {
             self.approach_touches += 1;
         }
         self.touching = touching;
-
-        let gp = [goal.pose.x, goal.pose.y, goal.pose.theta];
-        // a few transitions may chain within one cycle; the bound only guards the logic
-        for _ in 0..6 {
-            match self.state {
-                TaskState::Idle => {
-                    if within {
-                        self.enter(TaskState::Done);
-                        continue;
-                    }
-                    self.face = choose_face(op, gp);
-                    self.enter(TaskState::Approach);
-                    continue;
-                }
-                TaskState::Approach => {
-                    if within {
-                        self.enter(TaskState::Done);
-                        continue;
-                    }
-                    let b = self.box_view(op, self.face);
-                    let cfg = &self.cfg.approach;
-                    let retreat = approach::release(cfg, &b, rp, self.radius, self.releasing);
-                    self.releasing = retreat.is_some();
-                    if let Some((v, omega)) = retreat {
-                        return Action::Drive { v, omega };
-                    }
-                    let pp = approach::pre_push_pose(cfg, &b, self.radius);
-                    let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
-                    if d <= cfg.pos_tol {
-                        if wrap(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
-                            self.enter(TaskState::Engage);
-                            continue;
-                        }
-                        let (v, omega) = approach::align(cfg, rp, pp[2]);
-                        return Action::Drive { v, omega };
-                    }
-                    let (t, direct) = approach::waypoint(cfg, &b, rp, self.radius);
-                    let (v, omega) = approach::go_to(cfg, rp, t, direct);
-                    return Action::Drive { v, omega };
-                }
-                TaskState::Engage => {
-                    let speed = twist.vx.hypot(twist.vy);
-                    // a moving box only counts when the robot is close enough to be
-                    // what moves it: velocity noise alone must not start a push
-                    let near = self.gap <= self.cfg.lost_gap;
-                    if self.gap <= self.cfg.contact_gap || (near && speed > self.cfg.moving_speed) {
-                        self.enter(TaskState::Push);
-                        return Action::Push { face: self.face };
-                    }
-                    self.engage_count += 1;
-                    let b = self.box_view(op, self.face);
-                    let rb = to_frame(b.pose, [rp[0], rp[1]]);
-                    let off_line = rb[1].abs() > b.width / 2.0 - 0.05;
-                    if self.engage_count > self.cfg.engage_cycles || off_line {
-                        self.enter(TaskState::Approach);
-                        continue;
-                    }
-                    let (v, omega) = approach::engage(&self.cfg.approach, &b, rp);
-                    return Action::Drive { v, omega };
-                }
-                TaskState::Push => {
-                    if within {
-                        self.enter(TaskState::Done);
-                        continue;
-                    }
-                    if self.gap > self.cfg.lost_gap {
-                        self.lost_count += 1;
-                    } else {
-                        self.lost_count = 0;
-                    }
-                    if self.lost_count >= self.cfg.lost_cycles {
-                        self.contact_losses += 1;
-                        self.face = choose_face(op, gp);
-                        self.enter(TaskState::Approach);
-                        continue;
-                    }
-                    let metric = self.distance + 0.3 * self.yaw_error.abs();
-                    if metric < self.best_progress - self.cfg.progress_step {
-                        self.best_progress = metric;
-                        self.progress_count = 0;
-                    } else {
-                        self.progress_count += 1;
-                    }
-                    if self.stall_count >= self.cfg.stall_cycles
-                        || self.progress_count >= self.cfg.progress_cycles
-                    {
-                        self.face = choose_face(op, gp);
-                        self.enter(TaskState::Approach);
-                        continue;
-                    }
-                    return Action::Push { face: self.face };
-                }
-                TaskState::Done => {
-                    return Action::Drive { v: 0.0, omega: 0.0 };
-                }
-                TaskState::SafeStop => return Action::Stop,
-            }
-        }
-        Action::Stop
     }
+
+    /// Idle with a goal: done if already there, else approach the best face.
+    fn idle(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.within {
+            self.enter(TaskState::Done);
+        } else {
+            self.face = choose_face(seen.op, seen.gp);
+            self.enter(TaskState::Approach);
+        }
+        None
+    }
+
+    /// Retreat, go to the pre-push pose and align there; engage once aligned.
+    fn approach(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.within {
+            self.enter(TaskState::Done);
+            return None;
+        }
+        let rp = seen.rp;
+        let b = self.box_view(seen.op, self.face);
+        let cfg = &self.cfg.approach;
+        let retreat = approach::release(cfg, &b, rp, self.radius, self.releasing);
+        self.releasing = retreat.is_some();
+        if let Some((v, omega)) = retreat {
+            return Some(Action::Drive { v, omega });
+        }
+        let pp = approach::pre_push_pose(cfg, &b, self.radius);
+        let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
+        let (v, omega) = if d <= cfg.pos_tol {
+            if wrap(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
+                self.enter(TaskState::Engage);
+                return None;
+            }
+            approach::align(cfg, rp, pp[2])
+        } else {
+            let (t, direct) = approach::waypoint(cfg, &b, rp, self.radius);
+            approach::go_to(cfg, rp, t, direct)
+        };
+        Some(Action::Drive { v, omega })
+    }
+
+    /// Creep forward until contact is seen; give up when it takes too long or the
+    /// robot has drifted off the face.
+    fn engage(&mut self, seen: &Seen) -> Option<Action> {
+        let speed = seen.twist.vx.hypot(seen.twist.vy);
+        // a moving box only counts when the robot is close enough to be what moves
+        // it: velocity noise alone must not start a push
+        let near = self.gap <= self.cfg.lost_gap;
+        if self.gap <= self.cfg.contact_gap || (near && speed > self.cfg.moving_speed) {
+            self.enter(TaskState::Push);
+            return Some(Action::Push { face: self.face });
+        }
+        self.engage_count += 1;
+        let b = self.box_view(seen.op, self.face);
+        let rb = to_frame(b.pose, [seen.rp[0], seen.rp[1]]);
+        let off_line = rb[1].abs() > b.width / 2.0 - 0.05;
+        if self.engage_count > self.cfg.engage_cycles || off_line {
+            self.enter(TaskState::Approach);
+            return None;
+        }
+        let (v, omega) = approach::engage(&self.cfg.approach, &b, seen.rp);
+        Some(Action::Drive { v, omega })
+    }
+
+    /// The MPC's push; re-approach on a lost contact, a stall or no progress.
+    fn push(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.within {
+            self.enter(TaskState::Done);
+            return None;
+        }
+        if self.gap > self.cfg.lost_gap {
+            self.lost_count += 1;
+        } else {
+            self.lost_count = 0;
+        }
+        if self.lost_count >= self.cfg.lost_cycles {
+            self.contact_losses += 1;
+            self.face = choose_face(seen.op, seen.gp);
+            self.enter(TaskState::Approach);
+            return None;
+        }
+        let metric = self.distance + 0.3 * self.yaw_error.abs();
+        if metric < self.best_progress - self.cfg.progress_step {
+            self.best_progress = metric;
+            self.progress_count = 0;
+        } else {
+            self.progress_count += 1;
+        }
+        if self.stall_count >= self.cfg.stall_cycles
+            || self.progress_count >= self.cfg.progress_cycles
+        {
+            self.face = choose_face(seen.op, seen.gp);
+            self.enter(TaskState::Approach);
+            return None;
+        }
+        Some(Action::Push { face: self.face })
+    }
+
+    /// Hold still at the goal.
+    fn done(&mut self, _seen: &Seen) -> Option<Action> {
+        Some(Action::Drive { v: 0.0, omega: 0.0 })
+    }
+}
+
+/// Robot pose, box pose and box twist of one cycle.
+type Geometry = ([f64; 3], [f64; 3], Twist2);
+
+/// What the states see in a cycle with a goal and both states.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    /// Robot pose [x, y, θ].
+    rp: [f64; 3],
+    /// Box pose [x, y, θ].
+    op: [f64; 3],
+    /// Box twist.
+    twist: Twist2,
+    /// Goal pose [x, y, θ].
+    gp: [f64; 3],
+    /// The box is within the goal's tolerances.
+    within: bool,
 }
 
 #[cfg(test)]
