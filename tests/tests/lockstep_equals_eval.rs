@@ -91,8 +91,7 @@ fn process_run(
     sim_argv.extend([
         "--prefix",
         &prefix,
-        "--duration",
-        SECONDS,
+        // sim.args ends the run by itself: `--duration` is the eval's time limit
         "--commands-out",
         path_str(&cmds)?,
         "--truth-out",

@@ -14,6 +14,7 @@
 //! by index). Solve times are wall-clock and do vary.
 
 pub mod episode;
+pub mod phases;
 
 use std::io::IsTerminal;
 use std::path::PathBuf;
@@ -69,7 +70,8 @@ pub struct Args {
     #[arg(long, requires = "task")]
     pub print_task: bool,
     /// With --task: write that JSON to DIR/task.json, the basepush-sim flags one per
-    /// line to DIR/sim.args and the basepushd configuration to DIR/basepushd.toml
+    /// line to DIR/sim.args (with `--duration`: the time limit, so the simulator
+    /// ends the run by itself) and the basepushd configuration to DIR/basepushd.toml
     /// (run `basepushd --config DIR/basepushd.toml --lockstep` and `basepush-sim
     /// $(cat DIR/sim.args)`); then run the task if --out is given, else exit.
     #[arg(long, requires = "task", value_name = "DIR")]
@@ -132,7 +134,15 @@ fn show_task(args: &Args, spec: &EpisodeSpec, index: usize) -> Result<()> {
             std::fs::write(&path, body).with_context(|| format!("writing {}", path.display()))
         };
         write("task.json", text)?;
-        write("sim.args", p.sim.join("\n") + "\n")?;
+        // the exported run ends by itself after the episode's time limit
+        // (a whole number of periods, as the episode runs: the limit rounded up)
+        let dt = spec.controller.dt;
+        let ticks = (args.time_limit / dt).ceil();
+        let whole = ((args.time_limit / dt).round() * dt - args.time_limit).abs() < 1e-9;
+        let duration = if whole { args.time_limit } else { ticks * dt };
+        let mut sim = p.sim.clone();
+        sim.extend(["--duration".into(), format!("{duration}")]);
+        write("sim.args", sim.join("\n") + "\n")?;
         write("basepushd.toml", p.config_toml)?;
     }
     Ok(())
@@ -251,7 +261,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                     {
                         bar.suspend(|| {
                             eprintln!(
-                                "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {}+{} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2})",
+                                "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {}+{} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2}) {}",
                                 e.seed,
                                 if e.success { "ok  " } else { "FAIL" },
                                 e.final_pos_err,
@@ -269,6 +279,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
                                 task.robot[0],
                                 task.robot[1],
                                 task.robot[2],
+                                phases::verbose(e),
                             )
                         });
                     }
@@ -328,7 +339,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let misses: u64 = eps.iter().map(|e| e.deadline_misses).sum();
     let fallbacks: u64 = eps.iter().map(|e| e.fallbacks).sum();
     let failed: Vec<u64> = eps.iter().filter(|e| !e.success).map(|e| e.seed).collect();
-    let report = json!({
+    let mut report = json!({
         "tasks": n,
         "seed": args.seed,
         "randomize": args.randomize,
@@ -352,6 +363,9 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "deadline_misses": misses,
         "failed_seeds": failed,
     });
+    if let Some(m) = report.as_object_mut() {
+        m.extend(phases::report_keys(&eps));
+    }
     let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
     std::fs::write(&out_path, text + "\n")
         .with_context(|| format!("writing {}", out_path.display()))?;

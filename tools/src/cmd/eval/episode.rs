@@ -53,6 +53,8 @@ use basepush_dynamics::{FrictionLaw, FrictionModel};
 use basepush_hal::sim::{SimCore, SimOptions};
 use basepush_ipc_types::{Pose2, PushGoal, TaskState, WheelCommand};
 use rand::{Rng, SeedableRng};
+
+use super::phases::PhaseLog;
 use rand_chacha::ChaCha8Rng;
 
 /// Success tolerances.
@@ -128,6 +130,8 @@ pub struct EpisodeResult {
     pub duration_s: f64,
     /// Final task state.
     pub final_state: Option<TaskState>,
+    /// Where the time went: per phase, pushes, push speeds, the lower bound.
+    pub phases: PhaseLog,
 }
 
 /// splitmix64: the per-task seed from the run's seed and the task index.
@@ -367,8 +371,10 @@ pub fn run_episode_with(
     let goal = task_goal(task);
     let mut res = EpisodeResult {
         seed: task.seed,
+        phases: PhaseLog::new(spec, task),
         ..Default::default()
     };
+    let period_s = period_ns as f64 * 1e-9;
     let ticks = (spec.time_limit_s * 1e9 / period_ns as f64).ceil() as u64;
     let mut prev_contact = false;
     let mut prev_v = sim.output().truth.v;
@@ -428,6 +434,8 @@ pub fn run_episode_with(
         }
         state_before = state;
         let t = o.truth;
+        res.phases
+            .tick(state, period_s, t.object_twist.vx.hypot(t.object_twist.vy));
         let speed = t.object_twist.vx.hypot(t.object_twist.vy) + t.object_twist.omega.abs();
         if state == TaskState::Done && speed < 1e-3 && t.v.abs() < 1e-3 {
             rest_ticks += 1;
@@ -438,6 +446,7 @@ pub fn run_episode_with(
             rest_ticks = 0;
         }
     }
+    res.phases.close();
     let t = sim.output().truth;
     res.duration_s = sim.now_ns() as f64 * 1e-9;
     res.final_pos_err = (t.object.x - task.goal[0]).hypot(t.object.y - task.goal[1]);

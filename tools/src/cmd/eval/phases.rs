@@ -1,0 +1,248 @@
+//! Where an episode's time goes: time per task phase, the pushes it took, the box's
+//! speed while pushed, and the time to goal over a per-task lower bound.
+//!
+//! # The lower bound of `time_ratio`
+//!
+//! A task cannot take less than the robot's straight path from its start to the
+//! pre-push pose of the face the controller first chooses, at the approach's cruise
+//! speed `v_cruise`, plus the box's straight path from its start to the goal at the
+//! pushing speed cap `v_push_max`:
+//!
+//! ```text
+//! T_lb = |p_r,0 − p_pre| / v_cruise + |p_o,0 − p_g| / v_push_max
+//! ```
+//!
+//! It leaves out the orbit around the box, the turns in place, the engage creep and
+//! every acceleration, so a ratio of 1 is not reachable; `time_ratio` = time to goal
+//! / T_lb measures how far a run is from it.
+
+use basepush_daemon::task::approach::{BoxView, pre_push_pose};
+use basepush_daemon::task::choose_face;
+use basepush_ipc_types::TaskState;
+use serde_json::json;
+
+use super::episode::{EpisodeResult, EpisodeSpec, Task};
+
+/// One episode's time per phase and its pushes.
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct PhaseLog {
+    /// Simulated time in approach, s.
+    pub approach_s: f64,
+    /// Simulated time in engage, s.
+    pub engage_s: f64,
+    /// Simulated time in push, s.
+    pub push_s: f64,
+    /// Push phases begun.
+    pub pushes: u32,
+    /// Mean true box speed of each push phase, m/s, in order.
+    pub push_speeds: Vec<f64>,
+    /// The task's lower bound on the time to goal, s (module docs).
+    pub lower_bound_s: f64,
+    /// The push phase under way: summed box speed and ticks.
+    current: Option<(f64, u32)>,
+}
+
+impl PhaseLog {
+    /// An empty log for `task` (its lower bound computed).
+    pub fn new(spec: &EpisodeSpec, task: &Task) -> Self {
+        Self {
+            lower_bound_s: lower_bound(spec, task),
+            ..Self::default()
+        }
+    }
+
+    /// One control period of `period_s` spent in `state`, the true box moving at
+    /// `box_speed` m/s at its end.
+    pub fn tick(&mut self, state: TaskState, period_s: f64, box_speed: f64) {
+        match state {
+            TaskState::Approach => self.approach_s += period_s,
+            TaskState::Engage => self.engage_s += period_s,
+            TaskState::Push => self.push_s += period_s,
+            _ => {}
+        }
+        if state == TaskState::Push {
+            let (sum, n) = self.current.get_or_insert_with(|| (0.0, 0));
+            if *n == 0 {
+                self.pushes += 1;
+            }
+            *sum += box_speed;
+            *n += 1;
+        } else {
+            self.close();
+        }
+    }
+
+    /// Ends the push phase under way, if any (call at the episode's end too).
+    pub fn close(&mut self) {
+        if let Some((sum, n)) = self.current.take()
+            && n > 0
+        {
+            self.push_speeds.push(sum / f64::from(n));
+        }
+    }
+}
+
+/// The task's lower bound on the time to goal (module docs), s.
+pub fn lower_bound(spec: &EpisodeSpec, task: &Task) -> f64 {
+    let c = &spec.controller;
+    let face = choose_face(task.box_pose, task.goal);
+    let (depth, width) = face.dims(task.body.depth, task.body.width);
+    let view = BoxView {
+        pose: [
+            task.box_pose[0],
+            task.box_pose[1],
+            face.heading(task.box_pose[2]),
+        ],
+        depth,
+        width,
+    };
+    let pp = pre_push_pose(&c.task.approach, &view, spec.scenario.robot.radius);
+    let approach = (pp[0] - task.robot[0]).hypot(pp[1] - task.robot[1]);
+    let push = (task.goal[0] - task.box_pose[0]).hypot(task.goal[1] - task.box_pose[1]);
+    approach / c.task.approach.v_cruise + push / c.mpc.v_push_max
+}
+
+/// The ratio of the time to goal over the lower bound (`None` without a time to goal).
+pub fn time_ratio(e: &EpisodeResult) -> Option<f64> {
+    e.time_to_goal_s.map(|t| t / e.phases.lower_bound_s)
+}
+
+/// Percentile by nearest rank (p in 0..=100) of `v`; NaN when empty.
+fn pct(v: &[f64], p: f64) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    if s.is_empty() {
+        return f64::NAN;
+    }
+    let rank = ((p / 100.0) * s.len() as f64).ceil() as usize;
+    s[rank.clamp(1, s.len()) - 1]
+}
+
+fn num(x: f64) -> serde_json::Value {
+    if x.is_finite() {
+        json!(x)
+    } else {
+        serde_json::Value::Null
+    }
+}
+
+fn p50_p95(v: &[f64]) -> serde_json::Value {
+    json!({ "p50": num(pct(v, 50.0)), "p95": num(pct(v, 95.0)) })
+}
+
+/// The report's keys on where time goes: `phase_time_s` (approach, engage, push: p50
+/// and p95 over the tasks of each task's time in that phase), `pushes_per_task` (p50,
+/// p95, max), `push_speed_mps` (p50 over all push phases of their mean box speed) and
+/// `time_ratio` (p50, p95 over the tasks that reached the goal), with the lower
+/// bound's definition.
+pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json::Value> {
+    let of = |f: fn(&PhaseLog) -> f64| eps.iter().map(|e| f(&e.phases)).collect::<Vec<_>>();
+    let pushes = of(|p| f64::from(p.pushes));
+    let speeds: Vec<f64> = eps
+        .iter()
+        .flat_map(|e| e.phases.push_speeds.iter().copied())
+        .collect();
+    let ratios: Vec<f64> = eps.iter().filter_map(time_ratio).collect();
+    let mut m = serde_json::Map::new();
+    m.insert(
+        "phase_time_s".into(),
+        json!({
+            "approach": p50_p95(&of(|p| p.approach_s)),
+            "engage": p50_p95(&of(|p| p.engage_s)),
+            "push": p50_p95(&of(|p| p.push_s)),
+        }),
+    );
+    m.insert(
+        "pushes_per_task".into(),
+        json!({ "p50": num(pct(&pushes, 50.0)), "p95": num(pct(&pushes, 95.0)),
+                "max": num(pct(&pushes, 100.0)) }),
+    );
+    m.insert(
+        "push_speed_mps".into(),
+        json!({ "p50": num(pct(&speeds, 50.0)) }),
+    );
+    m.insert(
+        "time_ratio".into(),
+        json!({
+            "p50": num(pct(&ratios, 50.0)),
+            "p95": num(pct(&ratios, 95.0)),
+            "lower_bound": "straight path from the robot's start to the pre-push pose of the first chosen face at v_cruise, plus the straight box path to the goal at v_push_max; time_ratio = time to goal / that bound, over the tasks that reached the goal",
+        }),
+    );
+    m
+}
+
+/// The per-task part of `--verbose`: phase times, pushes, push speeds, ratio.
+pub fn verbose(e: &EpisodeResult) -> String {
+    let p = &e.phases;
+    let speeds: Vec<String> = p.push_speeds.iter().map(|s| format!("{s:.3}")).collect();
+    format!(
+        "approach {:.1} s engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s bound {:.1} s ratio {}",
+        p.approach_s,
+        p.engage_s,
+        p.push_s,
+        p.pushes,
+        speeds.join(" "),
+        p.lower_bound_s,
+        time_ratio(e).map_or("-".to_owned(), |r| format!("{r:.2}")),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn phases_add_up_and_pushes_are_counted_per_entry() {
+        let mut log = PhaseLog::default();
+        let seq = [
+            (TaskState::Approach, 0.0),
+            (TaskState::Engage, 0.0),
+            (TaskState::Push, 0.2),
+            (TaskState::Push, 0.4),
+            (TaskState::Approach, 0.0),
+            (TaskState::Push, 0.1),
+            (TaskState::Done, 0.0),
+        ];
+        for (s, v) in seq {
+            log.tick(s, 0.1, v);
+        }
+        log.close();
+        assert!((log.approach_s - 0.2).abs() < 1e-12);
+        assert!((log.engage_s - 0.1).abs() < 1e-12);
+        assert!((log.push_s - 0.3).abs() < 1e-12);
+        assert_eq!(log.pushes, 2);
+        assert_eq!(log.push_speeds.len(), 2);
+        assert!((log.push_speeds[0] - 0.3).abs() < 1e-12);
+        assert!((log.push_speeds[1] - 0.1).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_lower_bound_is_the_two_straight_legs() {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../config/scenarios/tiago-box.toml"
+        );
+        let spec = EpisodeSpec {
+            scenario: basepush_dynamics::scenario::Scenario::load(path).unwrap(),
+            randomize: false,
+            time_limit_s: 1.0,
+            controller: basepush_daemon::controller::ControllerConfig::default(),
+        };
+        let c = &spec.controller;
+        // box at the origin, goal 2 m ahead along +x: the paper face, pre-push pose
+        // at x = −W_o/2 − r_r − clearance; the robot 1 m behind that
+        let pre = -spec.scenario.body.depth / 2.0
+            - spec.scenario.robot.radius
+            - c.task.approach.clearance;
+        let task = Task {
+            seed: 0,
+            body: spec.scenario.body,
+            robot: [pre - 1.0, 0.0, 0.0],
+            box_pose: [0.0, 0.0, 0.0],
+            goal: [2.0, 0.0, 0.0],
+        };
+        let want = 1.0 / c.task.approach.v_cruise + 2.0 / c.mpc.v_push_max;
+        assert!((lower_bound(&spec, &task) - want).abs() < 1e-12);
+    }
+}
