@@ -135,5 +135,11 @@ fn bad_arguments_exit_2() -> anyhow::Result<()> {
         .args(["demo", "--scenario", "/nonexistent.toml"])
         .output()?;
     ensure!(run.status.code() == Some(2), "exit {}", run.status);
+    let run = Command::new(&basepush)
+        .current_dir(workspace_root())
+        .args(["demo", "--robot-pose", "1", "0", "inf"])
+        .output()?;
+    ensure!(run.status.code() == Some(2), "exit {}", run.status);
+    ensure!(String::from_utf8_lossy(&run.stderr).contains("--robot-pose THETA"));
     Ok(())
 }

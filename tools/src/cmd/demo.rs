@@ -3,7 +3,7 @@
 //! plot of the run.
 //!
 //! ```text
-//! basepush demo [--out DIR] [--mode realtime|lockstep] [--goal X Y THETA]
+//! basepush demo [--out DIR] [--mode realtime|lockstep] [--goal X Y THETA] [--robot-pose X Y THETA]
 //!               [--scenario FILE] [--seed N] [--timeout S] [--prefix P]
 //! ```
 //!
@@ -76,6 +76,13 @@ pub struct Args {
     #[arg(long, num_args = 3, value_names = ["X", "Y", "THETA"], allow_negative_numbers = true,
           default_values_t = [2.0, 0.5, 0.3])]
     pub goal: Vec<f64>,
+    /// Start pose of the robot: x m, y m, θ rad (world frame). The default stands in
+    /// front of the box and beside its path to the goal, so the task shows all of its
+    /// phases: the approach drives around the box to the pre-push pose, engages and
+    /// pushes.
+    #[arg(long, num_args = 3, value_names = ["X", "Y", "THETA"], allow_negative_numbers = true,
+          default_values_t = [1.0, 0.9, 3.0])]
+    pub robot_pose: Vec<f64>,
     /// Position tolerance of the goal, m.
     #[arg(long, default_value_t = 0.05)]
     pub pos_tol: f64,
@@ -106,6 +113,7 @@ pub struct Args {
 /// The checked arguments.
 struct Plan {
     goal: Pose2,
+    robot: [f64; 3],
     scenario: Scenario,
     prefix: String,
     timeout: Duration,
@@ -116,6 +124,21 @@ fn check(a: &Args) -> Result<Plan, String> {
         return Err(format!("--goal takes 3 numbers, got {}", a.goal.len()));
     };
     for (name, v) in [("--goal X", x), ("--goal Y", y), ("--goal THETA", theta)] {
+        if !v.is_finite() {
+            return Err(format!("{name} = {v} is not a finite number"));
+        }
+    }
+    let [rx, ry, rtheta] = a.robot_pose[..] else {
+        return Err(format!(
+            "--robot-pose takes 3 numbers, got {}",
+            a.robot_pose.len()
+        ));
+    };
+    for (name, v) in [
+        ("--robot-pose X", rx),
+        ("--robot-pose Y", ry),
+        ("--robot-pose THETA", rtheta),
+    ] {
         if !v.is_finite() {
             return Err(format!("{name} = {v} is not a finite number"));
         }
@@ -153,6 +176,7 @@ fn check(a: &Args) -> Result<Plan, String> {
     let scenario = Scenario::load(&a.scenario).map_err(|e| format!("--scenario: {e}"))?;
     Ok(Plan {
         goal: Pose2::new(x, y, theta),
+        robot: [rx, ry, rtheta],
         scenario,
         prefix,
         timeout: Duration::from_secs_f64(timeout),
@@ -323,6 +347,10 @@ pub fn run(a: Args) -> Result<ExitCode> {
         a.seed.to_string(),
         "--period".to_owned(),
         period,
+        "--robot-pose".to_owned(),
+        format!("{}", plan.robot[0]),
+        format!("{}", plan.robot[1]),
+        format!("{}", plan.robot[2]),
         "--prefix".to_owned(),
         plan.prefix.clone(),
         "--truth-out".to_owned(),

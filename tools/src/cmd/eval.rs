@@ -46,6 +46,11 @@ pub struct Args {
     /// Base scenario (box, robot, sensors, simulation step).
     #[arg(long, default_value = "config/scenarios/tiago-box.toml")]
     pub scenario: PathBuf,
+    /// A basepushd configuration whose `[mpc]` and `[controller]` tables (and
+    /// `runtime.period_s`) the controller runs with instead of the defaults (to
+    /// evaluate a tuning; the box and the base still come from the task and scenario).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<PathBuf>,
     /// Also draw box mass 1–10 kg, μ 0.2–0.6, sides 0.3–0.9 m.
     #[arg(long)]
     pub randomize: bool,
@@ -192,11 +197,20 @@ pub fn run(args: Args) -> Result<ExitCode> {
     }
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
+    let mut controller = ControllerConfig::default();
+    if let Some(path) = &args.config {
+        let c = basepush_daemon::config::Config::load(path)
+            .and_then(|c| c.validate().map(|()| c))
+            .with_context(|| format!("loading the configuration {}", path.display()))?;
+        controller.mpc = c.mpc.clone();
+        controller.task = c.controller;
+        controller.dt = c.runtime.period_s;
+    }
     let spec = EpisodeSpec {
         scenario,
         randomize: args.randomize,
         time_limit_s: args.time_limit,
-        controller: ControllerConfig::default(),
+        controller,
     };
     if args.print_task && args.out.is_some() {
         bail!("--print-task prints the task and exits: leave out --out");
