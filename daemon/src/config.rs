@@ -592,6 +592,22 @@ impl Config {
         positive("base.a_max", b.a_max, "> 0")?;
         positive("base.alpha_max", b.alpha_max, "> 0")?;
 
+        let t = &self.controller;
+        range(
+            "controller.max_reapproaches",
+            f64::from(t.max_reapproaches),
+            0.0,
+            1000.0,
+            "0 ≤ re-approaches ≤ 1000",
+        )?;
+        range(
+            "controller.knocked_out",
+            t.knocked_out,
+            1.0,
+            100.0,
+            "1 ≤ multiple of the goal's tolerances ≤ 100",
+        )?;
+
         let x = &self.body;
         range("box.mass_kg", x.mass_kg, 0.01, 1000.0, "0.01 ≤ kg ≤ 1000")?;
         range("box.depth_m", x.depth_m, 0.01, 10.0, "0.01 ≤ m ≤ 10")?;
@@ -834,5 +850,29 @@ mod tests {
         assert_eq!(b.depth, 0.565);
         let bad = Config::from_toml_str("[box]\nmu = -1.0\n", "x").unwrap();
         assert!(bad.validate().unwrap_err().to_string().contains("box.mu"));
+    }
+    #[test]
+    fn the_give_up_keys_are_range_checked_by_name() {
+        let c = Config::from_toml_str("[controller]\nmax_reapproaches = 3\n", "x").unwrap();
+        c.validate().unwrap();
+        assert_eq!(c.controller_config().task.max_reapproaches, 3);
+        for (text, key) in [
+            (
+                "[controller]\nmax_reapproaches = 5000\n",
+                "controller.max_reapproaches",
+            ),
+            (
+                "[controller]\nknocked_out = 0.5\n",
+                "controller.knocked_out",
+            ),
+        ] {
+            let e = Config::from_toml_str(text, "x")
+                .unwrap()
+                .validate()
+                .unwrap_err();
+            assert!(e.to_string().contains(key), "{e}");
+        }
+        let e = Config::from_toml_str("[controller]\nmax_reapproaches = -1\n", "x").unwrap_err();
+        assert!(e.to_string().contains("max_reapproaches"), "{e}");
     }
 }

@@ -91,6 +91,9 @@ code_enum! {
         Done = 4,
         /// Stopped because of stale or bad input, a HAL fault or a solver failure.
         SafeStop = 5,
+        /// The push could not finish and was given up (the reason says why); holds
+        /// still until a new goal.
+        Failed = 6,
     }
 }
 
@@ -107,7 +110,7 @@ code_enum! {
 }
 
 code_enum! {
-    /// Why the controller is in [`TaskState::SafeStop`].
+    /// Why the controller is in [`TaskState::SafeStop`] or [`TaskState::Failed`].
     SafeStopReason {
         /// Not in safe stop.
         None = 0,
@@ -123,6 +126,9 @@ code_enum! {
         SolverFailure = 5,
         /// Shutdown was requested (SIGTERM/SIGINT).
         Shutdown = 6,
+        /// [`TaskState::Failed`]: the push stalled, made no progress or lost contact
+        /// more often than the configured number of re-approaches allows.
+        GaveUp = 7,
     }
 }
 

@@ -2,8 +2,10 @@
 //!
 //! ```text
 //!  idle ──goal──▶ approach ──at pre-push pose──▶ engage ──contact seen──▶ push ──in tolerance──▶ done
-//!                    ▲                                                    │
-//!                    └──────────── contact lost (counted) / stalled ──────┘
+//!                    ▲                                                    │                      │
+//!                    ├──────────── contact lost (counted) / stalled ──────┘                      │
+//!                    └──────────── knocked out of tolerance ─────────────────────────────────────┘
+//!  approach (once more than max_reapproaches) ──▶ failed (reason GaveUp) ──new goal──▶ idle
 //!  any ──stale / bad input / HAL fault / solver failure / shutdown──▶ safe-stop ──inputs healthy──▶ idle
 //! ```
 //!
@@ -21,7 +23,12 @@
 //!   progress towards the goal stalls for `progress_cycles`, goes back to approach
 //!   (re-choosing the face);
 //! * **done** holds zero velocity while the box stays within the goal's tolerances
-//!   (a new goal id restarts);
+//!   widened by `knocked_out` (a box pushed out of those restarts the push; a new
+//!   goal id restarts the task);
+//! * every return to approach from engage, push or done is a re-approach; the one
+//!   after `max_reapproaches` of them gives the goal up instead: **failed**, reason
+//!   [`SafeStopReason::GaveUp`], commands a stop until a new goal id arrives (a safe
+//!   stop in between does not retry it);
 //! * **safe-stop** commands a stop; once no input is stale, rejected or faulted (and
 //!   no shutdown is pending) the machine returns to idle, which restarts the goal.
 //!
@@ -67,6 +74,12 @@ pub struct TaskConfig {
     pub progress_cycles: u32,
     /// Improvement that counts as progress, m.
     pub progress_step: f64,
+    /// Re-approaches (engage, push or done back to approach) allowed per goal; the
+    /// next one gives the goal up (state failed, reason `GaveUp`).
+    pub max_reapproaches: u32,
+    /// Done restarts the push once the box is outside this multiple of the goal's
+    /// tolerances (> 1: sensor noise at the tolerance's edge does not restart it).
+    pub knocked_out: f64,
 }
 
 impl Default for TaskConfig {
@@ -83,6 +96,8 @@ impl Default for TaskConfig {
             solver_failures: 5,
             progress_cycles: 80,
             progress_step: 0.02,
+            max_reapproaches: 8,
+            knocked_out: 1.5,
         }
     }
 }
@@ -133,6 +148,10 @@ pub struct TaskMachine {
     approach_touches: u64,
     distance: f64,
     yaw_error: f64,
+    /// Re-approaches of the current goal.
+    reapproaches: u32,
+    /// The current goal was given up.
+    gave_up: bool,
 }
 
 impl TaskMachine {
@@ -167,6 +186,8 @@ impl TaskMachine {
             approach_touches: 0,
             distance: f64::NAN,
             yaw_error: f64::NAN,
+            reapproaches: 0,
+            gave_up: false,
         })
     }
 
@@ -215,6 +236,11 @@ impl TaskMachine {
         self.yaw_error
     }
 
+    /// Re-approaches of the current goal so far.
+    pub fn reapproaches(&self) -> u32 {
+        self.reapproaches
+    }
+
     /// The box re-labelled for `face`.
     pub fn box_view(&self, pose: [f64; 3], face: Face) -> BoxView {
         let (depth, width) = face.dims(self.depth, self.width);
@@ -251,9 +277,23 @@ impl TaskMachine {
             self.progress_count = 0;
         }
         self.state = s;
-        if s != TaskState::SafeStop {
+        if !matches!(s, TaskState::SafeStop | TaskState::Failed) {
             self.reason = SafeStopReason::None;
         }
+    }
+
+    /// Back to approach on the face chosen for where the box is now, or, past
+    /// `max_reapproaches`, the goal given up.
+    fn reapproach(&mut self, seen: &Seen) {
+        if self.reapproaches >= self.cfg.max_reapproaches {
+            self.gave_up = true;
+            self.enter(TaskState::Failed);
+            self.reason = SafeStopReason::GaveUp;
+            return;
+        }
+        self.reapproaches += 1;
+        self.face = choose_face(seen.op, seen.gp);
+        self.enter(TaskState::Approach);
     }
 
     fn safe_stop(&mut self, reason: SafeStopReason) -> Action {
@@ -286,7 +326,7 @@ impl TaskMachine {
                 TaskState::Engage => self.engage(&seen),
                 TaskState::Push => self.push(&seen),
                 TaskState::Done => self.done(&seen),
-                TaskState::SafeStop => Some(Action::Stop),
+                TaskState::SafeStop | TaskState::Failed => Some(Action::Stop),
             };
             if let Some(a) = action {
                 return a;
@@ -353,23 +393,30 @@ impl TaskMachine {
     fn follow_goal(&mut self, input: &CycleInput, geometry: Option<Geometry>) -> Option<Seen> {
         let Some(g) = input.goal else {
             self.goal_id = None;
+            self.reapproaches = 0;
+            self.gave_up = false;
             self.enter(TaskState::Idle);
             return None;
         };
         if self.goal_id != Some(g.id) {
             self.goal_id = Some(g.id);
+            self.reapproaches = 0;
+            self.gave_up = false;
             self.enter(TaskState::Idle);
         }
         let Some((rp, op, twist)) = geometry else {
             self.enter(TaskState::Idle);
             return None;
         };
+        let f = self.cfg.knocked_out;
         Some(Seen {
             rp,
             op,
             twist,
             gp: [g.pose.x, g.pose.y, g.pose.theta],
             within: self.distance <= g.pos_tolerance && self.yaw_error.abs() <= g.yaw_tolerance,
+            knocked_out: self.distance > f * g.pos_tolerance
+                || self.yaw_error.abs() > f * g.yaw_tolerance,
         })
     }
 
@@ -383,9 +430,13 @@ impl TaskMachine {
         self.touching = touching;
     }
 
-    /// Idle with a goal: done if already there, else approach the best face.
+    /// Idle with a goal: done if already there, else approach the best face (failed
+    /// again for a goal given up before a safe stop).
     fn idle(&mut self, seen: &Seen) -> Option<Action> {
-        if seen.within {
+        if self.gave_up {
+            self.enter(TaskState::Failed);
+            self.reason = SafeStopReason::GaveUp;
+        } else if seen.within {
             self.enter(TaskState::Done);
         } else {
             self.face = choose_face(seen.op, seen.gp);
@@ -439,7 +490,7 @@ impl TaskMachine {
         let rb = to_frame(b.pose, [seen.rp[0], seen.rp[1]]);
         let off_line = rb[1].abs() > b.width / 2.0 - 0.05;
         if self.engage_count > self.cfg.engage_cycles || off_line {
-            self.enter(TaskState::Approach);
+            self.reapproach(seen);
             return None;
         }
         let (v, omega) = approach::engage(&self.cfg.approach, &b, seen.rp);
@@ -459,8 +510,7 @@ impl TaskMachine {
         }
         if self.lost_count >= self.cfg.lost_cycles {
             self.contact_losses += 1;
-            self.face = choose_face(seen.op, seen.gp);
-            self.enter(TaskState::Approach);
+            self.reapproach(seen);
             return None;
         }
         let metric = self.distance + 0.3 * self.yaw_error.abs();
@@ -473,15 +523,18 @@ impl TaskMachine {
         if self.stall_count >= self.cfg.stall_cycles
             || self.progress_count >= self.cfg.progress_cycles
         {
-            self.face = choose_face(seen.op, seen.gp);
-            self.enter(TaskState::Approach);
+            self.reapproach(seen);
             return None;
         }
         Some(Action::Push { face: self.face })
     }
 
-    /// Hold still at the goal.
-    fn done(&mut self, _seen: &Seen) -> Option<Action> {
+    /// Hold still at the goal; a box knocked out of it restarts the push.
+    fn done(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.knocked_out {
+            self.reapproach(seen);
+            return None;
+        }
         Some(Action::Drive { v: 0.0, omega: 0.0 })
     }
 }
@@ -502,6 +555,8 @@ struct Seen {
     gp: [f64; 3],
     /// The box is within the goal's tolerances.
     within: bool,
+    /// The box is outside `knocked_out` times the goal's tolerances.
+    knocked_out: bool,
 }
 
 #[cfg(test)]

@@ -240,3 +240,79 @@ fn a_push_without_progress_re_approaches() {
     assert_eq!(m.state(), TaskState::Approach);
     assert_eq!(m.contact_losses(), 0, "not a contact loss");
 }
+
+/// One contact loss from the pre-push pose: engage, push, the gap opens for
+/// `lost_cycles`; returns the state after it.
+fn push_and_lose_contact(m: &mut TaskMachine, g: Option<PushGoal>) -> TaskState {
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    assert_eq!(m.state(), TaskState::Engage);
+    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
+    assert_eq!(m.state(), TaskState::Push);
+    for _ in 0..TaskConfig::default().lost_cycles {
+        m.update(&input(robot(-0.8, 0.0, 0.0), o, g));
+    }
+    m.state()
+}
+
+#[test]
+fn a_push_that_cannot_finish_gives_up_after_the_configured_re_approaches() {
+    let cfg = TaskConfig {
+        max_reapproaches: 2,
+        ..TaskConfig::default()
+    };
+    let mut m = TaskMachine::new(cfg, 0.565, 0.755, R).unwrap();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    for k in 1..=2 {
+        assert_eq!(push_and_lose_contact(&mut m, g), TaskState::Approach);
+        assert_eq!(m.reapproaches(), k);
+    }
+    assert_eq!(push_and_lose_contact(&mut m, g), TaskState::Failed);
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::GaveUp);
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    // it stays given up, through a safe stop too
+    assert_eq!(m.update(&input(pre_push(), o, g)), Action::Stop);
+    assert_eq!(m.state(), TaskState::Failed);
+    let mut stale = input(pre_push(), o, g);
+    stale.object_stale = true;
+    m.update(&stale);
+    assert_eq!(m.state(), TaskState::SafeStop);
+    m.update(&input(pre_push(), o, g));
+    m.update(&input(pre_push(), o, g));
+    assert_eq!(m.state(), TaskState::Failed);
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::GaveUp);
+    // a new goal starts afresh
+    let mut g2 = goal(2.0, 0.0, 0.0);
+    g2.id += 1;
+    m.update(&input(pre_push(), o, Some(g2)));
+    assert_eq!(m.state(), TaskState::Engage);
+    assert_eq!(m.reapproaches(), 0);
+    assert_eq!(m.safe_stop_reason(), SafeStopReason::None);
+}
+
+#[test]
+fn done_restarts_the_push_when_the_box_is_knocked_out_of_tolerance() {
+    let mut m = machine();
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let at_goal =
+        |dx: f64, dth: f64| input(robot(1.4, 0.0, 0.0), object(2.0 + dx, 0.0, dth, 0.0), g);
+    m.update(&at_goal(0.01, 0.0));
+    assert_eq!(m.state(), TaskState::Done);
+    // out of the tolerance (0.03 m) but within 1.5 times it: still done (noise)
+    assert_eq!(
+        m.update(&at_goal(-0.04, 0.0)),
+        Action::Drive { v: 0.0, omega: 0.0 }
+    );
+    assert_eq!(m.state(), TaskState::Done);
+    // knocked 10 cm away: push again
+    m.update(&at_goal(-0.1, 0.0));
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.face(), Face(3));
+    assert_eq!(m.reapproaches(), 1);
+    // turned by 10° (tolerance 0.05 rad): the same
+    let mut m = machine();
+    m.update(&at_goal(0.0, 0.0));
+    assert_eq!(m.state(), TaskState::Done);
+    m.update(&at_goal(0.0, 10f64.to_radians()));
+    assert_ne!(m.state(), TaskState::Done);
+}

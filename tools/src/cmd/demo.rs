@@ -424,6 +424,14 @@ pub fn run(a: Args) -> Result<ExitCode> {
                         taken_ns: taken_ns.unwrap_or(s.stamp_ns),
                     });
                 }
+                Some(TaskState::Failed) if verdict.is_none() => {
+                    let why = SafeStopReason::from_code(s.safe_stop_reason)
+                        .map_or("unknown", SafeStopReason::as_str);
+                    verdict = Some(Outcome::Failed(
+                        format!("the controller gave the goal up ({why})"),
+                        String::new(),
+                    ));
+                }
                 // The daemon leaves a safe stop by itself once its inputs are healthy
                 // again (a dropout, a late sample): only a lasting one ends the demo.
                 Some(TaskState::SafeStop) if verdict.is_none() => {

@@ -358,7 +358,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         "seed": args.seed,
         "randomize": args.randomize,
         "time_limit_s": args.time_limit,
-        "success_definition": "true box within 0.05 m and 5 deg of the goal at the end of the episode (controller done and box at rest, or the time limit), no Eq. 1 violation in contact, no approach touch",
+        "success_definition": "true box within 0.05 m and 5 deg of the goal at the end of the episode (controller done or given up and box at rest, or the time limit), no Eq. 1 violation in contact, no approach touch",
         "success_rate": success_rate,
         "median_time_to_goal_s": num(percentile(&times, 50.0)),
         "contact_losses": contact_losses,

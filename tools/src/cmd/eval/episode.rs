@@ -21,8 +21,8 @@
 //!
 //! # Success and violations
 //!
-//! Success: at the end of the episode (the controller reports done and the box has come
-//! to rest, or the time limit) the true box lies within 5 cm and 5° of the goal, and the
+//! Success: at the end of the episode (the controller reports done, or failed, and
+//! the box has come to rest, or the time limit) the true box lies within 5 cm and 5° of the goal, and the
 //! executed trajectory violated no Eq. 1 constraint while in contact and never touched
 //! the box during the approach. The checks run on every simulator step (1 ms) while the
 //! truth reports contact:
@@ -434,10 +434,16 @@ pub fn run_episode_with(
         }
         state_before = state;
         let t = o.truth;
-        res.phases
-            .tick(state, period_s, t.object_twist.vx.hypot(t.object_twist.vy));
+        res.phases.tick(
+            state,
+            period_s,
+            t.object_twist.vx.hypot(t.object_twist.vy),
+            (out.distance_to_goal, out.yaw_error),
+        );
         let speed = t.object_twist.vx.hypot(t.object_twist.vy) + t.object_twist.omega.abs();
-        if state == TaskState::Done && speed < 1e-3 && t.v.abs() < 1e-3 {
+        // done (or given up) and at rest: nothing more happens
+        let finished = matches!(state, TaskState::Done | TaskState::Failed);
+        if finished && speed < 1e-3 && t.v.abs() < 1e-3 {
             rest_ticks += 1;
             if rest_ticks >= 3 {
                 break;

@@ -36,10 +36,15 @@ pub struct PhaseLog {
     pub pushes: u32,
     /// Mean true box speed of each push phase, m/s, in order.
     pub push_speeds: Vec<f64>,
+    /// Where each push phase ended: the controller's distance (m) and heading error
+    /// (rad) to the goal in its last cycle.
+    pub push_ends: Vec<(f64, f64)>,
     /// The task's lower bound on the time to goal, s (module docs).
     pub lower_bound_s: f64,
     /// The push phase under way: summed box speed and ticks.
     current: Option<(f64, u32)>,
+    /// The last push cycle's distance and heading error.
+    last_error: (f64, f64),
 }
 
 impl PhaseLog {
@@ -52,8 +57,9 @@ impl PhaseLog {
     }
 
     /// One control period of `period_s` spent in `state`, the true box moving at
-    /// `box_speed` m/s at its end.
-    pub fn tick(&mut self, state: TaskState, period_s: f64, box_speed: f64) {
+    /// `box_speed` m/s at its end; `error`: the controller's distance and heading
+    /// error to the goal.
+    pub fn tick(&mut self, state: TaskState, period_s: f64, box_speed: f64, error: (f64, f64)) {
         match state {
             TaskState::Approach => self.approach_s += period_s,
             TaskState::Engage => self.engage_s += period_s,
@@ -67,6 +73,7 @@ impl PhaseLog {
             }
             *sum += box_speed;
             *n += 1;
+            self.last_error = error;
         } else {
             self.close();
         }
@@ -78,6 +85,7 @@ impl PhaseLog {
             && n > 0
         {
             self.push_speeds.push(sum / f64::from(n));
+            self.push_ends.push(self.last_error);
         }
     }
 }
@@ -176,13 +184,19 @@ pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json:
 pub fn verbose(e: &EpisodeResult) -> String {
     let p = &e.phases;
     let speeds: Vec<String> = p.push_speeds.iter().map(|s| format!("{s:.3}")).collect();
+    let ends: Vec<String> = p
+        .push_ends
+        .iter()
+        .map(|(d, y)| format!("{d:.3}m/{:.1}deg", y.to_degrees()))
+        .collect();
     format!(
-        "approach {:.1} s engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s bound {:.1} s ratio {}",
+        "approach {:.1} s engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s ends [{}] bound {:.1} s ratio {}",
         p.approach_s,
         p.engage_s,
         p.push_s,
         p.pushes,
         speeds.join(" "),
+        ends.join(" "),
         p.lower_bound_s,
         time_ratio(e).map_or("-".to_owned(), |r| format!("{r:.2}")),
     )
@@ -204,8 +218,8 @@ mod tests {
             (TaskState::Push, 0.1),
             (TaskState::Done, 0.0),
         ];
-        for (s, v) in seq {
-            log.tick(s, 0.1, v);
+        for (k, (s, v)) in seq.into_iter().enumerate() {
+            log.tick(s, 0.1, v, (k as f64, 0.0));
         }
         log.close();
         assert!((log.approach_s - 0.2).abs() < 1e-12);
@@ -215,6 +229,7 @@ mod tests {
         assert_eq!(log.push_speeds.len(), 2);
         assert!((log.push_speeds[0] - 0.3).abs() < 1e-12);
         assert!((log.push_speeds[1] - 0.1).abs() < 1e-12);
+        assert_eq!(log.push_ends, vec![(3.0, 0.0), (5.0, 0.0)]);
     }
 
     #[test]
