@@ -22,6 +22,7 @@ use basepush_ipc_types::TaskState;
 use serde_json::json;
 
 use super::episode::{EpisodeResult, EpisodeSpec, Task};
+use super::num;
 
 /// One episode's time per phase and its pushes.
 #[derive(Debug, Clone, Default, PartialEq)]
@@ -117,21 +118,7 @@ pub fn time_ratio(e: &EpisodeResult) -> Option<f64> {
 
 /// Percentile by nearest rank (p in 0..=100) of `v`; NaN when empty.
 fn pct(v: &[f64], p: f64) -> f64 {
-    let mut s = v.to_vec();
-    s.sort_by(f64::total_cmp);
-    if s.is_empty() {
-        return f64::NAN;
-    }
-    let rank = ((p / 100.0) * s.len() as f64).ceil() as usize;
-    s[rank.clamp(1, s.len()) - 1]
-}
-
-fn num(x: f64) -> serde_json::Value {
-    if x.is_finite() {
-        json!(x)
-    } else {
-        serde_json::Value::Null
-    }
+    super::percentile(&super::sorted(v.to_vec()), p)
 }
 
 fn p50_p95(v: &[f64]) -> serde_json::Value {
