@@ -2,8 +2,10 @@
 //!
 //! ```text
 //!  idle ──goal──▶ approach ──at pre-push pose──▶ engage ──contact seen──▶ push ──in tolerance──▶ done
-//!                    ▲                                                    │
-//!                    └──────────── contact lost (counted) / stalled ──────┘
+//!                    ▲                                                    │                      │
+//!                    ├──────────── contact lost (counted) / stalled ──────┘                      │
+//!                    └──────────── knocked out of tolerance ─────────────────────────────────────┘
+//!  approach (once more than max_reapproaches) ──▶ failed (reason GaveUp) ──new goal──▶ idle
 //!  any ──stale / bad input / HAL fault / solver failure / shutdown──▶ safe-stop ──inputs healthy──▶ idle
 //! ```
 //!
@@ -21,7 +23,12 @@
 //!   progress towards the goal stalls for `progress_cycles`, goes back to approach
 //!   (re-choosing the face);
 //! * **done** holds zero velocity while the box stays within the goal's tolerances
-//!   (a new goal id restarts);
+//!   widened by `knocked_out` (a box pushed out of those restarts the push; a new
+//!   goal id restarts the task);
+//! * every return to approach from engage, push or done is a re-approach; the one
+//!   after `max_reapproaches` of them gives the goal up instead: **failed**, reason
+//!   [`SafeStopReason::GaveUp`], commands a stop until a new goal id arrives (a safe
+//!   stop in between does not retry it);
 //! * **safe-stop** commands a stop; once no input is stale, rejected or faulted (and
 //!   no shutdown is pending) the machine returns to idle, which restarts the goal.
 //!
@@ -32,9 +39,9 @@ pub mod approach;
 pub mod face;
 
 use basepush_dynamics::geometry::{Footprint, disk_contact, to_frame};
-use basepush_ipc_types::{ContactState, SafeStopReason, TaskState};
+use basepush_ipc_types::{ContactState, SafeStopReason, TaskState, Twist2};
 
-use crate::controller::CycleInput;
+use crate::cycle_input::CycleInput;
 use crate::safe_stop::Hazards;
 use approach::{ApproachConfig, BoxView};
 use basepush_dynamics::wrap_angle;
@@ -68,6 +75,12 @@ pub struct TaskConfig {
     pub progress_cycles: u32,
     /// Improvement that counts as progress, m.
     pub progress_step: f64,
+    /// Re-approaches (engage, push or done back to approach) allowed per goal; the
+    /// next one gives the goal up (state failed, reason `GaveUp`).
+    pub max_reapproaches: u32,
+    /// Done restarts the push once the box is outside this multiple of the goal's
+    /// tolerances (> 1: sensor noise at the tolerance's edge does not restart it).
+    pub knocked_out: f64,
 }
 
 impl Default for TaskConfig {
@@ -84,6 +97,8 @@ impl Default for TaskConfig {
             solver_failures: 5,
             progress_cycles: 80,
             progress_step: 0.02,
+            max_reapproaches: 8,
+            knocked_out: 1.5,
         }
     }
 }
@@ -134,6 +149,10 @@ pub struct TaskMachine {
     approach_touches: u64,
     distance: f64,
     yaw_error: f64,
+    /// Re-approaches of the current goal.
+    reapproaches: u32,
+    /// The current goal was given up.
+    gave_up: bool,
 }
 
 impl TaskMachine {
@@ -168,6 +187,8 @@ impl TaskMachine {
             approach_touches: 0,
             distance: f64::NAN,
             yaw_error: f64::NAN,
+            reapproaches: 0,
+            gave_up: false,
         })
     }
 
@@ -216,6 +237,11 @@ impl TaskMachine {
         self.yaw_error
     }
 
+    /// Re-approaches of the current goal so far.
+    pub fn reapproaches(&self) -> u32 {
+        self.reapproaches
+    }
+
     /// The box re-labelled for `face`.
     pub fn box_view(&self, pose: [f64; 3], face: Face) -> BoxView {
         let (depth, width) = face.dims(self.depth, self.width);
@@ -252,9 +278,23 @@ impl TaskMachine {
             self.progress_count = 0;
         }
         self.state = s;
-        if s != TaskState::SafeStop {
+        if !matches!(s, TaskState::SafeStop | TaskState::Failed) {
             self.reason = SafeStopReason::None;
         }
+    }
+
+    /// Back to approach on the face chosen for where the box is now, or, past
+    /// `max_reapproaches`, the goal given up.
+    fn reapproach(&mut self, seen: &Seen) {
+        if self.reapproaches >= self.cfg.max_reapproaches {
+            self.gave_up = true;
+            self.enter(TaskState::Failed);
+            self.reason = SafeStopReason::GaveUp;
+            return;
+        }
+        self.reapproaches += 1;
+        self.face = choose_face(seen.op, seen.gp);
+        self.enter(TaskState::Approach);
     }
 
     fn safe_stop(&mut self, reason: SafeStopReason) -> Action {
@@ -266,11 +306,40 @@ impl TaskMachine {
     /// One cycle: transitions on the validated inputs, and what to do.
     pub fn update(&mut self, input: &CycleInput) -> Action {
         // the measurement-derived quantities first (also reported in safe stop)
-        let (robot, object) = match (input.robot, input.object) {
-            (Some(r), Some(o)) => (Some(r), Some(o)),
-            (r, o) => (r, o),
+        let geometry = self.measure(input);
+        if let Some(reason) = self.unhealthy(input) {
+            // a solver failure stays latched until the next healthy cycle
+            return self.safe_stop(reason);
+        }
+        if self.state == TaskState::SafeStop {
+            self.enter(TaskState::Idle);
+            return Action::Stop;
+        }
+        let Some(seen) = self.follow_goal(input, geometry) else {
+            return Action::Drive { v: 0.0, omega: 0.0 };
         };
-        let geometry = match (robot, object) {
+        self.count_touch();
+        // a few transitions may chain within one cycle; the bound only guards the logic
+        for _ in 0..6 {
+            let action = match self.state {
+                TaskState::Idle => self.idle(&seen),
+                TaskState::Approach => self.approach(&seen),
+                TaskState::Engage => self.engage(&seen),
+                TaskState::Push => self.push(&seen),
+                TaskState::Done => self.done(&seen),
+                TaskState::SafeStop | TaskState::Failed => Some(Action::Stop),
+            };
+            if let Some(a) = action {
+                return a;
+            }
+        }
+        Action::Stop
+    }
+
+    /// Contact, gap, distance and heading error from this cycle's states; the robot
+    /// pose, box pose and box twist when both states are there and the box is valid.
+    fn measure(&mut self, input: &CycleInput) -> Option<Geometry> {
+        let geometry = match (input.robot, input.object) {
             (Some(r), Some(o)) if o.valid == 1 => {
                 let rp = [r.pose.x, r.pose.y, r.pose.theta];
                 let op = [o.pose.x, o.pose.y, o.pose.theta];
@@ -296,154 +365,196 @@ impl TaskMachine {
             self.distance = f64::NAN;
             self.yaw_error = f64::NAN;
         }
+        geometry
+    }
 
-        // safe stop on anything unhealthy (the one rule: crate::safe_stop). A sample
-        // rejected by validation is not a hazard: the runtime keeps the last valid one
-        // until it goes stale.
+    /// Why this cycle must safe-stop, if it must (the one rule: [`crate::safe_stop`]).
+    /// A sample rejected by validation is not a hazard: the runtime keeps the last
+    /// valid one until it goes stale.
+    fn unhealthy(&self, input: &CycleInput) -> Option<SafeStopReason> {
+        let running = self.state != TaskState::Idle;
         let reason = Hazards {
             shutdown: input.shutdown,
             hal_fault: input.hal_fault,
-            robot_stale: input.robot_stale || (robot.is_none() && self.state != TaskState::Idle),
+            robot_stale: input.robot_stale || (input.robot.is_none() && running),
             object_stale: input.object_stale
-                || (self.state != TaskState::Idle && object.is_none_or(|o| o.valid != 1)),
+                || (running && input.object.is_none_or(|o| o.valid != 1)),
             solver_failure: self.state == TaskState::Push
                 && self.solver_failures >= self.cfg.solver_failures,
         }
         .reason();
-        if reason != SafeStopReason::None {
-            // a solver failure stays latched until the next healthy cycle
-            return self.safe_stop(reason);
-        }
-        if self.state == TaskState::SafeStop {
-            self.enter(TaskState::Idle);
-            return Action::Stop;
-        }
+        (reason != SafeStopReason::None).then_some(reason)
+    }
 
-        // a new goal restarts the task
-        if let Some(g) = input.goal {
-            if self.goal_id != Some(g.id) {
-                self.goal_id = Some(g.id);
-                self.enter(TaskState::Idle);
-            }
-        } else {
+    /// Restarts on a new goal id and idles without a goal or states; else what the
+    /// states see this cycle.
+    fn follow_goal(&mut self, input: &CycleInput, geometry: Option<Geometry>) -> Option<Seen> {
+        let Some(g) = input.goal else {
             self.goal_id = None;
+            self.reapproaches = 0;
+            self.gave_up = false;
             self.enter(TaskState::Idle);
-            return Action::Drive { v: 0.0, omega: 0.0 };
-        }
-        let (Some(goal), Some((rp, op, twist))) = (input.goal, geometry) else {
-            self.enter(TaskState::Idle);
-            return Action::Drive { v: 0.0, omega: 0.0 };
+            return None;
         };
-        let within =
-            self.distance <= goal.pos_tolerance && self.yaw_error.abs() <= goal.yaw_tolerance;
+        if self.goal_id != Some(g.id) {
+            self.goal_id = Some(g.id);
+            self.reapproaches = 0;
+            self.gave_up = false;
+            self.enter(TaskState::Idle);
+        }
+        let Some((rp, op, twist)) = geometry else {
+            self.enter(TaskState::Idle);
+            return None;
+        };
+        let f = self.cfg.knocked_out;
+        Some(Seen {
+            rp,
+            op,
+            twist,
+            gp: [g.pose.x, g.pose.y, g.pose.theta],
+            within: self.distance <= g.pos_tolerance && self.yaw_error.abs() <= g.yaw_tolerance,
+            knocked_out: self.distance > f * g.pos_tolerance
+                || self.yaw_error.abs() > f * g.yaw_tolerance,
+        })
+    }
 
-        // touches outside engage/push/done are violations (edge-counted)
+    /// Touches outside engage/push/done are violations (edge-counted).
+    fn count_touch(&mut self) {
         let touching = self.gap <= 0.0;
         if touching && !self.touching && matches!(self.state, TaskState::Approach | TaskState::Idle)
         {
             self.approach_touches += 1;
         }
         self.touching = touching;
-
-        let gp = [goal.pose.x, goal.pose.y, goal.pose.theta];
-        // a few transitions may chain within one cycle; the bound only guards the logic
-        for _ in 0..6 {
-            match self.state {
-                TaskState::Idle => {
-                    if within {
-                        self.enter(TaskState::Done);
-                        continue;
-                    }
-                    self.face = choose_face(op, gp);
-                    self.enter(TaskState::Approach);
-                    continue;
-                }
-                TaskState::Approach => {
-                    if within {
-                        self.enter(TaskState::Done);
-                        continue;
-                    }
-                    let b = self.box_view(op, self.face);
-                    let cfg = &self.cfg.approach;
-                    let retreat = approach::release(cfg, &b, rp, self.radius, self.releasing);
-                    self.releasing = retreat.is_some();
-                    if let Some((v, omega)) = retreat {
-                        return Action::Drive { v, omega };
-                    }
-                    let pp = approach::pre_push_pose(cfg, &b, self.radius);
-                    let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
-                    if d <= cfg.pos_tol {
-                        if wrap_angle(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
-                            self.enter(TaskState::Engage);
-                            continue;
-                        }
-                        let (v, omega) = approach::align(cfg, rp, pp[2]);
-                        return Action::Drive { v, omega };
-                    }
-                    let (t, direct) = approach::waypoint(cfg, &b, rp, self.radius);
-                    let (v, omega) = approach::go_to(cfg, rp, t, direct);
-                    return Action::Drive { v, omega };
-                }
-                TaskState::Engage => {
-                    let speed = twist.vx.hypot(twist.vy);
-                    // a moving box only counts when the robot is close enough to be
-                    // what moves it: velocity noise alone must not start a push
-                    let near = self.gap <= self.cfg.lost_gap;
-                    if self.gap <= self.cfg.contact_gap || (near && speed > self.cfg.moving_speed) {
-                        self.enter(TaskState::Push);
-                        return Action::Push { face: self.face };
-                    }
-                    self.engage_count += 1;
-                    let b = self.box_view(op, self.face);
-                    let rb = to_frame(b.pose, [rp[0], rp[1]]);
-                    let off_line = rb[1].abs() > b.width / 2.0 - 0.05;
-                    if self.engage_count > self.cfg.engage_cycles || off_line {
-                        self.enter(TaskState::Approach);
-                        continue;
-                    }
-                    let (v, omega) = approach::engage(&self.cfg.approach, &b, rp);
-                    return Action::Drive { v, omega };
-                }
-                TaskState::Push => {
-                    if within {
-                        self.enter(TaskState::Done);
-                        continue;
-                    }
-                    if self.gap > self.cfg.lost_gap {
-                        self.lost_count += 1;
-                    } else {
-                        self.lost_count = 0;
-                    }
-                    if self.lost_count >= self.cfg.lost_cycles {
-                        self.contact_losses += 1;
-                        self.face = choose_face(op, gp);
-                        self.enter(TaskState::Approach);
-                        continue;
-                    }
-                    let metric = self.distance + 0.3 * self.yaw_error.abs();
-                    if metric < self.best_progress - self.cfg.progress_step {
-                        self.best_progress = metric;
-                        self.progress_count = 0;
-                    } else {
-                        self.progress_count += 1;
-                    }
-                    if self.stall_count >= self.cfg.stall_cycles
-                        || self.progress_count >= self.cfg.progress_cycles
-                    {
-                        self.face = choose_face(op, gp);
-                        self.enter(TaskState::Approach);
-                        continue;
-                    }
-                    return Action::Push { face: self.face };
-                }
-                TaskState::Done => {
-                    return Action::Drive { v: 0.0, omega: 0.0 };
-                }
-                TaskState::SafeStop => return Action::Stop,
-            }
-        }
-        Action::Stop
     }
+
+    /// Idle with a goal: done if already there, else approach the best face (failed
+    /// again for a goal given up before a safe stop).
+    fn idle(&mut self, seen: &Seen) -> Option<Action> {
+        if self.gave_up {
+            self.enter(TaskState::Failed);
+            self.reason = SafeStopReason::GaveUp;
+        } else if seen.within {
+            self.enter(TaskState::Done);
+        } else {
+            self.face = choose_face(seen.op, seen.gp);
+            self.enter(TaskState::Approach);
+        }
+        None
+    }
+
+    /// Retreat, go to the pre-push pose and align there; engage once aligned.
+    fn approach(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.within {
+            self.enter(TaskState::Done);
+            return None;
+        }
+        let rp = seen.rp;
+        let b = self.box_view(seen.op, self.face);
+        let cfg = &self.cfg.approach;
+        let retreat = approach::release(cfg, &b, rp, self.radius, self.releasing);
+        self.releasing = retreat.is_some();
+        if let Some((v, omega)) = retreat {
+            return Some(Action::Drive { v, omega });
+        }
+        let pp = approach::pre_push_pose(cfg, &b, self.radius);
+        let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
+        let (v, omega) = if d <= cfg.pos_tol {
+            if wrap_angle(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
+                self.enter(TaskState::Engage);
+                return None;
+            }
+            approach::align(cfg, rp, pp[2])
+        } else {
+            let (t, direct) = approach::waypoint(cfg, &b, rp, self.radius);
+            approach::go_to(cfg, rp, t, direct)
+        };
+        Some(Action::Drive { v, omega })
+    }
+
+    /// Creep forward until contact is seen; give up when it takes too long or the
+    /// robot has drifted off the face.
+    fn engage(&mut self, seen: &Seen) -> Option<Action> {
+        let speed = seen.twist.vx.hypot(seen.twist.vy);
+        // a moving box only counts when the robot is close enough to be what moves
+        // it: velocity noise alone must not start a push
+        let near = self.gap <= self.cfg.lost_gap;
+        if self.gap <= self.cfg.contact_gap || (near && speed > self.cfg.moving_speed) {
+            self.enter(TaskState::Push);
+            return Some(Action::Push { face: self.face });
+        }
+        self.engage_count += 1;
+        let b = self.box_view(seen.op, self.face);
+        let rb = to_frame(b.pose, [seen.rp[0], seen.rp[1]]);
+        let off_line = rb[1].abs() > b.width / 2.0 - 0.05;
+        if self.engage_count > self.cfg.engage_cycles || off_line {
+            self.reapproach(seen);
+            return None;
+        }
+        let (v, omega) = approach::engage(&self.cfg.approach, &b, seen.rp);
+        Some(Action::Drive { v, omega })
+    }
+
+    /// The MPC's push; re-approach on a lost contact, a stall or no progress.
+    fn push(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.within {
+            self.enter(TaskState::Done);
+            return None;
+        }
+        if self.gap > self.cfg.lost_gap {
+            self.lost_count += 1;
+        } else {
+            self.lost_count = 0;
+        }
+        if self.lost_count >= self.cfg.lost_cycles {
+            self.contact_losses += 1;
+            self.reapproach(seen);
+            return None;
+        }
+        let metric = self.distance + 0.3 * self.yaw_error.abs();
+        if metric < self.best_progress - self.cfg.progress_step {
+            self.best_progress = metric;
+            self.progress_count = 0;
+        } else {
+            self.progress_count += 1;
+        }
+        if self.stall_count >= self.cfg.stall_cycles
+            || self.progress_count >= self.cfg.progress_cycles
+        {
+            self.reapproach(seen);
+            return None;
+        }
+        Some(Action::Push { face: self.face })
+    }
+
+    /// Hold still at the goal; a box knocked out of it restarts the push.
+    fn done(&mut self, seen: &Seen) -> Option<Action> {
+        if seen.knocked_out {
+            self.reapproach(seen);
+            return None;
+        }
+        Some(Action::Drive { v: 0.0, omega: 0.0 })
+    }
+}
+
+/// Robot pose, box pose and box twist of one cycle.
+type Geometry = ([f64; 3], [f64; 3], Twist2);
+
+/// What the states see in a cycle with a goal and both states.
+#[derive(Debug, Clone, Copy)]
+struct Seen {
+    /// Robot pose [x, y, θ].
+    rp: [f64; 3],
+    /// Box pose [x, y, θ].
+    op: [f64; 3],
+    /// Box twist.
+    twist: Twist2,
+    /// Goal pose [x, y, θ].
+    gp: [f64; 3],
+    /// The box is within the goal's tolerances.
+    within: bool,
+    /// The box is outside `knocked_out` times the goal's tolerances.
+    knocked_out: bool,
 }
 
 #[cfg(test)]
