@@ -15,8 +15,8 @@
 //!   π̄ = P e_k + p_{k+1},  k_k = −R̄⁻¹ (r̂ + Bᵀ π̄),  p_k = q̂ + Aᵀ π̄ + S̄ᵀ k_k
 //! ```
 //!
-//! then forward from Δx_0 = 0: Δu_k = K_k Δx_k + k_k, Δx_{k+1} = A_k Δx_k + B_k Δu_k
-//! + e_k, and the dynamics' multipliers π_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}.
+//! then forward from Δx_0 = 0: Δu_k = K_k Δx_k + k_k,
+//! Δx_{k+1} = A_k Δx_k + B_k Δu_k + e_k, and the dynamics' multipliers π_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}.
 //! [`Lq::factor`] does the matrix part (depends on Q̃, S̃, R̃ only) once per
 //! interior-point iteration; [`Lq::solve`] the vector part, once per right-hand side
 //! (predictor and corrector). R̄ is factored by a Cholesky decomposition of its own

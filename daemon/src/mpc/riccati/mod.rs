@@ -265,7 +265,12 @@ impl<const NX: usize, const NU: usize> Problem<NX, NU> {
             fin(all(self.c[k].as_slice()), "c", k)?;
             for j in 0..NU {
                 let (lb, ub) = (self.lb[k][j], self.ub[k][j]);
-                if !(lb <= ub) || lb == f64::INFINITY || ub == f64::NEG_INFINITY {
+                if lb.is_nan()
+                    || ub.is_nan()
+                    || lb > ub
+                    || lb == f64::INFINITY
+                    || ub == f64::NEG_INFINITY
+                {
                     return Err(SolveError::InfeasibleBound {
                         stage: k,
                         index: j,

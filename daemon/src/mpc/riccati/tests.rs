@@ -227,8 +227,8 @@ fn random_structured_qps_have_clarabels_optimum() {
         compared += 1;
         let rel = (info.objective - obj).abs() / obj.abs().max(1.0);
         assert!(rel < 1e-7, "seed {seed}: {} vs {obj}", info.objective);
-        for k in 0..n {
-            let d = (solver.u()[k] - u[k]).amax();
+        for (k, (mine, theirs)) in solver.u().iter().zip(&u).take(n).enumerate() {
+            let d = (mine - theirs).amax();
             assert!(d < 1e-5, "seed {seed}, u_{k}: {d:e}");
         }
         assert!(

@@ -68,7 +68,7 @@ impl PhaseLog {
             _ => {}
         }
         if state == TaskState::Push {
-            let (sum, n) = self.current.get_or_insert_with(|| (0.0, 0));
+            let (sum, n) = self.current.get_or_insert((0.0, 0));
             if *n == 0 {
                 self.pushes += 1;
             }
