@@ -206,7 +206,7 @@ mod tests {
     fn schemas_list_every_field() {
         let s = ControllerStatus::schema();
         let props = s["properties"].as_object().unwrap();
-        assert_eq!(props.len(), 18);
+        assert_eq!(props.len(), 26);
         assert_eq!(
             s["properties"]["lateness"]["properties"]["p99_ns"]["type"],
             "integer"
