@@ -8,7 +8,7 @@
 //! Command rules:
 //! - a command is used only when it validates (finite, known mode, plausible wheel
 //!   speeds), its stamp is at most `command_timeout_s` old and at most
-//!   `max_command_future_s` ahead, it comes from the one publisher the bridge follows
+//!   `validation.max_future_s` ahead, it comes from the one publisher the bridge follows
 //!   (the first to send; another is refused while that one is live, so a stray
 //!   publisher cannot take over), and its `seq` increased. When the stream went
 //!   stale the latch is reset, so a restarted daemon is accepted;
@@ -101,7 +101,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     let period_ns = (1e9 / t.publish_rate_hz) as u64;
     let hb_period_ns = (1e9 / t.heartbeat_rate_hz) as u64;
     let poll = Duration::from_secs_f64(t.poll_period_s);
-    let limits = InputBounds::default();
+    let limits = cfg.validation.bounds();
     let mut hb = BridgeHeartbeat::default();
     let mut clock = ClockMap::new(&cfg.clock);
     let mut odom_seq: u64 = 0;
@@ -132,7 +132,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
             let stamps = StampCheck {
                 now_ns: now,
                 max_age_ns: timeout_ns,
-                max_future_ns: (t.max_command_future_s * 1e9) as u64,
+                max_future_ns: cfg.validation.max_future_ns(),
             };
             match accept_command(&sample, origin, &limits, &stamps, &mut c.latch, timeout_ns) {
                 Ok(()) => {

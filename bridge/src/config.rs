@@ -5,6 +5,8 @@
 use serde::Deserialize;
 use std::path::Path;
 
+pub use basepush_hal::config::{BaseConfig, InvalidKey, ValidationConfig};
+
 /// Why a configuration was refused.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
@@ -25,14 +27,12 @@ pub enum ConfigError {
         message: String,
     },
     /// A value is outside what is allowed.
-    #[error("`{key}` = {value}: {allowed}")]
+    #[error("{path}: {source}")]
     Invalid {
-        /// The dotted key.
-        key: &'static str,
-        /// The value as written.
-        value: String,
-        /// What is allowed.
-        allowed: &'static str,
+        /// The file.
+        path: String,
+        /// The key, its value and what is allowed.
+        source: InvalidKey,
     },
 }
 
@@ -88,40 +88,6 @@ impl Default for IpcConfig {
     }
 }
 
-/// The PMB2 base: kinematics and limits (docs/design.md §3).
-#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields, default)]
-pub struct BaseConfig {
-    /// Wheel radius r, m.
-    pub wheel_radius: f64,
-    /// Wheel separation b, m.
-    pub wheel_separation: f64,
-    /// Lowest forward velocity (reverse), m/s (≤ 0).
-    pub v_min: f64,
-    /// Highest forward velocity, m/s (> 0).
-    pub v_max: f64,
-    /// Largest |ω|, rad/s.
-    pub omega_max: f64,
-    /// Largest |dv/dt|, m/s².
-    pub accel_max: f64,
-    /// Largest |dω/dt|, rad/s².
-    pub alpha_max: f64,
-}
-
-impl Default for BaseConfig {
-    fn default() -> Self {
-        Self {
-            wheel_radius: 0.0985,
-            wheel_separation: 0.4044,
-            v_min: -0.2,
-            v_max: 1.0,
-            omega_max: 1.05,
-            accel_max: 0.5,
-            alpha_max: 1.05,
-        }
-    }
-}
-
 /// Timing of the command path.
 #[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -137,8 +103,6 @@ pub struct TimingConfig {
     pub heartbeat_rate_hz: f64,
     /// Sleep between polls of the command service, s.
     pub poll_period_s: f64,
-    /// How far a command's stamp may lie ahead of our clock, s.
-    pub max_command_future_s: f64,
 }
 
 impl Default for TimingConfig {
@@ -149,7 +113,6 @@ impl Default for TimingConfig {
             publish_rate_hz: 50.0,
             heartbeat_rate_hz: 10.0,
             poll_period_s: 0.0005,
-            max_command_future_s: 0.05,
         }
     }
 }
@@ -191,8 +154,11 @@ pub struct BridgeConfig {
     pub ros: RosConfig,
     /// `[ipc]`.
     pub ipc: IpcConfig,
-    /// `[base]`.
+    /// `[base]`: the base's kinematics and limits (the daemon's table).
     pub base: BaseConfig,
+    /// `[validation]`: bounds of the commands and odometry the bridge forwards, and
+    /// how far ahead of our clock a command's stamp may lie (the daemon's table).
+    pub validation: ValidationConfig,
     /// `[timing]`.
     pub timing: TimingConfig,
     /// `[clock]`.
@@ -204,32 +170,19 @@ fn check(
     key: &'static str,
     value: impl ToString,
     allowed: &'static str,
-) -> Result<(), ConfigError> {
+) -> Result<(), InvalidKey> {
     if ok {
         Ok(())
     } else {
-        Err(ConfigError::Invalid {
-            key,
-            value: value.to_string(),
-            allowed,
-        })
+        Err(InvalidKey::new(key, value, allowed))
     }
-}
-
-fn positive(key: &'static str, v: f64) -> Result<(), ConfigError> {
-    check(
-        v.is_finite() && v > 0.0,
-        key,
-        v,
-        "must be a finite number > 0",
-    )
 }
 
 /// The longest period or timeout any bridge key takes, s (an hour): a larger value
 /// is a mistake, and would overflow a `Duration` if huge.
 pub const MAX_PERIOD_S: f64 = 3600.0;
 
-fn seconds(key: &'static str, v: f64) -> Result<(), ConfigError> {
+fn seconds(key: &'static str, v: f64) -> Result<(), InvalidKey> {
     check(
         v.is_finite() && v > 0.0 && v <= MAX_PERIOD_S,
         key,
@@ -238,7 +191,7 @@ fn seconds(key: &'static str, v: f64) -> Result<(), ConfigError> {
     )
 }
 
-fn ros_name(key: &'static str, v: &str, global: bool) -> Result<(), ConfigError> {
+fn ros_name(key: &'static str, v: &str, global: bool) -> Result<(), InvalidKey> {
     let body = if global { v.strip_prefix('/') } else { Some(v) };
     let ok = body.is_some_and(|b| {
         !b.is_empty()
@@ -265,7 +218,10 @@ impl BridgeConfig {
             path: origin.into(),
             message: e.to_string().trim_end().to_string(),
         })?;
-        cfg.validate()?;
+        cfg.validate().map_err(|source| ConfigError::Invalid {
+            path: origin.into(),
+            source,
+        })?;
         Ok(cfg)
     }
 
@@ -279,8 +235,8 @@ impl BridgeConfig {
         Self::from_toml(&text, &origin)
     }
 
-    /// Checks every value.
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    /// Checks every value; the first bad key is named with its value and range.
+    pub fn validate(&self) -> Result<(), InvalidKey> {
         let r = &self.ros;
         check(
             r.master_uri.starts_with("http://") && r.master_uri.len() > "http://".len(),
@@ -313,19 +269,8 @@ impl BridgeConfig {
             format!("{:?}", self.ipc.prefix),
             "must be non-empty, without a trailing slash, of letters, digits and _-/.",
         )?;
-        let b = &self.base;
-        positive("base.wheel_radius", b.wheel_radius)?;
-        positive("base.wheel_separation", b.wheel_separation)?;
-        check(
-            b.v_min.is_finite() && b.v_min <= 0.0,
-            "base.v_min",
-            b.v_min,
-            "must be a finite number <= 0",
-        )?;
-        positive("base.v_max", b.v_max)?;
-        positive("base.omega_max", b.omega_max)?;
-        positive("base.accel_max", b.accel_max)?;
-        positive("base.alpha_max", b.alpha_max)?;
+        self.base.validate()?;
+        self.validation.validate()?;
         let t = &self.timing;
         seconds("timing.command_timeout_s", t.command_timeout_s)?;
         check(
@@ -353,13 +298,6 @@ impl BridgeConfig {
             "must be in [0.00001, 0.05]",
         )?;
         check(
-            t.max_command_future_s.is_finite()
-                && (0.0..=MAX_PERIOD_S).contains(&t.max_command_future_s),
-            "timing.max_command_future_s",
-            t.max_command_future_s,
-            "must be a number of seconds in [0, 3600]",
-        )?;
-        check(
             (1..=1024).contains(&self.clock.window),
             "clock.window",
             self.clock.window,
@@ -377,8 +315,8 @@ mod tests {
     fn defaults_are_valid_and_match_the_pmb2() {
         let cfg = BridgeConfig::from_toml("", "empty").unwrap();
         assert_eq!(cfg.ros.cmd_vel_topic, "/nav_vel");
-        assert_eq!(cfg.base.wheel_radius, 0.0985);
-        assert_eq!(cfg.base.wheel_separation, 0.4044);
+        assert_eq!(cfg.base, BaseConfig::default());
+        assert_eq!(cfg.validation, ValidationConfig::default());
         assert_eq!(cfg.timing.command_timeout_s, 0.2);
     }
 
@@ -403,7 +341,6 @@ mod tests {
             "ros.reconnect_period_s",
             "ros.health_period_s",
             "timing.command_timeout_s",
-            "timing.max_command_future_s",
         ] {
             let (table, leaf) = key.split_once('.').unwrap();
             for v in ["1e300", "3600.5"] {
@@ -420,7 +357,12 @@ mod tests {
     #[test]
     fn bad_values_are_named() {
         for (text, key) in [
-            ("[base]\nwheel_radius = -1.0\n", "base.wheel_radius"),
+            ("[base]\nwheel_radius_m = -1.0\n", "base.wheel_radius_m"),
+            ("[base]\nv_max = nan\n", "base.v_max"),
+            (
+                "[validation]\nmax_speed_mps = 0.0\n",
+                "validation.max_speed_mps",
+            ),
             ("[base]\nv_min = 0.1\n", "base.v_min"),
             ("[ros]\ncmd_vel_topic = \"nav vel\"\n", "ros.cmd_vel_topic"),
             ("[ros]\nnode_name = \"a/b\"\n", "ros.node_name"),

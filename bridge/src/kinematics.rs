@@ -17,17 +17,17 @@ pub struct BodyTwist {
 /// `(v, ω)` of wheel speeds `left`, `right` (rad/s).
 pub fn wheels_to_body(base: &BaseConfig, left: f64, right: f64) -> BodyTwist {
     BodyTwist {
-        v: base.wheel_radius * (right + left) / 2.0,
-        omega: base.wheel_radius * (right - left) / base.wheel_separation,
+        v: base.wheel_radius_m * (right + left) / 2.0,
+        omega: base.wheel_radius_m * (right - left) / base.wheel_separation_m,
     }
 }
 
 /// Wheel speeds `(left, right)` (rad/s) of body velocities: `ω_{R,L} = (v ± ω b/2) / r`.
 pub fn body_to_wheels(base: &BaseConfig, t: BodyTwist) -> (f64, f64) {
-    let half = t.omega * base.wheel_separation / 2.0;
+    let half = t.omega * base.wheel_separation_m / 2.0;
     (
-        (t.v - half) / base.wheel_radius,
-        (t.v + half) / base.wheel_radius,
+        (t.v - half) / base.wheel_radius_m,
+        (t.v + half) / base.wheel_radius_m,
     )
 }
 
@@ -71,7 +71,7 @@ impl AccelLimiter {
     /// Moves from the last twist toward `target` for `dt` seconds within the limits.
     /// Returns the new twist and whether the limit bit.
     pub fn step(&mut self, base: &BaseConfig, target: BodyTwist, dt: f64) -> (BodyTwist, bool) {
-        let dv_max = base.accel_max * dt;
+        let dv_max = base.a_max * dt;
         let dw_max = base.alpha_max * dt;
         let dv = (target.v - self.last.v).clamp(-dv_max, dv_max);
         let dw = (target.omega - self.last.omega).clamp(-dw_max, dw_max);

@@ -50,7 +50,14 @@ fn load(cli: &Cli) -> Result<BridgeConfig, ConfigError> {
     if let Some(n) = &cli.node_name {
         cfg.ros.node_name.clone_from(n);
     }
-    cfg.validate()?;
+    let origin = cli
+        .config
+        .as_ref()
+        .map_or_else(|| "defaults".to_string(), |p| p.display().to_string());
+    cfg.validate().map_err(|source| ConfigError::Invalid {
+        path: origin,
+        source,
+    })?;
     Ok(cfg)
 }
 

@@ -36,7 +36,7 @@ fn bad_value_exits_2_naming_key_value_and_range() {
     let (code, err) = run(&["--config", &p, "--check-config"]);
     assert_eq!(code, Some(2), "{err}");
     assert!(
-        err.contains("base.omega_max") && err.contains("-1") && err.contains("> 0"),
+        err.contains("base.omega_max") && err.contains("-1") && err.contains("0.01 ≤ rad/s ≤ 10"),
         "{err}"
     );
     let (code, err) = run(&["--cmd-vel-topic", "nav vel", "--check-config"]);

@@ -60,8 +60,8 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
     let node = ipc::create_node("bridge-test-perception", false).expect("node");
     let os = ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)
         .expect("object service");
-    let gs = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)
-        .expect("goal service");
+    let gs =
+        ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Goals).expect("goal service");
     let objects = ipc::publisher(&os, &names.object_state()).expect("object publisher");
     let goals = ipc::publisher(&gs, &names.push_goal()).expect("goal publisher");
 

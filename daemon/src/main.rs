@@ -1,21 +1,26 @@
 //! `basepushd`: the real-time pushing controller (issue 5).
 //!
 //! Exit codes: 0 after a clean shutdown (SIGTERM/SIGINT, base commanded to rest),
-//! 2 for a bad command line or configuration (nothing has moved), 1 for a failure
-//! while running.
+//! 2 for a bad command line or configuration, or a shared-memory service that
+//! another process holds with an incompatible payload or settings (nothing has moved),
+//! 1 for a failure while running.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use anyhow::{Context, Result};
 use basepush_daemon::config::{Config, HalBackend, Overrides};
-use basepush_daemon::controller::Controller;
-use basepush_daemon::runtime::daemon;
+use basepush_daemon::runtime::{daemon, law};
 use clap::Parser;
 
 /// basepushd: pushes a box with a differential-drive base, in real time.
+///
+/// Exit status: 0 after a clean shutdown (SIGTERM/SIGINT, base commanded to rest);
+/// 2 for a bad command line or configuration, or an iceoryx2 service another process
+/// holds with an incompatible payload or settings (nothing has moved); 1 for a
+/// failure while running.
 #[derive(Debug, Parser)]
-#[command(name = "basepushd", version, about, long_about = None)]
+#[command(name = "basepushd", version, about, long_about)]
 struct Args {
     /// Configuration file (TOML); without it the built-in defaults apply.
     #[arg(long, short = 'c', value_name = "FILE")]
@@ -89,18 +94,29 @@ fn load(args: &Args) -> Result<Config> {
         None => Config::default(),
     };
     config.apply(&args.overrides());
-    config.validate()?;
-    // The controller checks its own tables ([controller], [mpc]) when it is built:
-    // build it once here so that a bad value is a configuration error before
-    // anything moves, not a failure of the control thread.
-    Controller::new(config.controller_config())
-        .context("the [controller]/[mpc] configuration is invalid")?;
+    let origin = args.config.as_ref().map_or_else(
+        || "the built-in defaults".to_owned(),
+        |p| p.display().to_string(),
+    );
+    // Every key of every table, each against its range (exit 2 names file and key).
+    config
+        .validate()
+        .with_context(|| format!("configuration {origin} (with the command-line overrides)"))?;
+    // Building the controller once also catches what only the models can judge (a
+    // box footprint the geometry refuses): a configuration error before anything
+    // moves, not a failure of the control thread.
+    law::build(&config).with_context(|| format!("configuration {origin}"))?;
     Ok(config)
 }
 
-/// The daemon's control law: the [`Controller`] of the whole configuration.
-fn build_law(config: &Config) -> Result<Controller> {
-    Controller::new(config.controller_config()).context("cannot build the controller")
+/// Whether `e` says the iceoryx2 services could not be set up (an incompatible
+/// service held by another process, a bad name): exit 2, nothing has been driven.
+fn service_setup_failed(e: &(dyn std::error::Error + 'static)) -> bool {
+    e.is::<basepush_ipc_types::ipc::IpcError>()
+        || matches!(
+            e.downcast_ref::<basepush_hal::OpenError>(),
+            Some(basepush_hal::OpenError::Ipc(_))
+        )
 }
 
 fn main() -> ExitCode {
@@ -133,7 +149,7 @@ fn main() -> ExitCode {
         let _ = write!(std::io::stdout(), "{text}");
         return ExitCode::SUCCESS;
     }
-    match daemon::run(&config, build_law) {
+    match daemon::run(&config, law::build) {
         Ok(summary) => {
             tracing::info!(
                 cycles = summary.counters.cycles,
@@ -152,7 +168,12 @@ fn main() -> ExitCode {
         }
         Err(e) => {
             eprintln!("basepushd: {e:#}");
-            ExitCode::FAILURE
+            if e.chain().any(service_setup_failed) {
+                // the services could not be set up: nothing has been driven
+                ExitCode::from(2)
+            } else {
+                ExitCode::FAILURE
+            }
         }
     }
 }

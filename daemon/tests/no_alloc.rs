@@ -85,7 +85,7 @@ fn ten_thousand_cycles_of_the_loop_body_allocate_nothing() {
         ipc::open_service::<ObjectState>(&peer, &names.object_state(), Qos::Samples).unwrap();
     let object_pub = ipc::publisher(&object_service, &names.object_state()).unwrap();
     let goal_service =
-        ipc::open_service::<PushGoal>(&peer, &names.push_goal(), Qos::Samples).unwrap();
+        ipc::open_service::<PushGoal>(&peer, &names.push_goal(), Qos::Goals).unwrap();
     let goal_pub = ipc::publisher(&goal_service, &names.push_goal()).unwrap();
 
     let node = ipc::create_node("noalloc-rt", false).unwrap();

@@ -6,6 +6,8 @@
 //!   limits bit;
 //! * [`ipc`]: re-exported from [`basepush_ipc_types::ipc`], where the iceoryx2
 //!   plumbing and the quality of service of every stream are defined;
+//! * [`config`]: the `[base]` and `[validation]` tables every process that drives
+//!   the base reads (the daemon, `basepush eval`, the Tiago bridge);
 //! * [`sim`]: [`SimCore`](sim::SimCore), the deterministic simulator (the
 //!   `dynamics::World`, the sensor model and the base's command rules) advanced tick
 //!   by tick, which `basepush-sim` wraps in iceoryx2 and `basepush eval` runs
@@ -13,6 +15,7 @@
 
 pub mod api;
 mod command_port;
+pub mod config;
 mod feedback_port;
 pub mod limits;
 pub mod sim;

@@ -139,31 +139,14 @@ impl CommandLimiter {
     }
 
     /// Limits the body command `(v, ω)` stamped `stamp_ns` and converts it to wheel
-    /// speeds. Non-finite input is the caller's to reject first; here it would be
-    /// clamped to the nearest limit.
+    /// speeds. Non-finite input is the caller's to reject first; a component that gets
+    /// here non-finite (NaN, ±∞) is taken as zero, the safe request, and flagged as a
+    /// velocity or yaw-rate clamp; the acceleration limits then ramp towards it.
     ///
     /// `Δt` is the stamp difference to the previous command, in `[0, nominal_dt]`.
     pub fn limit(&mut self, stamp_ns: u64, v: f64, omega: f64) -> ClampReport {
         let r = &self.robot;
-        let mut flags = ClampFlags::default();
-        let mut v_out = v;
-        // NaN goes to the nearest safe limit: it fails every comparison.
-        if v_out.is_nan() || v_out < r.v_min {
-            v_out = r.v_min;
-            flags.velocity = true;
-        } else if v_out > r.v_max {
-            v_out = r.v_max;
-            flags.velocity = true;
-        }
-        let mut w_out = omega;
-        if w_out.is_nan() || w_out.abs() > r.omega_max {
-            w_out = if w_out > 0.0 {
-                r.omega_max
-            } else {
-                -r.omega_max
-            };
-            flags.yaw_rate = true;
-        }
+        let (mut v_out, mut w_out, mut flags) = clamp_velocity(r, v, omega);
         let (prev_v, prev_w, dt) = match self.last {
             Some(p) => {
                 let dt_ns = stamp_ns.saturating_sub(p.stamp_ns);
@@ -207,26 +190,42 @@ impl CommandLimiter {
     }
 }
 
+/// Clamps the body velocity to `v ∈ [v_min, v_max]`, `|ω| ≤ ω_max`, each on its own
+/// axis; a non-finite component becomes zero first (the safe request), flagged as
+/// that axis' clamp. Finite values within the limits pass bit for bit.
+fn clamp_velocity(robot: &RobotParams, v: f64, omega: f64) -> (f64, f64, ClampFlags) {
+    let mut flags = ClampFlags::default();
+    let mut v_out = v;
+    if !v_out.is_finite() {
+        v_out = 0.0;
+        flags.velocity = true;
+    }
+    if v_out < robot.v_min {
+        v_out = robot.v_min;
+        flags.velocity = true;
+    } else if v_out > robot.v_max {
+        v_out = robot.v_max;
+        flags.velocity = true;
+    }
+    let mut w_out = omega;
+    if !w_out.is_finite() {
+        w_out = 0.0;
+        flags.yaw_rate = true;
+    }
+    if w_out.abs() > robot.omega_max {
+        w_out = robot.omega_max.copysign(w_out);
+        flags.yaw_rate = true;
+    }
+    (v_out, w_out, flags)
+}
+
 /// Clamps wheel speeds `(left, right)` to the velocity limits only (no memory), and
 /// returns them unchanged, bit for bit, when they are within the limits. This is what
 /// the simulated base does with a command it accepted: its own controller saturates
 /// velocities, while acceleration is limited by its wheel model.
 pub fn clamp_wheel_speeds(robot: &RobotParams, left: f64, right: f64) -> (f64, f64, ClampFlags) {
     let (v, omega) = robot.body_from_wheels(left, right);
-    let mut flags = ClampFlags::default();
-    let mut v2 = v;
-    if v2 < robot.v_min {
-        v2 = robot.v_min;
-        flags.velocity = true;
-    } else if v2 > robot.v_max {
-        v2 = robot.v_max;
-        flags.velocity = true;
-    }
-    let mut w2 = omega;
-    if w2.abs() > robot.omega_max {
-        w2 = robot.omega_max.copysign(w2);
-        flags.yaw_rate = true;
-    }
+    let (v2, w2, flags) = clamp_velocity(robot, v, omega);
     if flags.any() {
         let (l, r) = robot.wheels_from_body(v2, w2);
         (l, r, flags)
@@ -307,12 +306,31 @@ mod tests {
     }
 
     #[test]
-    fn non_finite_requests_end_within_limits() {
+    fn non_finite_requests_become_zero() {
         let p = RobotParams::pmb2();
+        assert!(p.v_min < 0.0, "the test needs a base that may reverse");
+        // From rest: exactly zero (not reverse v_min, not −ω_max), flagged.
+        for (v, w) in [(f64::NAN, f64::NAN), (f64::INFINITY, f64::NEG_INFINITY)] {
+            let mut l = limiter();
+            let r = l.limit(0, v, w);
+            assert_eq!((r.v, r.omega), (0.0, 0.0), "{v} {w}");
+            assert!(r.flags.velocity && r.flags.yaw_rate);
+        }
+        // While moving: the acceleration limits ramp towards zero.
         let mut l = limiter();
-        let r = l.limit(0, f64::NAN, f64::NAN);
-        assert!(r.v.is_finite() && r.omega.is_finite());
-        assert!(r.v >= p.v_min && r.v <= p.v_max);
+        let mut t = 0;
+        for _ in 0..20 {
+            t += 100 * MS;
+            l.limit(t, 0.6, 0.5);
+        }
+        let r = l.limit(t + 100 * MS, f64::NAN, f64::NAN);
+        assert!((r.v - (0.6 - p.a_max * 0.1)).abs() < 1e-12, "{}", r.v);
+        assert!(
+            (r.omega - (0.5 - p.alpha_max * 0.1)).abs() < 1e-12,
+            "{}",
+            r.omega
+        );
+        assert!(r.flags.acceleration && r.flags.yaw_acceleration);
     }
 
     #[test]

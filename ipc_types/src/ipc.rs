@@ -12,6 +12,8 @@ use core::fmt::Debug;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
 use iceoryx2::prelude::*;
+use iceoryx2::service::attribute::{AttributeKey, AttributeValue};
+use iceoryx2::service::port_factory::PortFactory as _;
 use iceoryx2::service::port_factory::publish_subscribe::PortFactory;
 
 /// The iceoryx2 service flavour every basepush process uses (inter-process, one thread).
@@ -25,27 +27,45 @@ pub type IpcSubscriber<T> = Subscriber<IpcService, T, ()>;
 /// A publish-subscribe service of payload `T`.
 pub type IpcPubSub<T> = PortFactory<IpcService, T, ()>;
 
-/// Most publishers one service admits.
+/// Most publishers any one service admits (the goal service, [`Qos::Goals`]); the
+/// daemon's per-publisher sequence guards hold this many.
 pub const MAX_PUBLISHERS: usize = 4;
+/// The key of the attribute every basepush service carries, whose value is
+/// [`PROTOCOL_VERSION`].
+pub const PROTOCOL_KEY: &str = "basepush.protocol";
+/// The version of the meaning of basepush's payloads and services. iceoryx2 already
+/// refuses a payload of another type name, size or alignment; this catches a change
+/// of meaning with the same layout (a unit, a frame, a code). Bump it with such a
+/// change: processes of two versions then refuse each other's services by name
+/// instead of misreading them.
+pub const PROTOCOL_VERSION: &str = "1";
 /// Most subscribers one service admits.
 pub const MAX_SUBSCRIBERS: usize = 16;
 /// Most nodes that may hold one service open.
 pub const MAX_NODES: usize = 32;
 
-/// The quality of service of a stream, chosen by how it is consumed: it fixes the
-/// subscriber buffer and the history of its service (port counts are the same for all).
+/// The quality of service of a stream, chosen by how it is consumed and who feeds it:
+/// it fixes the subscriber buffer, the history and how many publishers its service
+/// admits.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Qos {
     /// Sensor samples and truth, read for their latest value: a buffer that takes one
     /// lockstep tick's burst (at 100 Hz and a 0.1 s period, ten samples) and a history
-    /// of one so that a late subscriber sees the newest sample at once.
+    /// of one so that a late subscriber sees the newest sample at once. One publisher:
+    /// each such stream has one source (the simulator, the bridge, one perception
+    /// process, the daemon), so a stray second publisher on the same prefix is refused
+    /// at connection instead of feeding the controller.
     Samples,
+    /// Push goals: as [`Qos::Samples`], but several operators' tools (`basepush goal`,
+    /// a scenario, a task planner) may hold a publisher at once:
+    /// [`MAX_PUBLISHERS`].
+    Goals,
     /// Wheel commands: every one counts, none may come from before the subscriber
     /// existed (a restarted simulator must not act on a dead controller's command), so
-    /// no history.
+    /// no history. One publisher: the one controller.
     Commands,
     /// Lockstep ticks: history one, so that a controller started after the simulator
-    /// still sees the tick it is waited for.
+    /// still sees the tick it is waited for. One publisher: the simulator.
     Ticks,
 }
 
@@ -53,7 +73,7 @@ impl Qos {
     /// Subscriber buffer size of the service.
     pub const fn buffer_size(self) -> usize {
         match self {
-            Qos::Samples => 64,
+            Qos::Samples | Qos::Goals => 64,
             Qos::Commands => 16,
             Qos::Ticks => 8,
         }
@@ -62,8 +82,16 @@ impl Qos {
     /// History size of the service.
     pub const fn history_size(self) -> usize {
         match self {
-            Qos::Samples | Qos::Ticks => 1,
+            Qos::Samples | Qos::Goals | Qos::Ticks => 1,
             Qos::Commands => 0,
+        }
+    }
+
+    /// Publishers the service admits.
+    pub const fn max_publishers(self) -> usize {
+        match self {
+            Qos::Goals => MAX_PUBLISHERS,
+            Qos::Samples | Qos::Commands | Qos::Ticks => 1,
         }
     }
 }
@@ -104,6 +132,31 @@ pub enum IpcError {
         /// iceoryx2's reason.
         source: iceoryx2::service::builder::publish_subscribe::PublishSubscribeOpenOrCreateError,
     },
+    /// The service exists with settings other than basepush's for its stream
+    /// (created by another process with larger limits, another history, or without
+    /// basepush's protocol attribute): refused rather than used with its values.
+    #[error(
+        "service `{name}` exists with {setting} = {found}, but basepush uses {expected} \
+         (another process created it with other settings; stop that process, or give \
+         basepush another service prefix)"
+    )]
+    Incompatible {
+        /// Service name.
+        name: String,
+        /// Which setting differs.
+        setting: &'static str,
+        /// basepush's value.
+        expected: usize,
+        /// The existing service's value.
+        found: usize,
+    },
+    /// basepush's protocol attribute could not be defined (never, with iceoryx2's
+    /// limits: one short attribute).
+    #[error("cannot define the `{PROTOCOL_KEY}` attribute: {source}")]
+    Attribute {
+        /// iceoryx2's reason.
+        source: iceoryx2::service::attribute::AttributeDefinitionError,
+    },
     /// An existing service could not be opened as it is.
     #[error("cannot open service `{name}`: {source:?}")]
     OpenExisting {
@@ -139,12 +192,26 @@ pub struct CleanupReport {
     pub failed: u64,
 }
 
+/// The iceoryx2 configuration every basepush process uses: iceoryx2's built-in
+/// defaults, given explicitly.
+///
+/// iceoryx2 would otherwise look for a file (`config/iceoryx2.toml` relative to the
+/// working directory, then the user's and `/etc/iceoryx2/`) and, finding none, open
+/// every process's output with a warning that a default config is used. Taking the
+/// defaults explicitly means that every process of one installation (daemon,
+/// simulator, bridge, perception publishers started from any directory) agrees on
+/// the shared-memory root and naming, whatever file lies in its working directory.
+pub fn iceoryx2_config() -> &'static Config {
+    static CONFIG: std::sync::OnceLock<Config> = std::sync::OnceLock::new();
+    CONFIG.get_or_init(Config::default)
+}
+
 /// Removes the resources of every node whose process died (SIGKILL, crash), so that a
 /// restarted process opens its services as if nobody had died. iceoryx2 also does this
 /// at node creation; calling it explicitly makes it visible and counted.
 pub fn cleanup_dead_nodes() -> CleanupReport {
     let mut report = CleanupReport::default();
-    let listed = IpcNode::list(Config::global_config(), |state| {
+    let listed = IpcNode::list(iceoryx2_config(), |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
                 Ok(()) => report.removed += 1,
@@ -173,6 +240,7 @@ pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError
         SignalHandlingMode::Disabled
     };
     NodeBuilder::new()
+        .config(iceoryx2_config())
         .name(&node_name)
         .signal_handling_mode(mode)
         .create::<IpcService>()
@@ -182,29 +250,77 @@ pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError
         })
 }
 
+fn service_name(name: &str) -> Result<ServiceName, IpcError> {
+    ServiceName::new(name).map_err(|source| IpcError::InvalidServiceName {
+        name: name.to_owned(),
+        source,
+    })
+}
+
+/// The attributes every basepush service is created with and required to have.
+fn protocol_attributes() -> Result<AttributeVerifier, IpcError> {
+    let invalid = |text: &'static str| {
+        move |source| IpcError::InvalidName {
+            name: text.to_owned(),
+            source,
+        }
+    };
+    let key = AttributeKey::new(PROTOCOL_KEY.as_bytes()).map_err(invalid(PROTOCOL_KEY))?;
+    let value =
+        AttributeValue::new(PROTOCOL_VERSION.as_bytes()).map_err(invalid(PROTOCOL_VERSION))?;
+    AttributeVerifier::new()
+        .require(&key, &value)
+        .map_err(|source| IpcError::Attribute { source })
+}
+
 /// Opens, or creates, the publish-subscribe service `name` for payload `T` with the
 /// quality of service `qos`.
+///
+/// A service that exists with other settings than `qos`'s (more publishers, another
+/// buffer or history, another protocol version) is refused with
+/// [`IpcError::Incompatible`] or [`IpcError::Service`]: iceoryx2 alone would open a
+/// service with larger limits silently, and a stray process could then admit more
+/// publishers than the stream has sources.
 pub fn open_service<T>(node: &IpcNode, name: &str, qos: Qos) -> Result<IpcPubSub<T>, IpcError>
 where
     T: Debug + ZeroCopySend + 'static,
 {
-    let service_name = ServiceName::new(name).map_err(|source| IpcError::InvalidServiceName {
-        name: name.to_owned(),
-        source,
-    })?;
-    node.service_builder(&service_name)
+    let service = node
+        .service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
-        .max_publishers(MAX_PUBLISHERS)
+        .max_publishers(qos.max_publishers())
         .max_subscribers(MAX_SUBSCRIBERS)
         .max_nodes(MAX_NODES)
         .subscriber_max_buffer_size(qos.buffer_size())
         .history_size(qos.history_size())
         .enable_safe_overflow(true)
-        .open_or_create()
+        .open_or_create_with_attributes(&protocol_attributes()?)
         .map_err(|source| IpcError::Service {
             name: name.to_owned(),
             source,
-        })
+        })?;
+    let c = service.static_config();
+    for (setting, expected, found) in [
+        ("max_publishers", qos.max_publishers(), c.max_publishers()),
+        ("max_subscribers", MAX_SUBSCRIBERS, c.max_subscribers()),
+        ("max_nodes", MAX_NODES, c.max_nodes()),
+        ("history_size", qos.history_size(), c.history_size()),
+        (
+            "subscriber_max_buffer_size",
+            qos.buffer_size(),
+            c.subscriber_max_buffer_size(),
+        ),
+    ] {
+        if expected != found {
+            return Err(IpcError::Incompatible {
+                name: name.to_owned(),
+                setting,
+                expected,
+                found,
+            });
+        }
+    }
+    Ok(service)
 }
 
 /// Opens the existing publish-subscribe service `name` for payload `T` with whatever
@@ -214,11 +330,7 @@ pub fn open_existing_service<T>(node: &IpcNode, name: &str) -> Result<IpcPubSub<
 where
     T: Debug + ZeroCopySend + 'static,
 {
-    let service_name = ServiceName::new(name).map_err(|source| IpcError::InvalidServiceName {
-        name: name.to_owned(),
-        source,
-    })?;
-    node.service_builder(&service_name)
+    node.service_builder(&service_name(name)?)
         .publish_subscribe::<T>()
         .open()
         .map_err(|source| IpcError::OpenExisting {

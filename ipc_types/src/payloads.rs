@@ -203,6 +203,12 @@ pub struct ControllerStatus {
     pub rejected_content: u64,
     /// Times contact was lost while pushing, since start.
     pub contact_losses: u64,
+    /// Receive calls that failed on the inputs or the HAL's feedback, since start.
+    pub receive_errors: u64,
+    /// Commands the HAL refused or could not publish, since start.
+    pub hal_errors: u64,
+    /// Commands the HAL's limiter changed (velocity or acceleration limits), since start.
+    pub clamped_commands: u64,
     /// MPC cost of the last solve.
     pub cost: f64,
     /// Box distance to the goal position, m (NaN when unknown).

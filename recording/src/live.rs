@@ -114,6 +114,7 @@ fn qos_of(kind: PayloadKind) -> Qos {
     match kind {
         PayloadKind::WheelCommand => Qos::Commands,
         PayloadKind::LockstepTick => Qos::Ticks,
+        PayloadKind::PushGoal => Qos::Goals,
         _ => Qos::Samples,
     }
 }

@@ -27,7 +27,8 @@ json_struct!(ControllerStatus, "basepush::ControllerStatus", {
     stamp_ns, seq, cycle, goal_id, cancelled_goal_id, task_state, contact_state, safe_stop_reason,
     qp_iterations, last_solve_ns, deadline_misses, rejected_inputs, rejected_robot,
     rejected_object, rejected_goal, rejected_marked_invalid, rejected_stamp, rejected_seq,
-    rejected_content, contact_losses, cost, distance_to_goal, yaw_error, lateness, compute, solve
+    rejected_content, contact_losses, receive_errors, hal_errors, clamped_commands, cost,
+    distance_to_goal, yaw_error, lateness, compute, solve
 });
 json_struct!(Plan, "basepush::Plan", {
     stamp_ns, seq, node_dt_ns, len, reserved, robot, object
@@ -206,7 +207,7 @@ mod tests {
     fn schemas_list_every_field() {
         let s = ControllerStatus::schema();
         let props = s["properties"].as_object().unwrap();
-        assert_eq!(props.len(), 26);
+        assert_eq!(props.len(), 29);
         assert_eq!(
             s["properties"]["lateness"]["properties"]["p99_ns"]["type"],
             "integer"

@@ -68,7 +68,7 @@ impl Peer {
         let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
         let odo_s = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
         let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Goals)?;
         Ok(Self {
             commands: ipc::subscriber(&cmd_s, "commands")?,
             status: ipc::subscriber(&st_s, "status")?,

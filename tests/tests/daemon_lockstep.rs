@@ -55,7 +55,7 @@ impl FakeSim {
         let r = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
         let o = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
         let b = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
-        let g = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
+        let g = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Goals)?;
         let c = ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         Ok(Self {
             tick: ipc::publisher(&t, "tick")?,

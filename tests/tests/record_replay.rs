@@ -84,7 +84,7 @@ impl Goal {
     fn publish(prefix: &str) -> anyhow::Result<Self> {
         let names = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("test-goal-{prefix}"), false)?;
-        let service = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
+        let service = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Goals)?;
         let publisher = ipc::publisher(&service, "goal")?;
         ipc::send(
             &publisher,

@@ -427,6 +427,8 @@ impl<L: ControlLaw> LoopCore<L> {
                 }
             }
         }
+        self.counters.receive_errors = inputs.receive_errors() + sink.feedback_errors();
+        self.counters.clamped_commands = sink.clamped_commands();
         if fallback {
             self.monitor.counters.fallbacks += 1;
         }

@@ -5,7 +5,7 @@ use anyhow::{Context, Result};
 
 use super::ControlLaw;
 use crate::config::Config;
-use crate::controller::{Controller, ControllerConfig, CycleInput, CycleOutput};
+use crate::controller::{Controller, CycleInput, CycleOutput};
 
 impl ControlLaw for Controller {
     fn cycle(&mut self, input: &CycleInput, out: &mut CycleOutput) {
@@ -13,15 +13,10 @@ impl ControlLaw for Controller {
     }
 }
 
-/// The controller configuration of the daemon: [`Config::controller_config`] (its
-/// period, the base's kinematics and limits from `[base]`, the box from `[box]`,
-/// `[controller]` and `[mpc]`).
-pub fn controller_config(config: &Config) -> ControllerConfig {
-    config.controller_config()
-}
-
-/// Builds the daemon's control law from a validated configuration (what `basepushd`
-/// and the in-process [harness](super::harness) run).
+/// The one builder of the control law: the [`Controller`] of
+/// [`Config::controller_config`] (its period, `[base]`, `[box]`, `[controller]`,
+/// `[mpc]`). What `basepushd`, `basepush eval` and `basepush replay` run; `config`
+/// must have passed [`Config::validate`].
 pub fn build(config: &Config) -> Result<Controller> {
-    Controller::new(controller_config(config)).context("cannot build the controller")
+    Controller::new(config.controller_config()).context("cannot build the controller")
 }

@@ -69,6 +69,12 @@ pub trait Inputs {
     /// Hands every sample received since the last call to `f`, with its publisher,
     /// oldest first per stream. Must not block or allocate.
     fn drain(&mut self, f: &mut dyn FnMut(Origin, Sample));
+
+    /// Receive calls that failed (a broken connection) since start; in-memory sources
+    /// never fail.
+    fn receive_errors(&self) -> u64 {
+        0
+    }
 }
 
 /// A HAL write failure: a static message so that it can travel without allocating.
@@ -84,4 +90,14 @@ pub trait CommandSink {
 
     /// Whether the backend is healthy at `now_ns` (false → safe stop).
     fn healthy(&mut self, now_ns: u64) -> bool;
+
+    /// Feedback receive calls that failed since start.
+    fn feedback_errors(&self) -> u64 {
+        0
+    }
+
+    /// Commands the base's limits changed since start.
+    fn clamped_commands(&self) -> u64 {
+        0
+    }
 }

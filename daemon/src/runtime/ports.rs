@@ -45,7 +45,7 @@ pub struct IoxInputs {
     object: IpcSubscriber<ObjectState>,
     goal: IpcSubscriber<PushGoal>,
     /// Receive calls that failed (a broken connection), since start.
-    pub receive_errors: u64,
+    receive_errors: u64,
 }
 
 impl IoxInputs {
@@ -63,7 +63,7 @@ impl IoxInputs {
         Ok(Self {
             robot: subscriber(node, &robot, Qos::Samples)?,
             object: subscriber(node, &names.object_state(), Qos::Samples)?,
-            goal: subscriber(node, &names.push_goal(), Qos::Samples)?,
+            goal: subscriber(node, &names.push_goal(), Qos::Goals)?,
             receive_errors: 0,
         })
     }
@@ -100,19 +100,18 @@ impl Inputs for IoxInputs {
         drain_one(&self.object, &mut self.receive_errors, Sample::Object, f);
         drain_one(&self.goal, &mut self.receive_errors, Sample::Goal, f);
     }
+
+    fn receive_errors(&self) -> u64 {
+        self.receive_errors
+    }
 }
 
 /// The HAL configuration that matches the daemon's.
 pub fn hal_config(config: &Config) -> HalConfig {
-    let mut robot = basepush_dynamics::params::RobotParams::pmb2();
-    robot.wheel_radius = config.base.wheel_radius_m;
-    robot.wheel_separation = config.base.wheel_separation_m;
-    robot.a_max = config.base.a_max;
-    robot.alpha_max = config.base.alpha_max;
     HalConfig {
         backend: config.runtime.hal,
         prefix: config.runtime.service_prefix.clone(),
-        robot,
+        robot: config.base.robot_params(),
         period: config.runtime.period_s,
         feedback_timeout_ns: (config.runtime.hal_feedback_timeout_s * 1e9) as u64,
         node_name: "basepushd-hal".to_owned(),
@@ -128,7 +127,7 @@ pub fn hal_config(config: &Config) -> HalConfig {
 pub struct HalSink<H: Hal + ?Sized = dyn Hal> {
     hal: Box<H>,
     /// Feedback receive failures, since start.
-    pub feedback_errors: u64,
+    feedback_errors: u64,
 }
 
 impl HalSink {
@@ -198,6 +197,14 @@ impl<H: Hal + ?Sized> CommandSink for HalSink<H> {
             }
         }
         !self.hal.health(now_ns).is_fault()
+    }
+
+    fn feedback_errors(&self) -> u64 {
+        self.feedback_errors
+    }
+
+    fn clamped_commands(&self) -> u64 {
+        self.hal.stats().clamps.clamped
     }
 }
 

@@ -69,8 +69,13 @@ pub struct Counters {
     pub rejected_seq: u64,
     /// Of those, samples with a non-finite, out-of-range or unknown-code field.
     pub rejected_content: u64,
-    /// Commands the HAL refused.
+    /// Commands the HAL refused or could not publish.
     pub hal_errors: u64,
+    /// Receive calls that failed on the input services or the HAL's feedback (the
+    /// stream then goes stale, which the task reports as a safe stop).
+    pub receive_errors: u64,
+    /// Commands the HAL's limiter changed (velocity or acceleration limits).
+    pub clamped_commands: u64,
     /// Records lost because the ring was full.
     pub telemetry_dropped: u64,
 }
@@ -289,6 +294,9 @@ impl TelemetryWorker {
             rejected_seq: t.counters.rejected_seq,
             rejected_content: t.counters.rejected_content,
             contact_losses: t.output.contact_losses,
+            receive_errors: t.counters.receive_errors,
+            hal_errors: t.counters.hal_errors,
+            clamped_commands: t.counters.clamped_commands,
             cost: t.output.cost,
             distance_to_goal: t.output.distance_to_goal,
             yaw_error: t.output.yaw_error,

@@ -40,7 +40,7 @@ use basepush_dynamics::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::eval::episode::{EpisodeSpec, controller_config, daemon_config, draw_task, task_seed};
+use super::eval::episode::{EpisodeSpec, daemon_config, draw_task, task_seed};
 use closed_loop::{Summary, percentile, summarize};
 use peer::{ClosedLoopCounts, Kind, Peer, Pool, PyEnv, shift};
 use states::Sample;
@@ -240,7 +240,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     // without --randomize every task has the scenario's box: one OCP for all
     let task0 = draw_task(&spec, task_seed(args.seed, 0));
-    let cfg = controller_config(&daemon_config(&spec, &task0)?);
+    let cfg = daemon_config(&spec, &task0)?.controller_config();
     let mpc_cfg: &MpcConfig = &cfg.mpc;
     let n = mpc_cfg.horizon;
 

@@ -44,7 +44,7 @@ impl GoalLink {
     /// Opens the services of `names` on a node named `node_name`.
     pub fn open(node_name: &str, names: &ServiceNames) -> Result<Self> {
         let node = ipc::create_node(node_name, true)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Goals)?;
         let goal = ipc::publisher(&goal_s, &names.push_goal())?;
         let status_s =
             ipc::open_service::<ControllerStatus>(&node, &names.controller_status(), Qos::Samples)?;

@@ -314,7 +314,7 @@ fn measure_live(a: &Args, plan: &[(u64, Input)], goal: Option<PushGoal>) -> Resu
     let node = ipc::create_node(&format!("basepush-latency-{}", std::process::id()), true)?;
     let robot_s = ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples)?;
     let object_s = ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)?;
-    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Samples)?;
+    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Goals)?;
     let cmd_name = match a.backend.as_str() {
         "sim" => names.sim_wheel_command(),
         "tiago" => names.tiago_wheel_command(),

@@ -26,6 +26,7 @@ use anyhow::{Context, Result, bail};
 use basepush_daemon::config::Config;
 use basepush_daemon::controller::{Controller, CycleInput, CycleOutput};
 use basepush_daemon::mpc::SolveStops;
+use basepush_daemon::runtime::law;
 use basepush_daemon::runtime::telemetry::record::{input_of, output_record};
 use basepush_recording::codec::JsonField;
 use basepush_recording::{CycleRecord, Recording, RunInfo, Stamped};
@@ -184,8 +185,7 @@ pub fn controller_for(config: &Config, origin: &str) -> Result<Controller> {
     config
         .validate()
         .with_context(|| format!("the configuration of {origin} is invalid"))?;
-    Controller::new(config.controller_config())
-        .with_context(|| format!("cannot build the controller of {origin}"))
+    law::build(config).with_context(|| format!("cannot build the controller of {origin}"))
 }
 
 /// The first key where two configurations differ: `(key, recorded, given)`.

@@ -67,6 +67,9 @@ pub fn to_json(s: &ControllerStatus) -> serde_json::Value {
         "rejected_seq": s.rejected_seq,
         "rejected_content": s.rejected_content,
         "contact_losses": s.contact_losses,
+        "receive_errors": s.receive_errors,
+        "hal_errors": s.hal_errors,
+        "clamped_commands": s.clamped_commands,
         "cost": finite(s.cost),
         "distance_to_goal_m": finite(s.distance_to_goal),
         "yaw_error_rad": finite(s.yaw_error),
@@ -86,7 +89,7 @@ pub fn to_line(s: &ControllerStatus) -> String {
     };
     format!(
         "cycle {:>7}  goal {:>4}  {:<9} {:<7} stop:{:<17} dist {:>7.3} m  yaw {:>6.1}°  \
-         misses {}  rejects {}  compute p50/p99/max {:.0}/{:.0}/{:.0} µs  solve p99 {:.0} µs",
+         misses {}  rejects {}  clamped {}  errors rx/hal {}/{}  compute p50/p99/max {:.0}/{:.0}/{:.0} µs  solve p99 {:.0} µs",
         s.cycle,
         goal,
         name(s.task_state, TaskState::from_code, TaskState::as_str),
@@ -104,6 +107,9 @@ pub fn to_line(s: &ControllerStatus) -> String {
         s.yaw_error.to_degrees(),
         s.deadline_misses,
         s.rejected_inputs,
+        s.clamped_commands,
+        s.receive_errors,
+        s.hal_errors,
         us(s.compute.p50_ns),
         us(s.compute.p99_ns),
         us(s.compute.max_ns),

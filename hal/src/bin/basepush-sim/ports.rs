@@ -60,7 +60,7 @@ impl Ports {
         let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_n, Qos::Commands)?;
         let (goal, goal_s) = if with_goal {
             let goal_n = names.push_goal();
-            let s = ipc::open_service::<PushGoal>(&node, &goal_n, Qos::Samples)?;
+            let s = ipc::open_service::<PushGoal>(&node, &goal_n, Qos::Goals)?;
             (Some(ipc::publisher(&s, &goal_n)?), Some(s))
         } else {
             (None, None)

@@ -40,7 +40,7 @@
 //! `approach_touch`.
 
 use anyhow::{Context, Result, bail};
-use basepush_daemon::config::{BoxConfig, Config};
+use basepush_daemon::config::{BaseConfig, BoxConfig, Config};
 use basepush_daemon::controller::{Controller, ControllerConfig};
 use basepush_daemon::mpc::MpcRequest;
 use basepush_daemon::mpc::push_solver::PushSolver;
@@ -201,7 +201,7 @@ fn task_scenario(spec: &EpisodeSpec, task: &Task) -> Result<Scenario> {
 
 /// The configuration `basepushd` runs an episode with: the defaults, in lockstep,
 /// with the spec's period and controller tables, the task's box and the scenario's
-/// wheels and accelerations.
+/// base (kinematics and limits).
 pub fn daemon_config(spec: &EpisodeSpec, task: &Task) -> Result<Config> {
     let mut c = Config::default();
     c.runtime.lockstep = true;
@@ -213,19 +213,10 @@ pub fn daemon_config(spec: &EpisodeSpec, task: &Task) -> Result<Config> {
     b.depth_m = task.body.depth;
     b.width_m = task.body.width;
     b.mu = task.body.mu;
-    let r = &spec.scenario.robot;
-    c.base.wheel_radius_m = r.wheel_radius;
-    c.base.wheel_separation_m = r.wheel_separation;
-    c.base.a_max = r.a_max;
-    c.base.alpha_max = r.alpha_max;
+    c.base = BaseConfig::of(&spec.scenario.robot);
     c.validate()
         .context("the daemon configuration of the drawn task")?;
     Ok(c)
-}
-
-/// The controller an episode runs: the daemon's, from [`daemon_config`].
-pub fn controller_config(config: &Config) -> ControllerConfig {
-    law::controller_config(config)
 }
 
 /// The goal of a task, as the episode (and `basepush-sim --goal`) publishes it
@@ -350,19 +341,18 @@ pub fn run_episode_with(
 ) -> Result<EpisodeResult> {
     let scenario = task_scenario(spec, task)?;
     let config = daemon_config(spec, task)?;
-    let cfg = controller_config(&config);
+    let cfg = config.controller_config();
     let a_max = cfg
         .robot
         .a_max
         .min(cfg.mpc.accel_friction_fraction * task.body.friction_deceleration());
     let ctrl = match push_solver {
-        None => Controller::new(cfg),
+        None => law::build(&config)?,
         Some(make) => {
             let solver = make(&cfg).context("building the push solver")?;
-            Controller::with_push_solver(cfg, solver)
+            Controller::with_push_solver(cfg, solver).context("building the controller")?
         }
-    }
-    .context("building the controller")?;
+    };
     let mut harness = SimHarness::new(&config, ctrl).context("building the control loop")?;
     let period_ns = config.period_ns();
     let mut sim = SimCore::new(&scenario, SimOptions::lockstep(task.seed, period_ns))
@@ -494,7 +484,7 @@ mod tests {
         let mut old = spec.controller.clone();
         old.body = task.body;
         old.robot = spec.scenario.robot;
-        assert_eq!(controller_config(&config), old);
+        assert_eq!(config.controller_config(), old);
         assert_eq!(config.period_ns(), 100_000_000);
     }
 
