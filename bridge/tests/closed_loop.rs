@@ -30,7 +30,7 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
     let _core = Roscore::start(&env);
     let base = FakeBase::start(&env, CMD);
     // Only watches the bridge (heartbeat, odometry); it sends no command.
-    let mut watch = Daemon::new(&prefix);
+    let mut watch = Daemon::watch(&prefix);
     let _bridge = Bridge::start(&env, &prefix, 1.0, &[]);
     watch.wait_heartbeat("the bridge's ROS link", LONG, |h| h.ros_link_up == 1);
 

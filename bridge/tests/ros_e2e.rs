@@ -379,6 +379,8 @@ fn the_tiago_hal_backend_drives_the_base_through_the_bridge() {
     use basepush_hal::{BaseCommand, HalBackend, HalConfig, HalHealth};
     let _g = serial();
     let mut r = rig("hal", 4, 1.0, &[]);
+    // the command service admits one publisher: the HAL's
+    r.daemon.release_commands();
     let cfg = HalConfig {
         backend: HalBackend::Tiago,
         prefix: format!("bridgetest{}_hal", std::process::id()),

@@ -167,17 +167,15 @@ mod tests {
         );
         assert!(hal.health(2_000 * MS).is_fault());
 
-        // issue 17: a stray publisher on the odometry service is refused while the
-        // simulator's is live, whatever its stamps and sequence numbers
-        let stray = ipc::publisher(&odo_s, "stray").unwrap();
-        let forged = RobotState {
-            stamp_ns: 1_050 * MS,
-            seq: u64::MAX,
-            ..odo
-        };
-        ipc::send(&stray, forged).unwrap();
-        assert_eq!(hal.feedback().unwrap(), None);
-        assert_eq!(hal.stats().feedback_rejected, 1);
+        // issue 17: a stray publisher on the odometry service is refused at
+        // connection while the simulator's is live (the service admits one); the
+        // HAL's source latch (ipc_types::SourceLatch, tested there) would still
+        // ignore one whose predecessor died.
+        assert!(matches!(
+            ipc::publisher(&odo_s, "stray"),
+            Err(ipc::IpcError::Publisher { .. })
+        ));
+        assert_eq!(hal.stats().feedback_rejected, 0);
         // and a future stamp from the followed one does not count as fresh
         let ahead = RobotState {
             stamp_ns: 60_000 * MS,

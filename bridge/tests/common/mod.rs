@@ -318,7 +318,8 @@ impl Drop for Bridge {
 /// The daemon's side of the iceoryx2 services.
 pub struct Daemon {
     // Ports first: fields drop in order, ports before the node.
-    commands: IpcPublisher<WheelCommand>,
+    /// The one command publisher the service admits; `None` once released.
+    commands: Option<IpcPublisher<WheelCommand>>,
     odometry: IpcSubscriber<RobotState>,
     heartbeat: IpcSubscriber<BridgeHeartbeat>,
     _node: IpcNode,
@@ -338,7 +339,7 @@ impl Daemon {
         let cs = ipc::open_service::<WheelCommand>(&node, &c, Qos::Commands).expect("service");
         let os = ipc::open_service::<RobotState>(&node, &o, Qos::Samples).expect("service");
         let hs = ipc::open_service::<BridgeHeartbeat>(&node, &h, Qos::Samples).expect("service");
-        let commands = ipc::publisher(&cs, &c).expect("command publisher");
+        let commands = Some(ipc::publisher(&cs, &c).expect("command publisher"));
         let odometry = ipc::subscriber(&os, &o).expect("odometry subscriber");
         let heartbeat = ipc::subscriber(&hs, &h).expect("heartbeat subscriber");
         Self {
@@ -349,6 +350,19 @@ impl Daemon {
             seq: 0,
             last_heartbeat: None,
         }
+    }
+
+    /// Only watches the bridge (heartbeat, odometry): the command service admits one
+    /// publisher, which a real daemon or HAL then takes.
+    pub fn watch(prefix: &str) -> Self {
+        let mut d = Self::new(prefix);
+        d.release_commands();
+        d
+    }
+
+    /// Gives up the command publisher, for a real daemon or HAL to take.
+    pub fn release_commands(&mut self) {
+        self.commands = None;
     }
 
     /// Publishes a Drive command; returns its stamp (monotonic ns at publish).
@@ -367,13 +381,21 @@ impl Daemon {
             mode: mode.code(),
             reserved: 0,
         };
-        self.commands.send_copy(cmd).expect("publish command");
+        self.commands
+            .as_ref()
+            .expect("the command publisher was released")
+            .send_copy(cmd)
+            .expect("publish command");
         stamp
     }
 
     /// Publishes a raw command (for rejection tests).
     pub fn send_raw(&mut self, cmd: WheelCommand) {
-        self.commands.send_copy(cmd).expect("publish command");
+        self.commands
+            .as_ref()
+            .expect("the command publisher was released")
+            .send_copy(cmd)
+            .expect("publish command");
     }
 
     /// Every RobotState waiting, with our receipt time.

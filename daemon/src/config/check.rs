@@ -43,6 +43,10 @@ impl Config {
     }
 }
 
+/// The `[runtime]` keys.
+///
+/// Long: one range check per key, in the table's order; split up, the list would
+/// only be harder to hold against the table.
 fn check_runtime(r: &RuntimeConfig) -> Result<(), ConfigError> {
     range(
         "runtime.period_s",
@@ -159,6 +163,9 @@ fn check_box(x: &BoxConfig) -> Result<(), ConfigError> {
     Ok(())
 }
 
+/// The `[controller]` keys of the task machine.
+///
+/// Long: one range check per key, in the table's order (see [`check_runtime`]).
 fn check_task(t: &TaskConfig) -> Result<(), ConfigError> {
     range(
         "controller.contact_gap",

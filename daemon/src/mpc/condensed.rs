@@ -561,6 +561,8 @@ mod tests {
     /// Both formulations, solved tightly on the same linearisation (rollouts of several
     /// plans, and a linearisation point off the rollout, i.e. with defects f̄_k ≠ x̄_{k+1}),
     /// reach the same objective and the same inputs.
+    ///
+    /// Long: one scenario (three plans, both formulations), read top to bottom.
     #[test]
     fn condensed_qp_has_the_multiple_shooting_solution() {
         let cfg = MpcConfig::default();

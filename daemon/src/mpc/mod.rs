@@ -443,25 +443,8 @@ impl Mpc {
         let t0 = Instant::now();
         let o = req.orientation.min(1);
         let lim = self.limits[o];
-        let start_ns = t0.duration_since(self.epoch).as_nanos() as u64;
-        let budget = if req.stops.is_some() {
-            None
-        } else {
-            req.budget_ns
-        };
-        let deadline = budget.map(|b| start_ns.saturating_add(b));
-        let word = deadline.unwrap_or(u64::MAX);
-        self.deadline.store(word, Ordering::Relaxed);
-
-        if self.have_plan {
-            self.u_plan.rotate_left(1);
-            let n = self.u_plan.len();
-            self.u_plan[n - 1] = self.u_plan[n - 2];
-        }
-        for (w, p) in self.u_work.iter_mut().zip(&self.u_plan) {
-            *w = if self.have_plan { *p } else { Input::zeros() };
-            clamp_input(w, &lim);
-        }
+        let budget = self.arm_deadline(req, t0);
+        self.warm_start(&lim);
         let target = self.reference(req);
         let mut result = MpcResult::default();
         let finite = req.x0.iter().all(|v| v.is_finite());
@@ -483,62 +466,121 @@ impl Mpc {
                     result.out_of_time = true;
                     break;
                 }
-                let last = i as u32 + 1 == st.qps;
-                let w = if last && st.cut {
-                    CAP_FLAG | u64::from(st.cut_at)
-                } else {
-                    u64::MAX
-                };
-                self.deadline.store(w, Ordering::Relaxed);
+                self.replay_cut(st, i as u32);
             }
-            result.stops.qps += 1;
-            rollout(
-                &self.models[o],
-                &req.x0,
-                &self.u_work,
-                &mut self.hz,
-                &mut self.step_lin,
-            );
-            let lin_done = Instant::now();
-            result.linearise_ns += lin_done.duration_since(it0).as_nanos() as u64;
-            if !self.hz.x.iter().all(|x| x.iter().all(|v| v.is_finite())) {
-                break;
-            }
-            let data = QpData {
-                lin: &self.hz,
-                target,
-                u_prev: req.u_prev,
-                limits: lim,
-            };
-            let outcome = match self.qp.solve(&data, &mut self.u_work) {
-                Ok(out) => out,
-                Err(_) => break,
-            };
-            result.qp_iterations += outcome.iterations;
-            result.qp_ns += lin_done.elapsed().as_nanos() as u64;
-            self.last_iter_ns = it0.elapsed().as_nanos() as u64;
-            if matches!(
-                outcome.status,
-                SolverStatus::CallbackTerminated | SolverStatus::MaxTime
-            ) {
-                result.out_of_time = true;
-                result.stops.cut = true;
-                result.stops.cut_at = outcome.iterations;
-            }
-            if !outcome.ok {
-                break;
-            }
-            for u in self.u_work.iter_mut() {
-                clamp_input(u, &lim);
-            }
-            result.sqp_accepted += 1;
-            result.cost = outcome.cost;
-            result.max_slack = outcome.max_slack;
-            self.u_plan.copy_from_slice(&self.u_work);
-            if result.out_of_time {
+            if !self.sqp_iteration(req, o, target, &lim, it0, &mut result) || result.out_of_time {
                 break;
             }
         }
+        self.conclude(req, &lim, &mut result);
+        self.deadline.store(u64::MAX, Ordering::Relaxed);
+        result.solve_ns = t0.elapsed().as_nanos() as u64;
+        result
+    }
+
+    /// Stores the QP solver's deadline word for this solve and returns the time
+    /// budget the SQP loop checks (none when a recording's stops are replayed: those
+    /// say where to stop instead).
+    fn arm_deadline(&self, req: &MpcRequest, t0: Instant) -> Option<u64> {
+        let start_ns = t0.duration_since(self.epoch).as_nanos() as u64;
+        let budget = if req.stops.is_some() {
+            None
+        } else {
+            req.budget_ns
+        };
+        let deadline = budget.map(|b| start_ns.saturating_add(b));
+        let word = deadline.unwrap_or(u64::MAX);
+        self.deadline.store(word, Ordering::Relaxed);
+        budget
+    }
+
+    /// The first guess: the last plan shifted by one node (its last input repeated),
+    /// or zeros, within the limits.
+    fn warm_start(&mut self, lim: &OcpLimits) {
+        if self.have_plan {
+            self.u_plan.rotate_left(1);
+            let n = self.u_plan.len();
+            self.u_plan[n - 1] = self.u_plan[n - 2];
+        }
+        for (w, p) in self.u_work.iter_mut().zip(&self.u_plan) {
+            *w = if self.have_plan { *p } else { Input::zeros() };
+            clamp_input(w, lim);
+        }
+    }
+
+    /// Replaying a recording: the last QP it started is cut where it was cut.
+    fn replay_cut(&self, st: SolveStops, i: u32) {
+        let last = i + 1 == st.qps;
+        let w = if last && st.cut {
+            CAP_FLAG | u64::from(st.cut_at)
+        } else {
+            u64::MAX
+        };
+        self.deadline.store(w, Ordering::Relaxed);
+    }
+
+    /// One SQP iteration: linearise along the current inputs, solve the QP, accept
+    /// its inputs. False when the iteration failed (the loop stops, the last
+    /// accepted plan stands).
+    fn sqp_iteration(
+        &mut self,
+        req: &MpcRequest,
+        o: usize,
+        target: Target,
+        lim: &OcpLimits,
+        it0: Instant,
+        result: &mut MpcResult,
+    ) -> bool {
+        result.stops.qps += 1;
+        rollout(
+            &self.models[o],
+            &req.x0,
+            &self.u_work,
+            &mut self.hz,
+            &mut self.step_lin,
+        );
+        let lin_done = Instant::now();
+        result.linearise_ns += lin_done.duration_since(it0).as_nanos() as u64;
+        if !self.hz.x.iter().all(|x| x.iter().all(|v| v.is_finite())) {
+            return false;
+        }
+        let data = QpData {
+            lin: &self.hz,
+            target,
+            u_prev: req.u_prev,
+            limits: *lim,
+        };
+        let outcome = match self.qp.solve(&data, &mut self.u_work) {
+            Ok(out) => out,
+            Err(_) => return false,
+        };
+        result.qp_iterations += outcome.iterations;
+        result.qp_ns += lin_done.elapsed().as_nanos() as u64;
+        self.last_iter_ns = it0.elapsed().as_nanos() as u64;
+        if matches!(
+            outcome.status,
+            SolverStatus::CallbackTerminated | SolverStatus::MaxTime
+        ) {
+            result.out_of_time = true;
+            result.stops.cut = true;
+            result.stops.cut_at = outcome.iterations;
+        }
+        if !outcome.ok {
+            return false;
+        }
+        for u in self.u_work.iter_mut() {
+            clamp_input(u, lim);
+        }
+        result.sqp_accepted += 1;
+        result.cost = outcome.cost;
+        result.max_slack = outcome.max_slack;
+        self.u_plan.copy_from_slice(&self.u_work);
+        true
+    }
+
+    /// The command of this cycle: the solved plan, else the shifted last plan while
+    /// it lasts, else braking.
+    fn conclude(&mut self, req: &MpcRequest, lim: &OcpLimits, result: &mut MpcResult) {
         if result.sqp_accepted > 0 {
             self.have_plan = true;
             self.plan_age = 0;
@@ -551,11 +593,8 @@ impl Mpc {
         } else {
             self.have_plan = false;
             result.source = CommandSource::Braking;
-            result.input = self.braking(&req.x0, &lim);
+            result.input = self.braking(&req.x0, lim);
         }
-        self.deadline.store(u64::MAX, Ordering::Relaxed);
-        result.solve_ns = t0.elapsed().as_nanos() as u64;
-        result
     }
 }
 

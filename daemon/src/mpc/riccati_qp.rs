@@ -227,7 +227,6 @@ fn put_row(p: &mut Problem<NXA, NUA>, i: usize, cx: &[(usize, f64)], cu: &[(usiz
 /// Fills the stage-form data of `d` (see the module documentation).
 pub fn fill(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda: usize) {
     let lin = d.lin;
-    let lim = &d.limits;
     let n = lin.n;
     p.x0 = SVector::zeros();
     for i in 0..NX {
@@ -236,127 +235,161 @@ pub fn fill(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda
     p.x0[UP + ix::A] = d.u_prev[ix::A];
     p.x0[UP + ix::ALPHA] = d.u_prev[ix::ALPHA];
     for k in 0..=n {
-        let q = &mut p.q[k];
-        q.fill(0.0);
-        p.qv[k].fill(0.0);
-        if k >= 1 {
-            let (_, g) = contact_coordinate(lin.x[k].as_slice());
-            let qk = node_hessian(cfg, k == n, &g);
-            q.fixed_view_mut::<NX, NX>(0, 0).copy_from(&qk);
-            let gk = node_gradient(cfg, k == n, &d.target, &lin.x[k]);
-            p.qv[k].fixed_rows_mut::<NX>(0).copy_from(&gk);
-        }
+        fill_node_cost(p, cfg, d, k);
         if k < n {
-            // ½ w_d (u_k − u_{k−1})², u_{k−1} in the state
-            q[(UP + ix::A, UP + ix::A)] = cfg.w_da;
-            q[(UP + ix::ALPHA, UP + ix::ALPHA)] = cfg.w_dalpha;
-            let s = &mut p.s[k];
-            s.fill(0.0);
-            s[(ix::A, UP + ix::A)] = -cfg.w_da;
-            s[(ix::ALPHA, UP + ix::ALPHA)] = -cfg.w_dalpha;
-            let r = &mut p.r[k];
-            r.fill(0.0);
-            r[(ix::A, ix::A)] = cfg.w_a + cfg.w_da;
-            r[(ix::ALPHA, ix::ALPHA)] = cfg.w_alpha + cfg.w_dalpha;
-            p.rv[k].fill(0.0);
-            for g in 0..NS {
-                r[(SU + g, SU + g)] = cfg.rho_l2;
-                p.rv[k][SU + g] = cfg.rho_l1;
-            }
-            // dynamics
-            let a = &mut p.a[k];
-            a.fill(0.0);
-            a.fixed_view_mut::<NX, NX>(0, 0).copy_from(&lin.a[k]);
-            let b = &mut p.b[k];
-            b.fill(0.0);
-            b.fixed_view_mut::<NX, NU>(0, 0).copy_from(&lin.b[k]);
-            for l in 0..NU {
-                b[(UP + l, l)] = 1.0;
-            }
-            for g in 0..NS {
-                b[(SX + g, SU + g)] = 1.0;
-            }
-            let c = lin.f[k] - lin.a[k] * lin.x[k] - lin.b[k] * lin.u[k];
-            p.c[k].fill(0.0);
-            p.c[k].fixed_rows_mut::<NX>(0).copy_from(&c);
-            p.lb[k] = SVector::from_fn(|i, _| match i {
-                ix::A => -lim.a_max,
-                ix::ALPHA => -lim.alpha_max,
-                _ => 0.0,
-            });
-            p.ub[k] = SVector::from_fn(|i, _| match i {
-                ix::A => lim.a_max,
-                ix::ALPHA => lim.alpha_max,
-                _ => f64::INFINITY,
-            });
+            fill_interval(p, cfg, d, k);
         }
         let mut i = p.rows(k).start;
         if k >= 1 {
-            let xb = &lin.x[k];
-            let s = |row: usize| (SX + slack_of_row(row), -1.0);
-            let h = lim.half_track;
-            let vmin = v_min_at(cfg, xb.as_slice(), &d.target);
-            put_row(p, i, &[(ix::V, -1.0), s(0)], &[], -vmin);
-            put_row(
-                p,
-                i + 1,
-                &[(ix::TR, 1.0), (ix::TO, -1.0), s(1)],
-                &[],
-                cfg.phi_max,
-            );
-            put_row(
-                p,
-                i + 2,
-                &[(ix::TR, -1.0), (ix::TO, 1.0), s(2)],
-                &[],
-                cfg.phi_max,
-            );
-            put_row(p, i + 3, &[(ix::W, 1.0), s(3)], &[], lim.omega_max);
-            put_row(p, i + 4, &[(ix::W, -1.0), s(4)], &[], lim.omega_max);
-            for (r, sv, sw) in [(5, 1.0, h), (6, -1.0, -h), (7, 1.0, -h), (8, -1.0, h)] {
-                put_row(
-                    p,
-                    i + r,
-                    &[(ix::V, sv), (ix::W, sw), s(r)],
-                    &[],
-                    lim.wheel_speed,
-                );
-            }
-            let (yc, g) = contact_coordinate(xb.as_slice());
-            let c0 = yc - g.iter().map(|&(j, gj)| gj * xb[j]).sum::<f64>();
-            let gm = g.map(|(j, v)| (j, -v));
-            put_row(p, i + 9, &g, &[], lim.yc_max - c0);
-            p.cx[i + 9][SX + slack_of_row(9)] -= 1.0;
-            put_row(p, i + 10, &gm, &[], lim.yc_max + c0);
-            p.cx[i + 10][SX + slack_of_row(10)] -= 1.0;
-            put_row(p, i + 11, &[(ix::V, 1.0), s(11)], &[], cfg.v_push_max);
+            fill_node_rows(p, cfg, d, k, i);
             i += NODE_ROWS;
         }
         if k < n {
-            // λ_j ≥ λ_min − s_{k+1}, linearised about (x̄_k, ū_k) of interval k
-            for j in 0..n_lambda {
-                let e = k * n_lambda + j;
-                let dx = &lin.lambda_dx[e];
-                let du = &lin.lambda_du[e];
-                let mut cx = SVector::<f64, NXA>::zeros();
-                let mut lin_part = 0.0;
-                for m in 0..NX {
-                    cx[m] = -dx[m];
-                    lin_part += dx[m] * lin.x[k][m];
-                }
-                let mut cu = SVector::<f64, NUA>::zeros();
-                for l in 0..NU {
-                    cu[l] = -du[l];
-                    lin_part += du[l] * lin.u[k][l];
-                }
-                cu[SU + slack_of_row(NODE_ROWS + j)] = -1.0;
-                p.cx[i] = cx;
-                p.cu[i] = cu;
-                p.d[i] = lin.lambda[e] - lin_part - cfg.lambda_min;
-                i += 1;
-            }
+            fill_lambda_rows(p, cfg, d, k, i, n_lambda);
+            i += n_lambda;
         }
         debug_assert_eq!(i, p.rows(k).end);
+    }
+}
+
+/// The state cost of node `k` (none at the fixed initial node).
+fn fill_node_cost(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
+    let lin = d.lin;
+    let q = &mut p.q[k];
+    q.fill(0.0);
+    p.qv[k].fill(0.0);
+    if k >= 1 {
+        let (_, g) = contact_coordinate(lin.x[k].as_slice());
+        let qk = node_hessian(cfg, k == lin.n, &g);
+        q.fixed_view_mut::<NX, NX>(0, 0).copy_from(&qk);
+        let gk = node_gradient(cfg, k == lin.n, &d.target, &lin.x[k]);
+        p.qv[k].fixed_rows_mut::<NX>(0).copy_from(&gk);
+    }
+}
+
+/// Interval `k`: the input cost (rates through u_{k−1} in the state, slack
+/// penalties), the linearised dynamics and the input bounds.
+fn fill_interval(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
+    let lin = d.lin;
+    let lim = &d.limits;
+    // ½ w_d (u_k − u_{k−1})², u_{k−1} in the state
+    let q = &mut p.q[k];
+    q[(UP + ix::A, UP + ix::A)] = cfg.w_da;
+    q[(UP + ix::ALPHA, UP + ix::ALPHA)] = cfg.w_dalpha;
+    let s = &mut p.s[k];
+    s.fill(0.0);
+    s[(ix::A, UP + ix::A)] = -cfg.w_da;
+    s[(ix::ALPHA, UP + ix::ALPHA)] = -cfg.w_dalpha;
+    let r = &mut p.r[k];
+    r.fill(0.0);
+    r[(ix::A, ix::A)] = cfg.w_a + cfg.w_da;
+    r[(ix::ALPHA, ix::ALPHA)] = cfg.w_alpha + cfg.w_dalpha;
+    p.rv[k].fill(0.0);
+    for g in 0..NS {
+        r[(SU + g, SU + g)] = cfg.rho_l2;
+        p.rv[k][SU + g] = cfg.rho_l1;
+    }
+    // dynamics
+    let a = &mut p.a[k];
+    a.fill(0.0);
+    a.fixed_view_mut::<NX, NX>(0, 0).copy_from(&lin.a[k]);
+    let b = &mut p.b[k];
+    b.fill(0.0);
+    b.fixed_view_mut::<NX, NU>(0, 0).copy_from(&lin.b[k]);
+    for l in 0..NU {
+        b[(UP + l, l)] = 1.0;
+    }
+    for g in 0..NS {
+        b[(SX + g, SU + g)] = 1.0;
+    }
+    let c = lin.f[k] - lin.a[k] * lin.x[k] - lin.b[k] * lin.u[k];
+    p.c[k].fill(0.0);
+    p.c[k].fixed_rows_mut::<NX>(0).copy_from(&c);
+    p.lb[k] = SVector::from_fn(|i, _| match i {
+        ix::A => -lim.a_max,
+        ix::ALPHA => -lim.alpha_max,
+        _ => 0.0,
+    });
+    p.ub[k] = SVector::from_fn(|i, _| match i {
+        ix::A => lim.a_max,
+        ix::ALPHA => lim.alpha_max,
+        _ => f64::INFINITY,
+    });
+}
+
+/// The state constraints of node `k` (v ≥ v_min, |φ|, |ω|, the wheel speeds, |y_c|,
+/// v ≤ v_push_max), from row `i` on.
+fn fill_node_rows(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: usize, i: usize) {
+    let lim = &d.limits;
+    let xb = &d.lin.x[k];
+    let s = |row: usize| (SX + slack_of_row(row), -1.0);
+    let h = lim.half_track;
+    let vmin = v_min_at(cfg, xb.as_slice(), &d.target);
+    put_row(p, i, &[(ix::V, -1.0), s(0)], &[], -vmin);
+    put_row(
+        p,
+        i + 1,
+        &[(ix::TR, 1.0), (ix::TO, -1.0), s(1)],
+        &[],
+        cfg.phi_max,
+    );
+    put_row(
+        p,
+        i + 2,
+        &[(ix::TR, -1.0), (ix::TO, 1.0), s(2)],
+        &[],
+        cfg.phi_max,
+    );
+    put_row(p, i + 3, &[(ix::W, 1.0), s(3)], &[], lim.omega_max);
+    put_row(p, i + 4, &[(ix::W, -1.0), s(4)], &[], lim.omega_max);
+    for (r, sv, sw) in [(5, 1.0, h), (6, -1.0, -h), (7, 1.0, -h), (8, -1.0, h)] {
+        put_row(
+            p,
+            i + r,
+            &[(ix::V, sv), (ix::W, sw), s(r)],
+            &[],
+            lim.wheel_speed,
+        );
+    }
+    let (yc, g) = contact_coordinate(xb.as_slice());
+    let c0 = yc - g.iter().map(|&(j, gj)| gj * xb[j]).sum::<f64>();
+    let gm = g.map(|(j, v)| (j, -v));
+    put_row(p, i + 9, &g, &[], lim.yc_max - c0);
+    p.cx[i + 9][SX + slack_of_row(9)] -= 1.0;
+    put_row(p, i + 10, &gm, &[], lim.yc_max + c0);
+    p.cx[i + 10][SX + slack_of_row(10)] -= 1.0;
+    put_row(p, i + 11, &[(ix::V, 1.0), s(11)], &[], cfg.v_push_max);
+}
+
+/// λ_j ≥ λ_min − s_{k+1}, linearised about (x̄_k, ū_k) of interval `k`, from row `i`.
+fn fill_lambda_rows(
+    p: &mut Problem<NXA, NUA>,
+    cfg: &MpcConfig,
+    d: &QpData<'_>,
+    k: usize,
+    i: usize,
+    n_lambda: usize,
+) {
+    let lin = d.lin;
+    for j in 0..n_lambda {
+        let e = k * n_lambda + j;
+        let dx = &lin.lambda_dx[e];
+        let du = &lin.lambda_du[e];
+        let mut cx = SVector::<f64, NXA>::zeros();
+        let mut lin_part = 0.0;
+        for m in 0..NX {
+            cx[m] = -dx[m];
+            lin_part += dx[m] * lin.x[k][m];
+        }
+        let mut cu = SVector::<f64, NUA>::zeros();
+        for l in 0..NU {
+            cu[l] = -du[l];
+            lin_part += du[l] * lin.u[k][l];
+        }
+        cu[SU + slack_of_row(NODE_ROWS + j)] = -1.0;
+        p.cx[i + j] = cx;
+        p.cu[i + j] = cu;
+        p.d[i + j] = lin.lambda[e] - lin_part - cfg.lambda_min;
     }
 }
 

@@ -357,6 +357,36 @@ impl<L: ControlLaw> LoopCore<L> {
         inputs.drain(&mut |o, s| self.offer(o, s));
         self.record.read_mono_ns = monotonic_ns();
 
+        let findings = self.run_law(tick, sink, shutdown);
+        let (command, fallback) = self.command(tick, &findings);
+        if send {
+            self.send(sink, &command);
+        }
+        self.counters.receive_errors = inputs.receive_errors() + sink.feedback_errors();
+        self.counters.clamped_commands = sink.clamped_commands();
+        let timing = self.account(tick, fallback);
+        self.counters.cycles += 1;
+        self.write_record(tick, &findings, &command, send, fallback, timing);
+        let stopped = command.v == 0.0 && command.omega == 0.0;
+        self.record.last = shutdown && stopped && send;
+        if tx.try_push(self.record).is_err() {
+            self.counters.telemetry_dropped += 1;
+        }
+        if shutdown && stopped && send {
+            Verdict::ShutdownComplete
+        } else {
+            Verdict::Continue
+        }
+    }
+
+    /// Builds the law's input from the streams' state and runs the law; returns what
+    /// the runtime found on its own (staleness, HAL fault, shutdown, lateness).
+    fn run_law<S: CommandSink + ?Sized>(
+        &mut self,
+        tick: &Tick,
+        sink: &mut S,
+        shutdown: bool,
+    ) -> Findings {
         let now = tick.now_ns;
         let st = self.settings;
         let robot_stale = self.robot.is_stale(now, st.stale_robot_ns);
@@ -395,10 +425,23 @@ impl<L: ControlLaw> LoopCore<L> {
         let late = tick
             .deadline_mono_ns
             .is_some_and(|d| after_law.saturating_add(st.compute_margin_ns) > d);
-        let (v, omega, mode, fallback) = if override_reason != SafeStopReason::None {
+        Findings {
+            robot_stale,
+            object_stale,
+            hal_fault,
+            override_reason,
+            late,
+        }
+    }
+
+    /// The command to send, and whether it is the late-answer fallback: the runtime's
+    /// own stop when it found a hazard, a gentle brake when the law answered late,
+    /// else the law's command.
+    fn command(&self, tick: &Tick, f: &Findings) -> (BaseCommand, bool) {
+        let (v, omega, mode, fallback) = if f.override_reason != SafeStopReason::None {
             let (v, w) = self.ramp_down();
             (v, w, CommandMode::Stop, false)
-        } else if late {
+        } else if f.late {
             // The law's answer is for a state the base has left; brake gently
             // from the last command instead of sending it late.
             let (v, w) = self.ramp_down();
@@ -407,28 +450,34 @@ impl<L: ControlLaw> LoopCore<L> {
             (self.out.v, self.out.omega, self.out.mode.0, false)
         };
         let command = BaseCommand {
-            stamp_ns: now,
+            stamp_ns: tick.now_ns,
             seq: tick.seq,
             v,
             omega,
             mode,
         };
-        if send {
-            // The ramp follows what was commanded even when the write failed, so
-            // that a stop completes however the HAL behaves.
-            self.last_v = v;
-            self.last_omega = omega;
-            match sink.send(&command) {
-                Ok(()) => self.hal_fault = false,
-                Err(e) => {
-                    self.hal_fault = true;
-                    self.counters.hal_errors += 1;
-                    self.record.hal_error = Some(e.0);
-                }
+        (command, fallback)
+    }
+
+    /// Writes `command` to the HAL; a failure is counted and makes the HAL faulty
+    /// until a write succeeds.
+    fn send<S: CommandSink + ?Sized>(&mut self, sink: &mut S, command: &BaseCommand) {
+        // The ramp follows what was commanded even when the write failed, so
+        // that a stop completes however the HAL behaves.
+        self.last_v = command.v;
+        self.last_omega = command.omega;
+        match sink.send(command) {
+            Ok(()) => self.hal_fault = false,
+            Err(e) => {
+                self.hal_fault = true;
+                self.counters.hal_errors += 1;
+                self.record.hal_error = Some(e.0);
             }
         }
-        self.counters.receive_errors = inputs.receive_errors() + sink.feedback_errors();
-        self.counters.clamped_commands = sink.clamped_commands();
+    }
+
+    /// Counts the cycle's fallback, solve time, overrun and compute time.
+    fn account(&mut self, tick: &Tick, fallback: bool) -> CycleTiming {
         if fallback {
             self.monitor.counters.fallbacks += 1;
         }
@@ -442,45 +491,74 @@ impl<L: ControlLaw> LoopCore<L> {
         }
         let compute_ns = done.saturating_sub(tick.wake_mono_ns);
         self.monitor.record_compute(compute_ns);
-        self.counters.cycles += 1;
+        CycleTiming {
+            done_mono_ns: done,
+            compute_ns,
+            overrun,
+        }
+    }
 
+    /// Fills the cycle's telemetry record (all but `last`).
+    fn write_record(
+        &mut self,
+        tick: &Tick,
+        f: &Findings,
+        command: &BaseCommand,
+        send: bool,
+        fallback: bool,
+        timing: CycleTiming,
+    ) {
+        let st = self.settings;
         let r = &mut self.record;
         r.cycle = self.counters.cycles;
         r.tick = *tick;
-        r.command_mono_ns = done;
+        r.command_mono_ns = timing.done_mono_ns;
         r.input = self.input;
         r.output = self.out;
-        r.command = command;
+        r.command = *command;
         r.sent = send;
-        r.v = v;
-        r.omega = omega;
+        r.v = command.v;
+        r.omega = command.omega;
         r.goal_id = self.input.goal.map_or(0, |g| g.id);
         r.cancelled_goal_id = self.cancelled_goal_id;
-        r.compute_ns = compute_ns;
-        r.robot_stale = robot_stale;
-        r.object_stale = object_stale;
-        r.hal_fault = hal_fault;
-        r.override_reason = override_reason;
+        r.compute_ns = timing.compute_ns;
+        r.robot_stale = f.robot_stale;
+        r.object_stale = f.object_stale;
+        r.hal_fault = f.hal_fault;
+        r.override_reason = f.override_reason;
         r.fallback = fallback;
-        r.overrun = overrun;
+        r.overrun = timing.overrun;
         r.deadline = self.monitor.counters;
         r.counters = self.counters;
-        r.stats = if shutdown || self.counters.cycles % st.stats_every == 1 || st.stats_every == 1 {
+        r.stats = if self.input.shutdown
+            || self.counters.cycles % st.stats_every == 1
+            || st.stats_every == 1
+        {
             Some(self.monitor.stats())
         } else {
             None
         };
-        let stopped = v == 0.0 && omega == 0.0;
-        r.last = shutdown && stopped && send;
-        if tx.try_push(*r).is_err() {
-            self.counters.telemetry_dropped += 1;
-        }
-        if shutdown && stopped && send {
-            Verdict::ShutdownComplete
-        } else {
-            Verdict::Continue
-        }
     }
+}
+
+/// What the runtime found in a cycle on its own, before choosing the command.
+#[derive(Debug, Clone, Copy)]
+struct Findings {
+    robot_stale: bool,
+    object_stale: bool,
+    hal_fault: bool,
+    /// The runtime's own safe stop ([`SafeStopReason::None`] when there is none).
+    override_reason: SafeStopReason,
+    /// The law answered too close to the deadline.
+    late: bool,
+}
+
+/// When a cycle's command was done and what it cost.
+#[derive(Debug, Clone, Copy)]
+struct CycleTiming {
+    done_mono_ns: u64,
+    compute_ns: u64,
+    overrun: bool,
 }
 
 /// The task state and safe-stop reason a status should show for a record: the

@@ -114,37 +114,7 @@ where
     let ring = HeapRb::<Telemetry>::new(config.runtime.telemetry_capacity);
     let (mut tx, rx) = ring.split();
 
-    let telemetry = {
-        let names = names.clone();
-        let shared = Arc::clone(&shared);
-        let status_every_ns = (1e9 / config.runtime.status_rate_hz) as u64;
-        let warn_ns = (config.runtime.warn_interval_s * 1e9) as u64;
-        let idle = Duration::from_nanos((config.period_ns() / 4).clamp(200_000, 5_000_000));
-        let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<()>>();
-        let handle = thread::Builder::new()
-            .name("basepushd-telemetry".into())
-            .spawn(move || -> Result<RunSummary> {
-                let opened = ports::node("basepushd-telemetry")
-                    .and_then(|n| IoxStatus::open(&n, &names).map(|p| (n, p)));
-                let (_node, pubs) = match opened {
-                    Ok(x) => {
-                        let _ = ready_tx.send(Ok(()));
-                        x
-                    }
-                    Err(e) => {
-                        let _ = ready_tx.send(Err(anyhow!("{e:#}")));
-                        return Err(e);
-                    }
-                };
-                telemetry_loop(rx, pubs, shared, recorder, status_every_ns, warn_ns, idle)
-            })
-            .context("cannot spawn the telemetry thread")?;
-        ready_rx
-            .recv()
-            .context("the telemetry thread died during start-up")??;
-        handle
-    };
-
+    let telemetry = start_telemetry(config, &names, &shared, recorder, rx)?;
     let control = {
         let config = config.clone();
         let shared = Arc::clone(&shared);
@@ -157,7 +127,66 @@ where
             })
             .context("cannot spawn the control thread")?
     };
+    announce_when_ready(config, &shared, &control);
+    let control_result = control
+        .join()
+        .map_err(|_| anyhow!("the control thread panicked"))?;
+    notify(&[sd_notify::NotifyState::Stopping]);
+    let summary = telemetry
+        .join()
+        .map_err(|_| anyhow!("the telemetry thread panicked"))??;
+    control_result?;
+    Ok(summary)
+}
 
+/// Starts the telemetry thread (status and plan publishers, the recorder, the
+/// watchdog) and waits until its publishers are open.
+fn start_telemetry(
+    config: &Config,
+    names: &ServiceNames,
+    shared: &Arc<Shared>,
+    recorder: Option<RunRecorder>,
+    rx: ringbuf::HeapCons<Telemetry>,
+) -> Result<thread::JoinHandle<Result<RunSummary>>> {
+    let names = names.clone();
+    let shared = Arc::clone(shared);
+    let status_every_ns = (1e9 / config.runtime.status_rate_hz) as u64;
+    let warn_ns = (config.runtime.warn_interval_s * 1e9) as u64;
+    let idle = Duration::from_nanos((config.period_ns() / 4).clamp(200_000, 5_000_000));
+    let (ready_tx, ready_rx) = std::sync::mpsc::channel::<Result<()>>();
+    let handle = thread::Builder::new()
+        .name("basepushd-telemetry".into())
+        .spawn(move || -> Result<RunSummary> {
+            let opened = ports::node("basepushd-telemetry")
+                .and_then(|n| IoxStatus::open(&n, &names).map(|p| (n, p)));
+            let (_node, pubs) = match opened {
+                Ok(x) => {
+                    let _ = ready_tx.send(Ok(()));
+                    x
+                }
+                Err(e) => {
+                    let _ = ready_tx.send(Err(anyhow!("{e:#}")));
+                    return Err(e);
+                }
+            };
+            let sinks = TelemetrySinks {
+                pubs,
+                recorder,
+                publish_errors: 0,
+                last_status: None,
+            };
+            telemetry_loop(rx, sinks, shared, status_every_ns, warn_ns, idle)
+        })
+        .context("cannot spawn the telemetry thread")?;
+    ready_rx
+        .recv()
+        .context("the telemetry thread died during start-up")??;
+    Ok(handle)
+}
+
+/// Tells systemd (and the log) that the daemon is ready once the control thread
+/// runs; returns early, silently, when the control thread ended before that.
+fn announce_when_ready<T>(config: &Config, shared: &Shared, control: &thread::JoinHandle<T>) {
     while !shared.ready.load(Ordering::SeqCst) && !control.is_finished() {
         thread::sleep(Duration::from_millis(1));
     }
@@ -174,15 +203,6 @@ where
             "basepushd ready"
         );
     }
-    let control_result = control
-        .join()
-        .map_err(|_| anyhow!("the control thread panicked"))?;
-    notify(&[sd_notify::NotifyState::Stopping]);
-    let summary = telemetry
-        .join()
-        .map_err(|_| anyhow!("the telemetry thread panicked"))??;
-    control_result?;
-    Ok(summary)
 }
 
 fn control_thread<L, F>(
@@ -265,61 +285,94 @@ where
     Ok(())
 }
 
+/// Where the telemetry thread sends what the control thread produced.
+struct TelemetrySinks {
+    pubs: IoxStatus,
+    recorder: Option<RunRecorder>,
+    publish_errors: u64,
+    last_status: Option<ControllerStatus>,
+}
+
+impl TelemetrySinks {
+    /// Records one cycle and publishes the status and plan the worker made of it.
+    fn forward(&mut self, worker: &mut TelemetryWorker, rec: &Telemetry) {
+        let now = monotonic_ns();
+        let out = worker.handle(rec, now);
+        if let Some(r) = self.recorder.as_mut() {
+            r.cycle(rec);
+        }
+        if let Some(s) = out.status {
+            if self.pubs.status.send_copy(s).is_err() {
+                self.publish_errors += 1;
+            }
+            if let Some(r) = self.recorder.as_mut() {
+                r.status(now, &s);
+            }
+            self.last_status = Some(s);
+        }
+        if let Some(p) = out.plan {
+            if self.pubs.plan.send_copy(p).is_err() {
+                self.publish_errors += 1;
+            }
+            if let Some(r) = self.recorder.as_mut() {
+                r.plan(now, &p);
+            }
+        }
+    }
+}
+
+/// systemd's watchdog, fed only while the control loop advances.
+struct Watchdog {
+    enabled: bool,
+    every_ns: u64,
+    last_ns: u64,
+    last_beat: u64,
+}
+
+impl Watchdog {
+    fn from_env() -> Self {
+        let mut usec = 0u64;
+        let enabled = sd_notify::watchdog_enabled(false, &mut usec);
+        Self {
+            enabled,
+            every_ns: usec * 1000 / 2,
+            last_ns: monotonic_ns(),
+            last_beat: 0,
+        }
+    }
+
+    fn poll(&mut self, shared: &Shared) {
+        let now = monotonic_ns();
+        if self.enabled && now.saturating_sub(self.last_ns) >= self.every_ns {
+            let beat = shared.heartbeat.load(Ordering::Relaxed);
+            // Only a loop that advanced since the last check is healthy.
+            if beat != self.last_beat {
+                notify(&[sd_notify::NotifyState::Watchdog]);
+                self.last_beat = beat;
+            }
+            self.last_ns = now;
+        }
+    }
+}
+
 fn telemetry_loop(
     mut rx: ringbuf::HeapCons<Telemetry>,
-    pubs: IoxStatus,
+    mut sinks: TelemetrySinks,
     shared: Arc<Shared>,
-    mut recorder: Option<RunRecorder>,
     status_every_ns: u64,
     warn_ns: u64,
     idle: Duration,
 ) -> Result<RunSummary> {
     let mut worker = TelemetryWorker::new(status_every_ns, warn_ns);
-    let mut watchdog_usec = 0u64;
-    let watchdog = sd_notify::watchdog_enabled(false, &mut watchdog_usec);
-    let watchdog_every_ns = watchdog_usec * 1000 / 2;
-    let mut last_watchdog_ns = monotonic_ns();
-    let mut last_beat = 0u64;
-    let mut last_status = None;
-    let mut publish_errors = 0u64;
+    let mut watchdog = Watchdog::from_env();
     loop {
         let done = shared.control_done.load(Ordering::SeqCst);
         let mut any = false;
         while let Some(rec) = rx.try_pop() {
             any = true;
-            let now = monotonic_ns();
-            let out = worker.handle(&rec, now);
-            if let Some(r) = recorder.as_mut() {
-                r.cycle(&rec);
-            }
-            if let Some(s) = out.status {
-                if pubs.status.send_copy(s).is_err() {
-                    publish_errors += 1;
-                }
-                if let Some(r) = recorder.as_mut() {
-                    r.status(now, &s);
-                }
-                last_status = Some(s);
-            }
-            if let Some(p) = out.plan {
-                if pubs.plan.send_copy(p).is_err() {
-                    publish_errors += 1;
-                }
-                if let Some(r) = recorder.as_mut() {
-                    r.plan(now, &p);
-                }
-            }
+            sinks.forward(&mut worker, &rec);
         }
-        let now = monotonic_ns();
-        if watchdog && now.saturating_sub(last_watchdog_ns) >= watchdog_every_ns {
-            let beat = shared.heartbeat.load(Ordering::Relaxed);
-            // Only a loop that advanced since the last check is healthy.
-            if beat != last_beat {
-                notify(&[sd_notify::NotifyState::Watchdog]);
-                last_beat = beat;
-            }
-            last_watchdog_ns = now;
-        }
+        watchdog.poll(&shared);
         if done && !any {
             break;
         }
@@ -327,6 +380,18 @@ fn telemetry_loop(
             thread::sleep(idle);
         }
     }
+    Ok(finish_telemetry(&mut worker, sinks))
+}
+
+/// After the control thread ended: the final status, the recording's end, the
+/// summary.
+fn finish_telemetry(worker: &mut TelemetryWorker, sinks: TelemetrySinks) -> RunSummary {
+    let TelemetrySinks {
+        pubs,
+        recorder,
+        publish_errors,
+        last_status,
+    } = sinks;
     if publish_errors > 0 {
         tracing::warn!(
             publish_errors,
@@ -334,10 +399,10 @@ fn telemetry_loop(
         );
     }
     let Some(latest) = worker.latest().copied() else {
-        return Ok(RunSummary {
+        return RunSummary {
             recording: recorder.map(RunRecorder::finish),
             ..RunSummary::default()
-        });
+        };
     };
     let final_status = worker.status_of(&latest);
     if pubs.status.send_copy(final_status).is_err() {
@@ -347,7 +412,7 @@ fn telemetry_loop(
         r.status(monotonic_ns(), &final_status);
         r.finish()
     });
-    last_status = Some(final_status).or(last_status);
+    let last_status = Some(final_status).or(last_status);
     let stats = worker.stats();
     tracing::info!(
         cycles = latest.counters.cycles,
@@ -358,11 +423,11 @@ fn telemetry_loop(
         rejected_inputs = latest.counters.rejected_inputs,
         "basepushd stopped"
     );
-    Ok(RunSummary {
+    RunSummary {
         counters: latest.counters,
         deadline: latest.deadline,
         stats,
         final_status: last_status,
         recording,
-    })
+    }
 }

@@ -215,6 +215,8 @@ mod tests {
     use nalgebra::DMatrix;
 
     /// The Riccati solution equals the one of the full KKT system solved densely.
+    ///
+    /// Long: it assembles that KKT system itself, apart from the code it checks.
     #[test]
     fn riccati_step_solves_the_kkt_system() {
         const NX: usize = 3;

@@ -76,6 +76,9 @@ fn random_problem(seed: u64, n: usize) -> Problem<NX, NU> {
 
 /// Solves `p` with Clarabel in the variables [x_1..x_N, u_0..u_{N−1}]; returns the
 /// objective (with the x_0 terms) and the inputs.
+///
+/// Long: the reference, assembled densely in one piece and written apart from the
+/// code it checks, so that a mistake shared by both is unlikely.
 fn clarabel_solve(p: &Problem<NX, NU>) -> Option<(f64, Vec<SVector<f64, NU>>)> {
     let n = p.horizon();
     let nv = n * (NX + NU);

@@ -5,90 +5,22 @@
 //! controller owns the task state machine and the MPC. [`Controller::cycle`] must not
 //! allocate, lock, log or block.
 
-use basepush_ipc_types::{CommandMode, ContactState, Plan};
+mod output;
 
-pub use crate::cycle_input::CycleInput;
-use basepush_ipc_types::{SafeStopReason, TaskState};
-
-/// What the controller returns each cycle. Pre-allocated by the runtime and
-/// overwritten in place.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct CycleOutput {
-    /// Commanded forward velocity, m/s.
-    pub v: f64,
-    /// Commanded yaw rate, rad/s.
-    pub omega: f64,
-    /// Drive or stop.
-    pub mode: CommandModeCode,
-    /// Task state after this cycle.
-    pub task: TaskStateCode,
-    /// Contact as the controller sees it.
-    pub contact: ContactStateCode,
-    /// Why the task is in safe stop ([`SafeStopReason::None`] otherwise).
-    pub safe_stop_reason: SafeStopReasonCode,
-    /// Wall-clock time of this cycle's MPC solve, ns (0 when the MPC did not run).
-    pub solve_ns: u64,
-    /// QP iterations this cycle, summed over SQP iterations.
-    pub qp_iterations: u32,
-    /// MPC cost of the accepted solution.
-    pub cost: f64,
-    /// Whether the MPC's result was used (false: the fallback command was sent).
-    pub mpc_ok: bool,
-    /// Where the MPC stopped (QPs started, a QP cut by the deadline); default when the
-    /// MPC did not run.
-    pub solve_stops: SolveStops,
-    /// Box distance to the goal, m (NaN without goal or object).
-    pub distance_to_goal: f64,
-    /// Box heading error to the goal, rad (NaN without goal or object).
-    pub yaw_error: f64,
-    /// Contact losses during push, since start.
-    pub contact_losses: u64,
-    /// Times the robot touched the box outside engage/push, since start.
-    pub approach_touches: u64,
-    /// The predicted plan (len 0 when the MPC did not run).
-    pub plan: Plan,
-}
-
-macro_rules! code_wrapper {
-    ($(#[$m:meta])* $name:ident, $inner:ty, $default:expr) => {
-        $(#[$m])*
-        #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-        pub struct $name(pub $inner);
-        impl Default for $name {
-            fn default() -> Self {
-                Self($default)
-            }
-        }
-    };
-}
-
-code_wrapper!(
-    /// A [`CommandMode`] with a default (Stop).
-    CommandModeCode, CommandMode, CommandMode::Stop
-);
-code_wrapper!(
-    /// A [`TaskState`] with a default (Idle).
-    TaskStateCode, TaskState, TaskState::Idle
-);
-code_wrapper!(
-    /// A [`ContactState`] with a default (Unknown).
-    ContactStateCode, ContactState, ContactState::Unknown
-);
-code_wrapper!(
-    /// A [`SafeStopReason`] with a default (None).
-    SafeStopReasonCode, SafeStopReason, SafeStopReason::None
-);
-
-use basepush_dynamics::{BoxParams, RobotParams};
+use basepush_dynamics::{BoxParams, RobotParams, wrap_angle};
+use basepush_ipc_types::{CommandMode, TaskState};
 use thiserror::Error;
 
+pub use self::output::{
+    CommandModeCode, ContactStateCode, CycleOutput, SafeStopReasonCode, TaskStateCode,
+};
+pub use crate::cycle_input::CycleInput;
 use crate::mpc::push_solver::PushSolver;
 use crate::mpc::{
     CommandSource, Input, Mpc, MpcConfig, MpcError, MpcRequest, MpcResult, SolveStops, State,
     Target,
 };
-use crate::task::{Action, TaskConfig, TaskMachine};
-use basepush_dynamics::wrap_angle;
+use crate::task::{Action, Face, TaskConfig, TaskMachine};
 
 /// Everything the controller is built from.
 #[derive(Debug, Clone, PartialEq)]
@@ -246,94 +178,102 @@ impl Controller {
         out.solve_stops = SolveStops::default();
         out.plan.len = 0;
         match action {
-            Action::Stop => {
-                out.mode = CommandModeCode(CommandMode::Stop);
-                out.v = 0.0;
-                out.omega = 0.0;
-                // the base brakes on its own: follow what it reports
-                self.last_v = input.robot.map_or(0.0, |r| r.v.max(0.0));
-                self.last_omega = input.robot.map_or(0.0, |r| r.omega);
-                self.last_u = Input::zeros();
-            }
-            Action::Drive { v, omega } => {
-                let (v, omega) = self.limit(v, omega);
-                out.mode = CommandModeCode(CommandMode::Drive);
-                out.v = v;
-                out.omega = omega;
-                self.last_v = v;
-                self.last_omega = omega;
-                self.last_u = Input::zeros();
-            }
-            Action::Push { face } => {
-                if self.last_state != TaskState::Push {
-                    match &mut self.external {
-                        Some(e) => e.0.reset(),
-                        None => self.mpc.reset(),
-                    }
-                    self.last_u = Input::zeros();
-                }
-                // the task machine only answers Push with both states present
-                let (Some(r), Some(o), Some(g)) = (input.robot, input.object, input.goal) else {
-                    out.mode = CommandModeCode(CommandMode::Stop);
-                    out.v = 0.0;
-                    out.omega = 0.0;
-                    self.last_u = Input::zeros();
-                    self.finish(state, out);
-                    return;
-                };
-                let orientation = face.orientation();
-                let box_pose = [o.pose.x, o.pose.y, face.heading(o.pose.theta)];
-                // Headings arrive unwrapped (odometry and motion capture may count
-                // turns): φ = θ_r − θ_o must be the angle between the two, not that
-                // plus whole turns, or the MPC spins the robot to "undo" them.
-                let robot_heading = box_pose[2] + wrap_angle(r.pose.theta - box_pose[2]);
-                let x0: State = self.mpc.contact_state(
-                    orientation,
-                    [r.pose.x, r.pose.y, robot_heading],
-                    self.last_v,
-                    self.last_omega,
-                    box_pose,
-                    [o.twist.vx, o.twist.vy, o.twist.omega],
-                );
-                let req = MpcRequest {
-                    orientation,
-                    x0,
-                    target: Target {
-                        x: g.pose.x,
-                        y: g.pose.y,
-                        theta: face.heading(g.pose.theta),
-                    },
-                    u_prev: self.last_u,
-                    budget_ns: input.solve_budget_ns,
-                    stops: input.solve_stops,
-                };
-                let res = match &mut self.external {
-                    Some(e) => e.0.solve(&req),
-                    None => self.mpc.solve(&req),
-                };
-                let dt = self.cfg.dt;
-                let rp = &self.cfg.robot;
-                // Eq. 1: never reverse into (or away from) the box while pushing
-                let v = (x0[3] + res.input[0] * dt).clamp(0.0, rp.v_max);
-                let omega = (x0[4] + res.input[1] * dt).clamp(-rp.omega_max, rp.omega_max);
-                self.task
-                    .report_mpc(res.source != CommandSource::Braking, v);
-                out.mode = CommandModeCode(CommandMode::Drive);
-                out.v = v;
-                out.omega = omega;
-                out.solve_ns = res.solve_ns;
-                out.qp_iterations = res.qp_iterations;
-                out.cost = res.cost;
-                out.mpc_ok = res.source == CommandSource::Solved;
-                out.solve_stops = res.stops;
-                self.last_v = v;
-                self.last_omega = omega;
-                self.last_u = res.input;
-                self.fill_plan(input.now_ns, face.heading_offset(), out);
-                self.last_mpc = Some((req, res));
-            }
+            Action::Stop => self.stop(input, out),
+            Action::Drive { v, omega } => self.drive(v, omega, out),
+            Action::Push { face } => self.push(input, face, out),
         }
         self.finish(state, out);
+    }
+
+    /// A stop: zero command, and the limiter's memory follows what the base reports
+    /// (it brakes on its own).
+    fn stop(&mut self, input: &CycleInput, out: &mut CycleOutput) {
+        out.mode = CommandModeCode(CommandMode::Stop);
+        out.v = 0.0;
+        out.omega = 0.0;
+        self.last_v = input.robot.map_or(0.0, |r| r.v.max(0.0));
+        self.last_omega = input.robot.map_or(0.0, |r| r.omega);
+        self.last_u = Input::zeros();
+    }
+
+    /// A drive command of the approach, limited to the base.
+    fn drive(&mut self, v: f64, omega: f64, out: &mut CycleOutput) {
+        let (v, omega) = self.limit(v, omega);
+        out.mode = CommandModeCode(CommandMode::Drive);
+        out.v = v;
+        out.omega = omega;
+        self.last_v = v;
+        self.last_omega = omega;
+        self.last_u = Input::zeros();
+    }
+
+    /// A push cycle: the MPC (or the external push solver) from the contact state.
+    fn push(&mut self, input: &CycleInput, face: Face, out: &mut CycleOutput) {
+        if self.last_state != TaskState::Push {
+            match &mut self.external {
+                Some(e) => e.0.reset(),
+                None => self.mpc.reset(),
+            }
+            self.last_u = Input::zeros();
+        }
+        // the task machine only answers Push with both states present
+        let (Some(r), Some(o), Some(g)) = (input.robot, input.object, input.goal) else {
+            out.mode = CommandModeCode(CommandMode::Stop);
+            out.v = 0.0;
+            out.omega = 0.0;
+            self.last_u = Input::zeros();
+            return;
+        };
+        let orientation = face.orientation();
+        let box_pose = [o.pose.x, o.pose.y, face.heading(o.pose.theta)];
+        // Headings arrive unwrapped (odometry and motion capture may count
+        // turns): φ = θ_r − θ_o must be the angle between the two, not that
+        // plus whole turns, or the MPC spins the robot to "undo" them.
+        let robot_heading = box_pose[2] + wrap_angle(r.pose.theta - box_pose[2]);
+        let x0: State = self.mpc.contact_state(
+            orientation,
+            [r.pose.x, r.pose.y, robot_heading],
+            self.last_v,
+            self.last_omega,
+            box_pose,
+            [o.twist.vx, o.twist.vy, o.twist.omega],
+        );
+        let req = MpcRequest {
+            orientation,
+            x0,
+            target: Target {
+                x: g.pose.x,
+                y: g.pose.y,
+                theta: face.heading(g.pose.theta),
+            },
+            u_prev: self.last_u,
+            budget_ns: input.solve_budget_ns,
+            stops: input.solve_stops,
+        };
+        let res = match &mut self.external {
+            Some(e) => e.0.solve(&req),
+            None => self.mpc.solve(&req),
+        };
+        let dt = self.cfg.dt;
+        let rp = &self.cfg.robot;
+        // Eq. 1: never reverse into (or away from) the box while pushing
+        let v = (x0[3] + res.input[0] * dt).clamp(0.0, rp.v_max);
+        let omega = (x0[4] + res.input[1] * dt).clamp(-rp.omega_max, rp.omega_max);
+        self.task
+            .report_mpc(res.source != CommandSource::Braking, v);
+        out.mode = CommandModeCode(CommandMode::Drive);
+        out.v = v;
+        out.omega = omega;
+        out.solve_ns = res.solve_ns;
+        out.qp_iterations = res.qp_iterations;
+        out.cost = res.cost;
+        out.mpc_ok = res.source == CommandSource::Solved;
+        out.solve_stops = res.stops;
+        self.last_v = v;
+        self.last_omega = omega;
+        self.last_u = res.input;
+        self.fill_plan(input.now_ns, face.heading_offset(), out);
+        self.last_mpc = Some((req, res));
     }
 
     fn finish(&mut self, state: TaskState, out: &mut CycleOutput) {
