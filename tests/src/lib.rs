@@ -11,6 +11,9 @@
 //! tests run one at a time (`--test-threads=1`) because they share `/dev/shm`; each
 //! uses a service prefix of its own ([`unique_prefix`]) and kills what it started.
 
+pub mod faults;
+pub mod hostile;
+
 use std::fs::File;
 use std::io::Read;
 use std::path::{Path, PathBuf};
@@ -142,10 +145,21 @@ pub struct Process {
 impl Process {
     /// Starts `program args…` in the workspace root, stderr to `stderr`.
     pub fn spawn(program: &Path, args: &[&str], stderr: &Path) -> anyhow::Result<Self> {
+        Self::spawn_in(&workspace_root(), program, args, stderr)
+    }
+
+    /// Starts `program args…` in the working directory `cwd` (iceoryx2 reads
+    /// `./config/iceoryx2.toml` from it), stderr to `stderr`.
+    pub fn spawn_in(
+        cwd: &Path,
+        program: &Path,
+        args: &[&str],
+        stderr: &Path,
+    ) -> anyhow::Result<Self> {
         let err = File::create(stderr).with_context(|| format!("creating {}", stderr.display()))?;
         let child = Command::new(program)
             .args(args)
-            .current_dir(workspace_root())
+            .current_dir(cwd)
             .stdin(Stdio::null())
             .stdout(Stdio::null())
             .stderr(err)
@@ -190,6 +204,14 @@ impl Process {
             }
             std::thread::sleep(Duration::from_millis(10));
         }
+    }
+
+    /// The exit status if the process has exited, without waiting.
+    pub fn exited(&mut self) -> anyhow::Result<Option<ExitStatus>> {
+        if self.status.is_none() {
+            self.status = self.child.try_wait().context("polling the process")?;
+        }
+        Ok(self.status)
     }
 
     /// Everything written to stderr so far.
@@ -327,4 +349,23 @@ pub fn nodes_named(name: &str) -> anyhow::Result<(usize, usize)> {
     })
     .map_err(|e| anyhow::anyhow!("listing iceoryx2 nodes: {e:?}"))?;
     Ok((alive, dead))
+}
+
+/// Writes `dir/config/iceoryx2.toml` that moves iceoryx2's root directory into
+/// `dir/iox2/` (a process started in `dir` picks it up: [`Process::spawn_in`]) and
+/// returns that configuration for the test's own nodes
+/// (`NodeBuilder::new().config(..)`). The test then owns the root's modes.
+pub fn private_iceoryx2_root(dir: &Path) -> anyhow::Result<Config> {
+    let root = dir.join("iox2");
+    let cfg_dir = dir.join("config");
+    std::fs::create_dir_all(&cfg_dir).with_context(|| format!("creating {}", cfg_dir.display()))?;
+    let file = cfg_dir.join("iceoryx2.toml");
+    std::fs::write(
+        &file,
+        format!("[global]\nroot-path = \"{}/\"\n", root.display()),
+    )
+    .with_context(|| format!("writing {}", file.display()))?;
+    let path = iceoryx2::prelude::FilePath::new(file.as_os_str().as_encoded_bytes())
+        .map_err(|e| anyhow::anyhow!("{}: not an iceoryx2 file path: {e:?}", file.display()))?;
+    Config::from_file(&path).map_err(|e| anyhow::anyhow!("loading {}: {e:?}", file.display()))
 }
