@@ -74,6 +74,7 @@ fn main() -> ExitCode {
     let cfg = match load(&cli) {
         Ok(c) => c,
         Err(e) => {
+            // every ConfigError names its file (or "defaults") and the key
             eprintln!("basepush-tiago-bridge: configuration error: {e}");
             return ExitCode::from(2);
         }
