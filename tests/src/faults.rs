@@ -6,10 +6,12 @@ use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
 use anyhow::ensure;
-use basepush_hal::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, StreamKind};
+use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, Qos};
 use basepush_ipc_types::{
     CommandMode, ControllerStatus, ObjectState, RobotState, ServiceNames, WheelCommand,
 };
+
+pub use basepush_ipc_types::clock::monotonic_ns;
 
 use crate::{Process, binary};
 
@@ -66,13 +68,6 @@ pub fn p50_max(values: &[Duration]) -> (Duration, Duration) {
 /// Milliseconds of `d`, for printing.
 pub fn ms(d: Duration) -> f64 {
     d.as_secs_f64() * 1e3
-}
-
-/// The monotonic clock the daemon and the simulator stamp with, ns.
-pub fn now_ns() -> u64 {
-    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC)
-        .unwrap_or_else(|_| nix::sys::time::TimeSpec::new(0, 0));
-    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
 }
 
 /// The `basepush-test-publisher` binary (perception and operator stand-in).
@@ -171,15 +166,11 @@ impl Observer {
     fn with_node(node: IpcNode, prefix: &str) -> anyhow::Result<Self> {
         let n = ServiceNames::new(prefix);
         let cmd_s =
-            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), StreamKind::Commands)?;
-        let st_s = ipc::open_service::<ControllerStatus>(
-            &node,
-            &n.controller_status(),
-            StreamKind::Samples,
-        )?;
-        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), StreamKind::Samples)?;
-        let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), StreamKind::Samples)?;
+            ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
+        let st_s =
+            ipc::open_service::<ControllerStatus>(&node, &n.controller_status(), Qos::Samples)?;
+        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
         Ok(Self {
             commands: ipc::subscriber(&cmd_s, "commands")?,
             status: ipc::subscriber(&st_s, "status")?,

@@ -20,12 +20,21 @@ pub struct Hostile {
 }
 
 /// Values that break a field's range or finiteness.
-const BAD_FLOATS: [f64; 6] = [f64::NAN, f64::INFINITY, f64::NEG_INFINITY, 1e300, -1e300, 1e6];
+const BAD_FLOATS: [f64; 6] = [
+    f64::NAN,
+    f64::INFINITY,
+    f64::NEG_INFINITY,
+    1e300,
+    -1e300,
+    1e6,
+];
 
 impl Hostile {
     /// A generator started at `seed`.
     pub fn new(seed: u64) -> Self {
-        Self { rng: Rng::new(seed) }
+        Self {
+            rng: Rng::new(seed),
+        }
     }
 
     fn pick<T: Copy>(&mut self, v: &[T]) -> T {
@@ -57,7 +66,11 @@ impl Hostile {
             .map(|t| t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64)
             .unwrap_or(u64::MAX);
         let negative = (-(1 + (self.rng.next_u64() % 1_000_000_000) as i64)) as u64;
-        let realtime = if realtime > now_ns + FUTURE_NS { realtime } else { u64::MAX };
+        let realtime = if realtime > now_ns + FUTURE_NS {
+            realtime
+        } else {
+            u64::MAX
+        };
         self.pick(&[now_ns.saturating_add(ahead), negative, realtime, u64::MAX])
     }
 
@@ -202,12 +215,12 @@ impl Hostile {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use basepush_ipc_types::{Limits, SeqGuard, StampCheck, Validate};
+    use basepush_ipc_types::{InputBounds, SeqGuard, StampCheck, Validate};
 
     /// Every generated sample fails validation with a fresh sequence guard (so that
     /// the sequence number cannot be what rejects it).
     fn all_invalid<T: Validate>(mut make: impl FnMut(u64) -> T) {
-        let limits = Limits::default();
+        let limits = InputBounds::default();
         let now = 5_000_000_000_000u64;
         let stamps = StampCheck {
             now_ns: now,

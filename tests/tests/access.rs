@@ -36,7 +36,11 @@ fn publish_as(
     observer: &mut Observer,
 ) -> anyhow::Result<(ExitStatus, String)> {
     let publisher = PathBuf::from(env!("CARGO_BIN_EXE_basepush-test-publisher"));
-    let (uid, gid, id) = (format!("--reuid={uid}"), format!("--regid={gid}"), goal_id.to_string());
+    let (uid, gid, id) = (
+        format!("--reuid={uid}"),
+        format!("--regid={gid}"),
+        goal_id.to_string(),
+    );
     let program = publisher.to_string_lossy().into_owned();
     let args = [
         uid.as_str(),
@@ -59,7 +63,10 @@ fn publish_as(
         if let Some(s) = p.exited()? {
             break s;
         }
-        ensure!(start.elapsed() < Duration::from_secs(20), "the publisher hangs");
+        ensure!(
+            start.elapsed() < Duration::from_secs(20),
+            "the publisher hangs"
+        );
         std::thread::sleep(Duration::from_millis(10));
     };
     // What was on its way when it exited.
@@ -72,7 +79,9 @@ fn open_to_others(root: &Path) -> anyhow::Result<Vec<(PathBuf, u32)>> {
     let mut found = Vec::new();
     let mut todo = vec![root.to_path_buf()];
     while let Some(dir) = todo.pop() {
-        for entry in std::fs::read_dir(&dir).with_context(|| format!("listing {}", dir.display()))? {
+        for entry in
+            std::fs::read_dir(&dir).with_context(|| format!("listing {}", dir.display()))?
+        {
             let entry = entry?;
             let meta = entry.metadata()?;
             if meta.permissions().mode() & 0o007 != 0 {
@@ -126,7 +135,10 @@ fn a_publisher_outside_the_group_is_refused_and_a_group_member_gets_through() ->
     let (before_c, before_s) = (obs.seen.commands.len(), obs.seen.status.len());
     let (status, err) = publish_as((nobody.uid.as_raw(), nogroup), &dir, &prefix, 41, &mut obs)?;
     println!("as nobody:{nogroup}: {status}; {}", err.trim());
-    ensure!(status.code() == Some(3), "the outsider was not refused ({status}):\n{err}");
+    ensure!(
+        status.code() == Some(3),
+        "the outsider was not refused ({status}):\n{err}"
+    );
     ensure!(err.contains("refused"), "{err}");
     let (c1, s1) = (&obs.seen.commands[before_c..], &obs.seen.status[before_s..]);
     ensure!(!c1.is_empty() && !s1.is_empty(), "the daemon fell silent");
@@ -134,7 +146,10 @@ fn a_publisher_outside_the_group_is_refused_and_a_group_member_gets_through() ->
         c1.iter().all(|(_, c)| c.mode == CommandMode::Stop.code()),
         "the daemon drove while only an outsider published"
     );
-    ensure!(s1.iter().all(|(_, s)| s.goal_id == 0), "the outsider's goal reached the daemon");
+    ensure!(
+        s1.iter().all(|(_, s)| s.goal_id == 0),
+        "the outsider's goal reached the daemon"
+    );
     ensure!(
         s1.iter().all(|(_, s)| s.rejected_inputs == 0),
         "samples of the outsider reached the daemon (and were rejected)"
@@ -142,9 +157,18 @@ fn a_publisher_outside_the_group_is_refused_and_a_group_member_gets_through() ->
 
     // 2. the same user with the daemon's group: it gets through, the daemon drives.
     let before_c = obs.seen.commands.len();
-    let (status, err) = publish_as((nobody.uid.as_raw(), daemon_gid), &dir, &prefix, 42, &mut obs)?;
+    let (status, err) = publish_as(
+        (nobody.uid.as_raw(), daemon_gid),
+        &dir,
+        &prefix,
+        42,
+        &mut obs,
+    )?;
     println!("as nobody:{daemon_gid}: {status}");
-    ensure!(status.success(), "the group member was refused ({status}):\n{err}");
+    ensure!(
+        status.success(),
+        "the group member was refused ({status}):\n{err}"
+    );
     ensure!(
         obs.seen.status.iter().any(|(_, s)| s.goal_id == 42),
         "the group member's goal never reached the daemon:\n{}",
@@ -161,6 +185,10 @@ fn a_publisher_outside_the_group_is_refused_and_a_group_member_gets_through() ->
 
     daemon.signal(Signal::SIGTERM)?;
     let st = daemon.wait(Duration::from_secs(10))?;
-    ensure!(st.success(), "basepushd exited {st}:\n{}", daemon.stderr_text());
+    ensure!(
+        st.success(),
+        "basepushd exited {st}:\n{}",
+        daemon.stderr_text()
+    );
     Ok(())
 }

@@ -29,7 +29,10 @@ fn manifest() -> anyhow::Result<Vec<Case>> {
     let dir = workspace_root().join("tests/fuzz/config");
     let text = std::fs::read_to_string(dir.join("MANIFEST.tsv")).context("reading MANIFEST.tsv")?;
     let mut cases = Vec::new();
-    for line in text.lines().filter(|l| !l.starts_with('#') && !l.trim().is_empty()) {
+    for line in text
+        .lines()
+        .filter(|l| !l.starts_with('#') && !l.trim().is_empty())
+    {
         let f: Vec<&str> = line.split('\t').collect();
         ensure!(f.len() == 5, "bad manifest line `{line}`");
         cases.push(Case {
@@ -62,10 +65,13 @@ fn check(program: &Path, file: &Path) -> anyhow::Result<(i32, String)> {
         .output()
         .with_context(|| format!("running {}", program.display()))?;
     let err = String::from_utf8_lossy(&out.stderr).into_owned();
-    let code = out
-        .status
-        .code()
-        .with_context(|| format!("{} killed by a signal on {}:\n{err}", program.display(), file.display()))?;
+    let code = out.status.code().with_context(|| {
+        format!(
+            "{} killed by a signal on {}:\n{err}",
+            program.display(),
+            file.display()
+        )
+    })?;
     ensure!(
         !err.contains("panicked"),
         "{} panicked on {}:\n{err}",
@@ -79,16 +85,27 @@ fn check(program: &Path, file: &Path) -> anyhow::Result<(i32, String)> {
         file.display()
     );
     if code == 2 {
-        let name = file.file_name().map(|n| n.to_string_lossy().into_owned()).unwrap_or_default();
-        ensure!(err.contains(&name), "the error does not name the file {name}:\n{err}");
+        let name = file
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        ensure!(
+            err.contains(&name),
+            "the error does not name the file {name}:\n{err}"
+        );
     }
     Ok((code, err))
 }
 
 #[test]
-fn every_corpus_file_is_accepted_or_refused_with_file_and_key_never_a_panic() -> anyhow::Result<()> {
+fn every_corpus_file_is_accepted_or_refused_with_file_and_key_never_a_panic() -> anyhow::Result<()>
+{
     let cases = manifest()?;
-    ensure!(cases.len() >= 80, "the corpus shrank to {} files", cases.len());
+    ensure!(
+        cases.len() >= 80,
+        "the corpus shrank to {} files",
+        cases.len()
+    );
     // (binary, kind) → (accepted, refused)
     let mut tally: BTreeMap<(String, String), (u32, u32)> = BTreeMap::new();
     let mut failures = Vec::new();
@@ -96,16 +113,26 @@ fn every_corpus_file_is_accepted_or_refused_with_file_and_key_never_a_panic() ->
         let program = program(&case.binary)?;
         let result = check(&program, &case.file).and_then(|(code, err)| {
             if case.must_reject {
-                ensure!(code == 2, "{}: accepted, must be refused", case.file.display());
+                ensure!(
+                    code == 2,
+                    "{}: accepted, must be refused",
+                    case.file.display()
+                );
             }
             if let (2, Some(key)) = (code, &case.key) {
-                ensure!(err.contains(key.as_str()), "{}: the error does not name `{key}`:\n{err}", case.file.display());
+                ensure!(
+                    err.contains(key.as_str()),
+                    "{}: the error does not name `{key}`:\n{err}",
+                    case.file.display()
+                );
             }
             Ok(code)
         });
         match result {
             Ok(code) => {
-                let t = tally.entry((case.binary.clone(), case.kind.clone())).or_default();
+                let t = tally
+                    .entry((case.binary.clone(), case.kind.clone()))
+                    .or_default();
                 if code == 0 { t.0 += 1 } else { t.1 += 1 }
             }
             Err(e) => failures.push(format!("{e:#}")),
@@ -114,7 +141,13 @@ fn every_corpus_file_is_accepted_or_refused_with_file_and_key_never_a_panic() ->
     for ((bin, kind), (ok, refused)) in &tally {
         println!("{bin:>13} {kind:<12} accepted {ok:>3}  refused (exit 2) {refused:>3}");
     }
-    ensure!(failures.is_empty(), "{} of {} files failed:\n{}", failures.len(), cases.len(), failures.join("\n---\n"));
+    ensure!(
+        failures.is_empty(),
+        "{} of {} files failed:\n{}",
+        failures.len(),
+        cases.len(),
+        failures.join("\n---\n")
+    );
     Ok(())
 }
 
@@ -126,7 +159,10 @@ fn soak_every_truncation_of_the_shipped_files() -> anyhow::Result<()> {
     }
     let dir = scratch_dir("config-soak")?;
     let mut runs = 0;
-    for (bin, file) in [("basepushd", "config/basepushd.toml"), ("tiago-bridge", "config/tiago-bridge.toml")] {
+    for (bin, file) in [
+        ("basepushd", "config/basepushd.toml"),
+        ("tiago-bridge", "config/tiago-bridge.toml"),
+    ] {
         let program = program(bin)?;
         let text = std::fs::read(workspace_root().join(file))?;
         for cut in (0..text.len()).step_by(3) {

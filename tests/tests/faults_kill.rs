@@ -76,7 +76,12 @@ fn sigkill_of_the_daemon_at_random_moments_recovers_and_never_drives_on_stale_in
         daemon = spawn_daemon(&prefix, &[], &dir.join(format!("d{}.err", i + 1)))?;
         let back = obs
             .until_command(restarted, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| format!("kill {i}: no drive after the restart:\n{}", daemon.stderr_text()))?;
+            .with_context(|| {
+                format!(
+                    "kill {i}: no drive after the restart:\n{}",
+                    daemon.stderr_text()
+                )
+            })?;
         recoveries.push(back);
     }
     stop(daemon)?;
@@ -104,22 +109,41 @@ fn sigkill_of_the_simulator_at_random_moments_stops_the_base_and_recovers() -> a
         kill(&mut sim)?;
         let killed = Instant::now();
         let stopped = obs
-            .until_command(killed, RECOVERY_TIMEOUT, |c| c.mode == CommandMode::Stop.code())?
+            .until_command(killed, RECOVERY_TIMEOUT, |c| {
+                c.mode == CommandMode::Stop.code()
+            })?
             .with_context(|| format!("kill {i}: no stop after the simulator died"))?;
         stops.push(stopped);
         let restarted = Instant::now();
-        sim = spawn_sim("realtime", &prefix, &sim_args, &dir.join(format!("s{}.err", i + 1)))?;
+        sim = spawn_sim(
+            "realtime",
+            &prefix,
+            &sim_args,
+            &dir.join(format!("s{}.err", i + 1)),
+        )?;
         let back = obs
             .until_command(restarted, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| format!("kill {i}: no drive after the restart:\n{}", daemon.stderr_text()))?;
+            .with_context(|| {
+                format!(
+                    "kill {i}: no drive after the restart:\n{}",
+                    daemon.stderr_text()
+                )
+            })?;
         recoveries.push(back);
     }
     stop(daemon)?;
     drop((goal, sim));
     report("basepush-sim", &recoveries, seed);
     let (p50, max) = p50_max(&stops);
-    println!("  stop after the kill: p50 {:.0} ms, max {:.0} ms", ms(p50), ms(max));
-    ensure!(max <= 4 * PERIOD + Duration::from_millis(50), "a stop came {max:?} after the kill");
+    println!(
+        "  stop after the kill: p50 {:.0} ms, max {:.0} ms",
+        ms(p50),
+        ms(max)
+    );
+    ensure!(
+        max <= 4 * PERIOD + Duration::from_millis(50),
+        "a stop came {max:?} after the kill"
+    );
     ensure_no_stale_drive(&obs.seen, STALE_NS)
 }
 
@@ -141,24 +165,44 @@ fn sigkill_of_a_perception_publisher_stops_the_base_and_its_restart_drives_again
         kill(&mut perception)?;
         let killed = Instant::now();
         let stopped = obs
-            .until_command(killed, RECOVERY_TIMEOUT, |c| c.mode == CommandMode::Stop.code())?
+            .until_command(killed, RECOVERY_TIMEOUT, |c| {
+                c.mode == CommandMode::Stop.code()
+            })?
             .with_context(|| format!("kill {i}: no stop after perception died"))?;
         stops.push(stopped);
         obs.watch(rng.duration(Duration::ZERO, Duration::from_millis(500)))?;
         let restarted = Instant::now();
         // The restarted tracker numbers its samples from 1 again; the goal stays latched.
-        perception = spawn_publisher(&prefix, 3600.0, 0, &[], &dir.join(format!("p{}.err", i + 1)))?;
+        perception = spawn_publisher(
+            &prefix,
+            3600.0,
+            0,
+            &[],
+            &dir.join(format!("p{}.err", i + 1)),
+        )?;
         let back = obs
             .until_command(restarted, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| format!("kill {i}: no drive after perception restarted:\n{}", daemon.stderr_text()))?;
+            .with_context(|| {
+                format!(
+                    "kill {i}: no drive after perception restarted:\n{}",
+                    daemon.stderr_text()
+                )
+            })?;
         recoveries.push(back);
     }
     stop(daemon)?;
     drop(perception);
     report("perception publisher", &recoveries, seed);
     let (p50, max) = p50_max(&stops);
-    println!("  stop after the kill: p50 {:.0} ms, max {:.0} ms", ms(p50), ms(max));
-    ensure!(max <= 4 * PERIOD + Duration::from_millis(50), "a stop came {max:?} after the kill");
+    println!(
+        "  stop after the kill: p50 {:.0} ms, max {:.0} ms",
+        ms(p50),
+        ms(max)
+    );
+    ensure!(
+        max <= 4 * PERIOD + Duration::from_millis(50),
+        "a stop came {max:?} after the kill"
+    );
     ensure_no_stale_drive(&obs.seen, STALE_NS)
 }
 
@@ -200,11 +244,19 @@ fn perception_dropouts_of_0_1_to_5_s_stop_the_base_in_time_and_it_resumes() -> a
             .map(|(_, c)| c.stamp_ns.saturating_sub(last_sample));
         let resumed = obs
             .until_command(resumed_at, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| format!("no drive after a {gap:?} dropout:\n{}", daemon.stderr_text()))?;
+            .with_context(|| {
+                format!(
+                    "no drive after a {gap:?} dropout:\n{}",
+                    daemon.stderr_text()
+                )
+            })?;
         println!(
             "{:>6.1} s  {:>26}  {:>10.0} ms",
             gap.as_secs_f64(),
-            stop.map_or("none (not stale)".to_owned(), |s| format!("{:.0} ms", s as f64 / 1e6)),
+            stop.map_or("none (not stale)".to_owned(), |s| format!(
+                "{:.0} ms",
+                s as f64 / 1e6
+            )),
             ms(resumed)
         );
         // Longer than the staleness bound (3 periods): the base must have been stopped,

@@ -69,7 +69,13 @@ fn exposure(unit: &Path) -> anyhow::Result<(f64, String, String)> {
 
 /// `systemd-analyze verify` of `text` with `exec` pointing at `binary`: (success,
 /// printed lines about the unit).
-fn verify(dir: &Path, name: &str, text: &str, exec: &str, binary: &Path) -> anyhow::Result<(bool, String)> {
+fn verify(
+    dir: &Path,
+    name: &str,
+    text: &str,
+    exec: &str,
+    binary: &Path,
+) -> anyhow::Result<(bool, String)> {
     let local = text.replace(exec, &binary.to_string_lossy());
     let path = save(dir, name, &local)?;
     let out = Command::new("systemd-analyze")
@@ -128,20 +134,34 @@ fn check_unit(name: &str, exec: &str, package: &str, bin: &str) -> anyhow::Resul
     std::fs::create_dir_all(&bare_dir)?;
     let (bare, bare_rating, _) = exposure(&save(&bare_dir, name, &without_sandboxing(&text))?)?;
     println!("{name} without sandboxing: exposure {bare} {bare_rating}");
-    ensure!(bare > MAX_EXPOSURE, "{name}: the unsandboxed unit scores {bare}");
+    ensure!(
+        bare > MAX_EXPOSURE,
+        "{name}: the unsandboxed unit scores {bare}"
+    );
 
     let (ok, printed) = verify(&dir, name, &text, exec, &binary(package, bin)?)?;
     ensure!(ok, "systemd-analyze verify {name}:\n{printed}");
 
     // What sandboxing must leave alone (systemd/README.md).
     ensure!(values(&text, "RemoveIPC") == ["no"], "{name}: RemoveIPC=no");
-    ensure!(values(&text, "DynamicUser").is_empty(), "{name}: DynamicUser forces RemoveIPC");
-    ensure!(values(&text, "PrivateTmp") == ["no"], "{name}: /tmp/iceoryx2 is shared");
     ensure!(
-        values(&text, "ReadWritePaths").iter().any(|v| v.split_whitespace().any(|p| p == "/tmp/iceoryx2")),
+        values(&text, "DynamicUser").is_empty(),
+        "{name}: DynamicUser forces RemoveIPC"
+    );
+    ensure!(
+        values(&text, "PrivateTmp") == ["no"],
+        "{name}: /tmp/iceoryx2 is shared"
+    );
+    ensure!(
+        values(&text, "ReadWritePaths")
+            .iter()
+            .any(|v| v.split_whitespace().any(|p| p == "/tmp/iceoryx2")),
         "{name}: iceoryx2's root must stay writable"
     );
-    ensure!(values(&text, "PrivateUsers").is_empty(), "{name}: file owners must stay real");
+    ensure!(
+        values(&text, "PrivateUsers").is_empty(),
+        "{name}: file owners must stay real"
+    );
     Ok(score)
 }
 
@@ -159,7 +179,10 @@ fn the_daemon_unit_is_hardened_to_ok_and_keeps_real_time() -> anyhow::Result<()>
     )?;
     let text = unit_text("basepushd.service")?;
     // SCHED_FIFO (sched_setscheduler: @resources), mlockall (@memlock), the rlimits.
-    ensure!(values(&text, "RestrictRealtime") == ["no"], "SCHED_FIFO needs RestrictRealtime=no");
+    ensure!(
+        values(&text, "RestrictRealtime") == ["no"],
+        "SCHED_FIFO needs RestrictRealtime=no"
+    );
     for filter in values(&text, "SystemCallFilter") {
         for group in ["@resources", "@memlock", "@system-service"] {
             ensure!(
@@ -211,7 +234,10 @@ fn the_tmpfiles_entry_creates_the_iceoryx2_root_for_user_and_group_only() -> any
     let conf = std::fs::read_to_string(workspace_root().join("systemd/basepush-tmpfiles.conf"))?;
     // The basepush user does not exist on a test machine: root stands in for it.
     let root_conf = conf.replace("basepush basepush", "root root");
-    ensure!(root_conf != conf, "the entry names no basepush user and group");
+    ensure!(
+        root_conf != conf,
+        "the entry names no basepush user and group"
+    );
     let root = scratch_dir("tmpfiles")?;
     std::fs::create_dir_all(root.join("etc"))?;
     std::fs::create_dir_all(root.join("tmp"))?;

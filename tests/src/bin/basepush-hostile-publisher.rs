@@ -9,7 +9,7 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{LockstepTick, ObjectState, PushGoal, RobotState, ServiceNames};
 use basepush_tests::hostile::Hostile;
 
@@ -55,16 +55,22 @@ fn main() -> ExitCode {
     let n = ServiceNames::new(&args.prefix);
     let setup = || -> Result<_, ipc::IpcError> {
         let node = ipc::create_node(&format!("hostile-{}", std::process::id()), false)?;
-        let tick_s = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), StreamKind::Ticks)?;
-        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), StreamKind::Samples)?;
-        let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), StreamKind::Samples)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), StreamKind::Samples)?;
+        let tick_s = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), Qos::Ticks)?;
+        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
         let ticks = ipc::subscriber(&tick_s, "tick")?;
         let robot = ipc::publisher(&rob_s, "robot")?;
         let object = ipc::publisher(&obj_s, "object")?;
         let goal = ipc::publisher(&goal_s, "goal")?;
-        Ok((node, (tick_s, rob_s, obj_s, goal_s), ticks, robot, object, goal))
+        Ok((
+            node,
+            (tick_s, rob_s, obj_s, goal_s),
+            ticks,
+            robot,
+            object,
+            goal,
+        ))
     };
     let (_node, _services, ticks, robot, object, goal) = match setup() {
         Ok(v) => v,

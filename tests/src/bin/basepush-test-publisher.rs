@@ -16,7 +16,8 @@ use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
 use anyhow::{Context, bail};
-use basepush_hal::ipc::{self, StreamKind};
+use basepush_ipc_types::clock::monotonic_ns;
+use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{
     ObjectSource, ObjectState, Pose2, PushGoal, RobotSource, RobotState, ServiceNames,
 };
@@ -73,12 +74,6 @@ fn parse() -> anyhow::Result<Args> {
     })
 }
 
-fn now_ns() -> u64 {
-    let t = nix::time::clock_gettime(nix::time::ClockId::CLOCK_MONOTONIC)
-        .unwrap_or_else(|_| nix::sys::time::TimeSpec::new(0, 0));
-    t.tv_sec() as u64 * 1_000_000_000 + t.tv_nsec() as u64
-}
-
 fn main() -> ExitCode {
     let args = match parse() {
         Ok(a) => a,
@@ -91,17 +86,22 @@ fn main() -> ExitCode {
     // Every iceoryx2 set-up step: a failure here is iceoryx2 (the kernel) refusing us.
     let setup = || -> Result<_, ipc::IpcError> {
         let node = ipc::create_node(&format!("test-publisher-{}", std::process::id()), false)?;
-        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), StreamKind::Samples)?;
-        let odo_s =
-            ipc::open_service::<RobotState>(&node, &n.robot_odometry(), StreamKind::Samples)?;
-        let obj_s =
-            ipc::open_service::<ObjectState>(&node, &n.object_state(), StreamKind::Samples)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), StreamKind::Samples)?;
+        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+        let odo_s = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
+        let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
         let robot = ipc::publisher(&rob_s, "robot")?;
         let odometry = ipc::publisher(&odo_s, "odometry")?;
         let object = ipc::publisher(&obj_s, "object")?;
         let goal = ipc::publisher(&goal_s, "goal")?;
-        Ok((node, (rob_s, odo_s, obj_s, goal_s), robot, odometry, object, goal))
+        Ok((
+            node,
+            (rob_s, odo_s, obj_s, goal_s),
+            robot,
+            odometry,
+            object,
+            goal,
+        ))
     };
     let (_node, _services, robot, odometry, object, goal) = match setup() {
         Ok(v) => v,
@@ -115,7 +115,7 @@ fn main() -> ExitCode {
     let (mut seq, mut goal_sent) = (0u64, args.goal_id == 0);
     let mut next_tick = Instant::now();
     while start.elapsed() < args.duration {
-        let t = now_ns();
+        let t = monotonic_ns();
         let tick = Instant::now() >= next_tick;
         if !args.only_goal && (tick || (args.flood_object && goal_sent)) {
             seq += 1;
