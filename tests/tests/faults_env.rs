@@ -53,7 +53,7 @@ fn recording_disk_full_logs_one_error_and_the_loop_runs_on() -> anyhow::Result<(
         daemon_bin.to_string_lossy().into_owned(),
         record.to_string_lossy().into_owned(),
     );
-    let args = [
+    let args: &[&str] = &[
         "--mount",
         "--propagation",
         "private",
@@ -72,7 +72,7 @@ fn recording_disk_full_logs_one_error_and_the_loop_runs_on() -> anyhow::Result<(
         "--record",
         &r,
     ];
-    let daemon = Process::spawn(std::path::Path::new("unshare"), &args, &dir.join("d.err"))?;
+    let daemon = Process::spawn(std::path::Path::new("unshare"), args, &dir.join("d.err"))?;
     let publisher = spawn_publisher(&prefix, 3600.0, 5, &[], &dir.join("p.err"))?;
     obs.until_command(Instant::now(), Duration::from_secs(10), drives)?
         .with_context(|| format!("the daemon never drove:\n{}", daemon.stderr_text()))?;
@@ -246,7 +246,7 @@ fn a_service_held_with_another_payload_type_is_a_clear_exit_2() -> anyhow::Resul
     incompatible("payload", |node, n| {
         // The robot-state service, created first with the command payload.
         let s = ipc::open_service::<WheelCommand>(node, &n.robot_state(), Qos::Samples)?;
-        Ok(Box::new(s))
+        Ok(Box::new(s) as Box<dyn std::any::Any>)
     })
 }
 
@@ -266,6 +266,6 @@ fn a_service_held_with_an_incompatible_configuration_is_a_clear_exit_2() -> anyh
             .history_size(0)
             .create()
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
-        Ok(Box::new(s))
+        Ok(Box::new(s) as Box<dyn std::any::Any>)
     })
 }

@@ -167,6 +167,11 @@ fn main() -> ExitCode {
         }
         if tick {
             next_tick += Duration::from_millis(10);
+            // After a stall (SIGSTOP in the dropout test) resume the 100 Hz beat
+            // instead of catching up in a burst.
+            if Instant::now() > next_tick + Duration::from_millis(100) {
+                next_tick = Instant::now();
+            }
         }
         if !(args.flood_object && goal_sent) {
             std::thread::sleep(Duration::from_millis(1));
