@@ -246,10 +246,13 @@ mod tests {
     }
 
     #[test]
-    fn the_same_seed_gives_the_same_samples() {
+    fn the_same_seed_gives_the_same_samples_but_for_realtime_stamps() {
         let (mut a, mut b) = (Hostile::new(3), Hostile::new(3));
         for _ in 0..100 {
-            assert_eq!(format!("{:?}", a.robot(1)), format!("{:?}", b.robot(1)));
+            // Stamps of "another clock" read CLOCK_REALTIME: everything else repeats.
+            let (mut x, mut y) = (a.robot(1), b.robot(1));
+            (x.stamp_ns, y.stamp_ns) = (0, 0);
+            assert_eq!(format!("{x:?}"), format!("{y:?}"));
         }
     }
 }
