@@ -99,6 +99,17 @@ impl Qos {
 /// Failure to set up iceoryx2 resources. Variants keep iceoryx2's own error.
 #[derive(Debug, thiserror::Error)]
 pub enum IpcError {
+    /// The iceoryx2 configuration file named by [`ICEORYX2_CONFIG_ENV`] could not be
+    /// loaded.
+    #[error(
+        "cannot load the iceoryx2 configuration {path} (named by ${ICEORYX2_CONFIG_ENV}): {reason}"
+    )]
+    Config {
+        /// The file.
+        path: String,
+        /// Why.
+        reason: String,
+    },
     /// A node or service name is not a valid iceoryx2 name.
     #[error("`{name}` is not a valid iceoryx2 name: {source:?}")]
     InvalidName {
@@ -192,18 +203,39 @@ pub struct CleanupReport {
     pub failed: u64,
 }
 
-/// The iceoryx2 configuration every basepush process uses: iceoryx2's built-in
-/// defaults, given explicitly.
+/// The environment variable that names an iceoryx2 configuration file for every
+/// basepush process (e.g. another shared-memory root for a second installation).
+pub const ICEORYX2_CONFIG_ENV: &str = "BASEPUSH_ICEORYX2_CONFIG";
+
+/// The iceoryx2 configuration every basepush process uses: the file named by
+/// [`ICEORYX2_CONFIG_ENV`] when it is set, else iceoryx2's built-in defaults, given
+/// explicitly.
 ///
-/// iceoryx2 would otherwise look for a file (`config/iceoryx2.toml` relative to the
-/// working directory, then the user's and `/etc/iceoryx2/`) and, finding none, open
-/// every process's output with a warning that a default config is used. Taking the
-/// defaults explicitly means that every process of one installation (daemon,
+/// iceoryx2 would otherwise look for a file itself (`config/iceoryx2.toml` relative
+/// to the working directory, then the user's and `/etc/iceoryx2/`) and, finding
+/// none, open every process's output with a warning that a default config is used.
+/// Choosing it explicitly means that every process of one installation (daemon,
 /// simulator, bridge, perception publishers started from any directory) agrees on
-/// the shared-memory root and naming, whatever file lies in its working directory.
-pub fn iceoryx2_config() -> &'static Config {
-    static CONFIG: std::sync::OnceLock<Config> = std::sync::OnceLock::new();
-    CONFIG.get_or_init(Config::default)
+/// the shared-memory root and naming, whatever file lies in its working directory:
+/// give them all the same [`ICEORYX2_CONFIG_ENV`] (the systemd units' `Environment=`)
+/// or none.
+pub fn iceoryx2_config() -> Result<&'static Config, IpcError> {
+    // (file, reason) of a failed load, kept so that every caller gets the error
+    static CONFIG: std::sync::OnceLock<Result<Config, (String, String)>> =
+        std::sync::OnceLock::new();
+    let loaded = CONFIG.get_or_init(|| match std::env::var_os(ICEORYX2_CONFIG_ENV) {
+        None => Ok(Config::default()),
+        Some(path) => {
+            let shown = path.to_string_lossy().into_owned();
+            let file = FilePath::new(path.as_encoded_bytes())
+                .map_err(|e| (shown.clone(), format!("not a usable file path: {e:?}")))?;
+            Config::from_file(&file).map_err(|e| (shown, format!("{e:?}")))
+        }
+    });
+    loaded.as_ref().map_err(|(path, reason)| IpcError::Config {
+        path: path.clone(),
+        reason: reason.clone(),
+    })
 }
 
 /// Removes the resources of every node whose process died (SIGKILL, crash), so that a
@@ -211,7 +243,11 @@ pub fn iceoryx2_config() -> &'static Config {
 /// at node creation; calling it explicitly makes it visible and counted.
 pub fn cleanup_dead_nodes() -> CleanupReport {
     let mut report = CleanupReport::default();
-    let listed = IpcNode::list(iceoryx2_config(), |state| {
+    let Ok(config) = iceoryx2_config() else {
+        report.failed += 1;
+        return report;
+    };
+    let listed = IpcNode::list(config, |state| {
         if let NodeState::Dead(view) = state {
             match view.try_remove_stale_resources() {
                 Ok(()) => report.removed += 1,
@@ -240,7 +276,7 @@ pub fn create_node(name: &str, handle_signals: bool) -> Result<IpcNode, IpcError
         SignalHandlingMode::Disabled
     };
     NodeBuilder::new()
-        .config(iceoryx2_config())
+        .config(iceoryx2_config()?)
         .name(&node_name)
         .signal_handling_mode(mode)
         .create::<IpcService>()
@@ -257,8 +293,10 @@ fn service_name(name: &str) -> Result<ServiceName, IpcError> {
     })
 }
 
-/// The attributes every basepush service is created with and required to have.
-fn protocol_attributes() -> Result<AttributeVerifier, IpcError> {
+/// The attribute every basepush service carries: ([`PROTOCOL_KEY`],
+/// [`PROTOCOL_VERSION`]) as iceoryx2 values (for tools that create a service
+/// themselves, and for tests).
+pub fn protocol_attribute() -> Result<(AttributeKey, AttributeValue), IpcError> {
     let invalid = |text: &'static str| {
         move |source| IpcError::InvalidName {
             name: text.to_owned(),
@@ -268,6 +306,12 @@ fn protocol_attributes() -> Result<AttributeVerifier, IpcError> {
     let key = AttributeKey::new(PROTOCOL_KEY.as_bytes()).map_err(invalid(PROTOCOL_KEY))?;
     let value =
         AttributeValue::new(PROTOCOL_VERSION.as_bytes()).map_err(invalid(PROTOCOL_VERSION))?;
+    Ok((key, value))
+}
+
+/// The attributes every basepush service is created with and required to have.
+fn protocol_attributes() -> Result<AttributeVerifier, IpcError> {
+    let (key, value) = protocol_attribute()?;
     AttributeVerifier::new()
         .require(&key, &value)
         .map_err(|source| IpcError::Attribute { source })

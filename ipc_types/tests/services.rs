@@ -50,10 +50,7 @@ fn goals_admit_several_publishers() {
 fn a_service_created_with_larger_limits_is_refused_by_name() {
     let n = node("larger");
     let s = name("object");
-    let key =
-        iceoryx2::service::attribute::AttributeKey::new(ipc::PROTOCOL_KEY.as_bytes()).unwrap();
-    let value = iceoryx2::service::attribute::AttributeValue::new(ipc::PROTOCOL_VERSION.as_bytes())
-        .unwrap();
+    let (key, value) = ipc::protocol_attribute().unwrap();
     // another process's service: basepush's protocol, but eight publishers
     let _theirs = n
         .service_builder(&ServiceName::new(&s).unwrap())
@@ -115,8 +112,7 @@ fn basepush_services_open_each_other_and_carry_the_protocol() {
     let s = name("status");
     let mine = ipc::open_service::<RobotState>(&a, &s, Qos::Samples).unwrap();
     let theirs = ipc::open_service::<RobotState>(&b, &s, Qos::Samples).unwrap();
-    let key =
-        iceoryx2::service::attribute::AttributeKey::new(ipc::PROTOCOL_KEY.as_bytes()).unwrap();
+    let (key, _) = ipc::protocol_attribute().unwrap();
     let version = theirs
         .attributes()
         .key_value(&key, 0)

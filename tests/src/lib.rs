@@ -352,10 +352,12 @@ pub fn nodes_named(name: &str) -> anyhow::Result<(usize, usize)> {
 }
 
 /// Writes `dir/config/iceoryx2.toml` that moves iceoryx2's root directory into
-/// `dir/iox2/` (a process started in `dir` picks it up: [`Process::spawn_in`]) and
-/// returns that configuration for the test's own nodes
-/// (`NodeBuilder::new().config(..)`). The test then owns the root's modes.
-pub fn private_iceoryx2_root(dir: &Path) -> anyhow::Result<Config> {
+/// `dir/iox2/` and returns that configuration for the test's own nodes
+/// (`NodeBuilder::new().config(..)`) with the file's path: basepush processes use
+/// it when their environment names it in
+/// [`ICEORYX2_CONFIG_ENV`](basepush_ipc_types::ipc::ICEORYX2_CONFIG_ENV) (they never
+/// pick up a file from their working directory). The test then owns the root's modes.
+pub fn private_iceoryx2_root(dir: &Path) -> anyhow::Result<(Config, PathBuf)> {
     let root = dir.join("iox2");
     let cfg_dir = dir.join("config");
     std::fs::create_dir_all(&cfg_dir).with_context(|| format!("creating {}", cfg_dir.display()))?;
@@ -367,5 +369,7 @@ pub fn private_iceoryx2_root(dir: &Path) -> anyhow::Result<Config> {
     .with_context(|| format!("writing {}", file.display()))?;
     let path = iceoryx2::prelude::FilePath::new(file.as_os_str().as_encoded_bytes())
         .map_err(|e| anyhow::anyhow!("{}: not an iceoryx2 file path: {e:?}", file.display()))?;
-    Config::from_file(&path).map_err(|e| anyhow::anyhow!("loading {}: {e:?}", file.display()))
+    let config = Config::from_file(&path)
+        .map_err(|e| anyhow::anyhow!("loading {}: {e:?}", file.display()))?;
+    Ok((config, file))
 }

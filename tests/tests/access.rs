@@ -112,7 +112,10 @@ fn a_publisher_outside_the_group_is_refused_and_a_group_member_gets_through() ->
 
     let dir = scratch_dir("access")?;
     std::fs::set_permissions(&dir, std::fs::Permissions::from_mode(0o755))?;
-    let config = private_iceoryx2_root(&dir)?;
+    let (config, config_file) = private_iceoryx2_root(&dir)?;
+    // SAFETY: this test binary runs this one test, on one thread, and sets the
+    // variable before it starts any thread or process; every child inherits it.
+    unsafe { std::env::set_var(basepush_ipc_types::ipc::ICEORYX2_CONFIG_ENV, &config_file) };
     let prefix = unique_prefix("access");
     let mut daemon = Process::spawn_in(
         &dir,

@@ -241,7 +241,6 @@ fn incompatible(
 }
 
 #[test]
-#[ignore = "needs input-path fixes (issue 17.2): basepushd exits 1, not 2, when it cannot open a service"]
 fn a_service_held_with_another_payload_type_is_a_clear_exit_2() -> anyhow::Result<()> {
     incompatible("payload", |node, n| {
         // The robot-state service, created first with the command payload.
@@ -251,20 +250,26 @@ fn a_service_held_with_another_payload_type_is_a_clear_exit_2() -> anyhow::Resul
 }
 
 #[test]
-#[ignore = "needs input-path fixes (issue 17.2): basepushd exits 1, not 2, when it cannot open a service"]
 fn a_service_held_with_an_incompatible_configuration_is_a_clear_exit_2() -> anyhow::Result<()> {
     incompatible("qos", |node, n| {
-        // The right payload, but a buffer and publisher count the daemon cannot use.
+        // The right payload and basepush's protocol attribute, but room for eight
+        // publishers: iceoryx2 alone would open it silently with those limits.
         let name = iceoryx2::prelude::ServiceName::new(&n.robot_state())
+            .map_err(|e| anyhow::anyhow!("{e:?}"))?;
+        let (key, value) = ipc::protocol_attribute()?;
+        let attributes = iceoryx2::prelude::AttributeSpecifier::new()
+            .define(&key, &value)
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         let s = node
             .service_builder(&name)
             .publish_subscribe::<basepush_ipc_types::RobotState>()
-            .max_publishers(1)
-            .max_subscribers(1)
-            .subscriber_max_buffer_size(1)
-            .history_size(0)
-            .create()
+            .max_publishers(8)
+            .max_subscribers(ipc::MAX_SUBSCRIBERS)
+            .max_nodes(ipc::MAX_NODES)
+            .subscriber_max_buffer_size(Qos::Samples.buffer_size())
+            .history_size(Qos::Samples.history_size())
+            .enable_safe_overflow(true)
+            .create_with_attributes(&attributes)
             .map_err(|e| anyhow::anyhow!("{e:?}"))?;
         Ok(Box::new(s) as Box<dyn std::any::Any>)
     })

@@ -1,20 +1,37 @@
-//! Fault matrix row "hostile publisher on every input service" (issue 17.1): a lockstep
-//! run of `basepushd` with `basepush-sim`, once clean and once with
-//! `basepush-hostile-publisher` sending invalid samples (random bytes, NaN, ±inf, huge
-//! values, future / negative / other-clock stamps, unknown codes, rewinding and
-//! wrapping sequence numbers; `basepush_tests::hostile`) on the robot, object and goal
-//! services. The daemon must not panic, must reject and count every one of them, and
-//! its command stream must be bit-identical to the clean run's.
+//! Fault matrix row "hostile publisher on every input service" (issue 17.1). Invalid
+//! samples (random bytes, NaN, ±inf, huge values, future / negative / other-clock
+//! stamps, unknown codes, rewinding and wrapping sequence numbers;
+//! `basepush_tests::hostile`) reach the daemon two ways:
 //!
-//! CI: 9 000 samples; `BASEPUSH_SOAK=1`: 10⁵. Run:
+//! - **goals**, from a second process: the goal service admits several publishers
+//!   (operators' tools), so `basepush-hostile-publisher` joins a lockstep run of
+//!   `basepushd` with `basepush-sim` over iceoryx2. Robot and object services admit
+//!   one publisher, so the same hostile process is refused there at connection
+//!   (checked here too): a stray process cannot reach those streams at all;
+//! - **robot and object states from the stream's own publisher** (a buggy perception
+//!   process, the one the service admits): interleaved with the simulator's samples
+//!   in the daemon's loop body in-process (`SimHarness`, the lockstep loop of
+//!   `basepushd` without the transport, bit-identical to it by
+//!   `tests/tests/lockstep_equals_eval.rs`).
+//!
+//! Either way the daemon must not panic, must reject and count every hostile sample,
+//! and its command stream must be bit-identical to the clean run's.
+//!
+//! CI: 9 000 samples each; `BASEPUSH_SOAK=1`: 10⁵. Run:
 //! `cargo test -p basepush-tests --test faults_hostile -- --test-threads=1 --nocapture`.
 
 use std::path::Path;
 use std::time::Duration;
 
 use anyhow::{Context, ensure};
+use basepush_daemon::config::Config;
+use basepush_daemon::runtime::harness::SimHarness;
+use basepush_dynamics::scenario::Scenario;
+use basepush_hal::sim::{SimCore, SimOptions};
+use basepush_ipc_types::{Pose2, PushGoal, WheelCommand};
 use basepush_tests::faults::{Observer, daemon_binary, seed, soak};
-use basepush_tests::{Process, binary, scratch_dir, spawn_sim, unique_prefix};
+use basepush_tests::hostile::Hostile;
+use basepush_tests::{Process, binary, scratch_dir, spawn_sim, unique_prefix, workspace_root};
 use nix::sys::signal::Signal;
 
 /// Hostile samples per lockstep tick (the daemon's buffer per service is 64).
@@ -24,6 +41,8 @@ struct Run {
     commands: Vec<u8>,
     rejected: u64,
     sent: u64,
+    /// The hostile process was refused the robot and the object service.
+    refused_states: bool,
 }
 
 /// Simulated seconds of both runs: enough ticks (0.1 s each) for `count` hostile
@@ -48,24 +67,6 @@ fn lockstep_run(
         &["--lockstep", "--prefix", &prefix],
         &dir.join(format!("{name}-basepushd.err")),
     )?;
-    let mut publisher = match hostile {
-        Some(n) => Some(Process::spawn(
-            &binary("basepush-tests", "basepush-hostile-publisher")?,
-            &[
-                "--prefix",
-                &prefix,
-                "--count",
-                &n.to_string(),
-                "--per-tick",
-                &PER_TICK.to_string(),
-                "--seed",
-                &seed().to_string(),
-            ],
-            &dir.join(format!("{name}-hostile.err")),
-        )?),
-        None => None,
-    };
-    std::thread::sleep(Duration::from_millis(300));
     let cmds_s = cmds.to_string_lossy().into_owned();
     let mut sim = spawn_sim(
         "lockstep",
@@ -84,6 +85,26 @@ fn lockstep_run(
         ],
         &dir.join(format!("{name}-sim.err")),
     )?;
+    // after the simulator holds its publishers: the hostile process must find the
+    // robot and object services taken
+    std::thread::sleep(Duration::from_millis(300));
+    let mut publisher = match hostile {
+        Some(n) => Some(Process::spawn(
+            &binary("basepush-tests", "basepush-hostile-publisher")?,
+            &[
+                "--prefix",
+                &prefix,
+                "--count",
+                &n.to_string(),
+                "--per-tick",
+                &PER_TICK.to_string(),
+                "--seed",
+                &seed().to_string(),
+            ],
+            &dir.join(format!("{name}-hostile.err")),
+        )?),
+        None => None,
+    };
     while sim.exited()?.is_none() {
         obs.watch(Duration::from_millis(20))?;
     }
@@ -94,17 +115,20 @@ fn lockstep_run(
         sim.stderr_text(),
         daemon.stderr_text()
     );
-    let sent = match publisher.as_mut() {
+    let (sent, refused_states) = match publisher.as_mut() {
         Some(p) => {
             let st = p.wait(Duration::from_secs(30))?;
             let err = p.stderr_text();
             ensure!(st.success(), "the hostile publisher exited {st}:\n{err}");
-            err.lines()
+            let sent = err
+                .lines()
                 .find_map(|l| l.strip_prefix("sent "))
                 .and_then(|n| n.trim().parse().ok())
-                .with_context(|| format!("no count from the hostile publisher:\n{err}"))?
+                .with_context(|| format!("no count from the hostile publisher:\n{err}"))?;
+            let refused = err.contains("refused robot") && err.contains("refused object");
+            (sent, refused)
         }
-        None => 0,
+        None => (0, false),
     };
     // The final status (published at shutdown) carries the last count.
     daemon.signal(Signal::SIGTERM)?;
@@ -128,23 +152,26 @@ fn lockstep_run(
         commands,
         rejected,
         sent,
+        refused_states,
     })
 }
 
 #[test]
-#[ignore = "needs input-path fixes (issue 17.2): any rejected sample safe-stops the push (BadInput), so rejections change the commands"]
-fn hostile_samples_on_every_input_are_rejected_counted_and_change_nothing() -> anyhow::Result<()> {
+fn hostile_goals_from_another_process_are_rejected_counted_and_change_nothing() -> anyhow::Result<()>
+{
     let count = if soak() { 100_000 } else { 9_000 };
     let dir = scratch_dir("faults-hostile")?;
     let seconds = seconds_for(count);
     let clean = lockstep_run(&dir, "clean", &seconds, None)?;
     let attacked = lockstep_run(&dir, "attacked", &seconds, Some(count))?;
     println!(
-        "hostile publisher: {} samples sent (seed {}), {} rejected and counted; clean run \
-         {} rejected; command streams {} bytes / {} bytes, identical: {}",
+        "hostile goal publisher: {} goals sent (seed {}), {} rejected and counted; robot and \
+         object services refused it: {}; clean run {} rejected; command streams {} bytes / \
+         {} bytes, identical: {}",
         attacked.sent,
         seed(),
         attacked.rejected,
+        attacked.refused_states,
         clean.rejected,
         clean.commands.len(),
         attacked.commands.len(),
@@ -154,6 +181,10 @@ fn hostile_samples_on_every_input_are_rejected_counted_and_change_nothing() -> a
         attacked.sent == count,
         "only {} of {count} sent",
         attacked.sent
+    );
+    ensure!(
+        attacked.refused_states,
+        "a second publisher got onto the robot or object service"
     );
     ensure!(
         clean.rejected == 0,
@@ -170,6 +201,96 @@ fn hostile_samples_on_every_input_are_rejected_counted_and_change_nothing() -> a
     ensure!(
         clean.commands == attacked.commands,
         "the hostile samples changed the daemon's commands"
+    );
+    Ok(())
+}
+
+/// One in-process lockstep episode of the default configuration on the shipped
+/// scenario; with `hostile`, that many hostile robot and object samples ride in the
+/// simulator's own streams, `PER_TICK` per tick, half before and half after its
+/// samples. Returns the wheel commands, the rejections counted and the samples sent.
+fn in_process_run(hostile: Option<u64>) -> anyhow::Result<(Vec<WheelCommand>, u64, u64)> {
+    let scenario = Scenario::load(workspace_root().join("config/scenarios/tiago-box.toml"))?;
+    let config = Config::default();
+    let mut harness = SimHarness::from_config(&config)?;
+    let mut sim = SimCore::new(&scenario, SimOptions::lockstep(seed(), config.period_ns()))?;
+    let [bx, by, bt] = scenario.box_pose;
+    let goal = PushGoal {
+        stamp_ns: 0,
+        seq: 1,
+        id: 1,
+        pose: Pose2::new(bx + 1.0, by + 0.2, bt),
+        pos_tolerance: 0.05,
+        yaw_tolerance: 5f64.to_radians(),
+    };
+    let mut hostile_gen = Hostile::new(seed());
+    let (mut left, mut sent) = (hostile.unwrap_or(0), 0u64);
+    let ticks = (hostile.unwrap_or(0) / PER_TICK).max(300) + 20;
+    let mut commands = Vec::new();
+    let mut rejected = 0;
+    for tick in 0..ticks {
+        let mut out = sim.output().clone();
+        let now = out.stamp_ns;
+        for _ in 0..PER_TICK.min(left) {
+            // alternate streams and sides of the simulator's own samples
+            let before = sent % 4 < 2;
+            if sent % 2 == 0 {
+                let s = hostile_gen.robot(now);
+                if before {
+                    out.robot_mocap.insert(0, s)
+                } else {
+                    out.robot_mocap.push(s)
+                }
+            } else {
+                let s = hostile_gen.object(now);
+                if before {
+                    out.object_mocap.insert(0, s)
+                } else {
+                    out.object_mocap.push(s)
+                }
+            }
+            sent += 1;
+            left -= 1;
+        }
+        let c = harness.cycle(&out, (tick == 0).then_some(&goal));
+        rejected = c.telemetry.counters.rejected_inputs;
+        commands.extend(c.command);
+        sim.tick(c.command.as_ref());
+    }
+    Ok((commands, rejected, sent))
+}
+
+#[test]
+fn hostile_states_from_the_streams_own_publisher_are_rejected_counted_and_change_nothing()
+-> anyhow::Result<()> {
+    let count = if soak() { 100_000 } else { 9_000 };
+    let (clean, clean_rejected, _) = in_process_run(None)?;
+    let (attacked, rejected, sent) = in_process_run(Some(count))?;
+    let moved = clean
+        .iter()
+        .filter(|c| c.left != 0.0 || c.right != 0.0)
+        .count();
+    println!(
+        "hostile robot/object states in the streams' own publisher: {sent} sent (seed {}), \
+         {rejected} rejected and counted; clean run {clean_rejected} rejected; {} commands \
+         ({moved} moving), identical: {}",
+        seed(),
+        clean.len(),
+        clean == attacked
+    );
+    ensure!(sent == count, "only {sent} of {count} sent");
+    ensure!(
+        clean_rejected == 0,
+        "the clean run rejected {clean_rejected}"
+    );
+    ensure!(rejected == sent, "{rejected} rejections for {sent} samples");
+    ensure!(
+        moved > 100,
+        "the clean run hardly drove ({moved} moving commands)"
+    );
+    ensure!(
+        clean == attacked,
+        "the hostile samples changed the commands"
     );
     Ok(())
 }

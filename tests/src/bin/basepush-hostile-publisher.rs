@@ -1,8 +1,10 @@
-//! A hostile publisher on every input service of a lockstep daemon (fault matrix row
-//! "hostile publisher", `tests/tests/faults_hostile.rs`): for each lockstep tick it
-//! sees it sends `--per-tick` samples of [`basepush_tests::hostile`], round robin over
-//! robot (motion capture), object and goal, stamped relative to the tick, until
-//! `--count` are out; then it prints `sent N` on stderr and exits 0. It exits 3 when
+//! A hostile publisher beside a lockstep simulator (fault matrix row "hostile
+//! publisher", `tests/tests/faults_hostile.rs`). It tries the robot (motion capture)
+//! and object services, which admit one publisher (the simulator's), and says
+//! `refused robot` / `refused object` (or `admitted …`) on stderr; then for each
+//! lockstep tick it sees it sends `--per-tick` hostile goals of
+//! [`basepush_tests::hostile`], stamped relative to the tick, until `--count` are out;
+//! then it prints `sent N` on stderr and exits 0. It exits 3 when
 //! iceoryx2 refuses it a port, 2 on bad arguments, 1 when the ticks stop for 10 s.
 
 use std::process::ExitCode;
@@ -58,21 +60,24 @@ fn main() -> ExitCode {
         let tick_s = ipc::open_service::<LockstepTick>(&node, &n.sim_tick(), Qos::Ticks)?;
         let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
         let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Goals)?;
         let ticks = ipc::subscriber(&tick_s, "tick")?;
-        let robot = ipc::publisher(&rob_s, "robot")?;
-        let object = ipc::publisher(&obj_s, "object")?;
         let goal = ipc::publisher(&goal_s, "goal")?;
-        Ok((
-            node,
-            (tick_s, rob_s, obj_s, goal_s),
-            ticks,
-            robot,
-            object,
-            goal,
-        ))
+        // The robot and object services admit one publisher, the simulator's: a second
+        // one must be refused. Say so; the goal service takes the hostile samples.
+        for (what, refused) in [
+            ("robot", ipc::publisher(&rob_s, "robot").is_err()),
+            ("object", ipc::publisher(&obj_s, "object").is_err()),
+        ] {
+            if refused {
+                eprintln!("refused {what}");
+            } else {
+                eprintln!("admitted {what}");
+            }
+        }
+        Ok((node, (tick_s, rob_s, obj_s, goal_s), ticks, goal))
     };
-    let (_node, _services, ticks, robot, object, goal) = match setup() {
+    let (_node, _services, ticks, goal) = match setup() {
         Ok(v) => v,
         Err(e) => {
             eprintln!("basepush-hostile-publisher: refused: {e}");
@@ -99,12 +104,7 @@ fn main() -> ExitCode {
         };
         last_tick = Instant::now();
         for _ in 0..args.per_tick.min(args.count - sent) {
-            let r = match sent % 3 {
-                0 => ipc::send(&robot, hostile.robot(tick.stamp_ns)),
-                1 => ipc::send(&object, hostile.object(tick.stamp_ns)),
-                _ => ipc::send(&goal, hostile.goal(tick.stamp_ns)),
-            };
-            if let Err(e) = r {
+            if let Err(e) = ipc::send(&goal, hostile.goal(tick.stamp_ns)) {
                 eprintln!("basepush-hostile-publisher: sending: {e:?}");
                 return ExitCode::FAILURE;
             }

@@ -84,26 +84,28 @@ fn main() -> ExitCode {
     };
     let n = ServiceNames::new(&args.prefix);
     // Every iceoryx2 set-up step: a failure here is iceoryx2 (the kernel) refusing us.
+    let only_goal = args.only_goal;
     let setup = || -> Result<_, ipc::IpcError> {
         let node = ipc::create_node(&format!("test-publisher-{}", std::process::id()), false)?;
         let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
         let odo_s = ipc::open_service::<RobotState>(&node, &n.robot_odometry(), Qos::Samples)?;
         let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
-        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Samples)?;
-        let robot = ipc::publisher(&rob_s, "robot")?;
-        let odometry = ipc::publisher(&odo_s, "odometry")?;
-        let object = ipc::publisher(&obj_s, "object")?;
+        let goal_s = ipc::open_service::<PushGoal>(&node, &n.push_goal(), Qos::Goals)?;
+        // robot, odometry and object admit one publisher each: take them only when
+        // this process is the perception
+        let states = if only_goal {
+            None
+        } else {
+            Some((
+                ipc::publisher(&rob_s, "robot")?,
+                ipc::publisher(&odo_s, "odometry")?,
+                ipc::publisher(&obj_s, "object")?,
+            ))
+        };
         let goal = ipc::publisher(&goal_s, "goal")?;
-        Ok((
-            node,
-            (rob_s, odo_s, obj_s, goal_s),
-            robot,
-            odometry,
-            object,
-            goal,
-        ))
+        Ok((node, (rob_s, odo_s, obj_s, goal_s), states, goal))
     };
-    let (_node, _services, robot, odometry, object, goal) = match setup() {
+    let (_node, _services, states, goal) = match setup() {
         Ok(v) => v,
         Err(e) => {
             eprintln!("basepush-test-publisher: refused: {e}");
@@ -117,7 +119,9 @@ fn main() -> ExitCode {
     while start.elapsed() < args.duration {
         let t = monotonic_ns();
         let tick = Instant::now() >= next_tick;
-        if !args.only_goal && (tick || (args.flood_object && goal_sent)) {
+        if let Some((robot, odometry, object)) = &states
+            && (tick || (args.flood_object && goal_sent))
+        {
             seq += 1;
             let o = ObjectState {
                 stamp_ns: t,
@@ -127,7 +131,7 @@ fn main() -> ExitCode {
                 source: ObjectSource::MotionCapture.code(),
                 ..Default::default()
             };
-            let mut sent = ipc::send(&object, o).map(|_| ());
+            let mut sent = ipc::send(object, o).map(|_| ());
             if tick {
                 let r = RobotState {
                     stamp_ns: t,
@@ -141,8 +145,8 @@ fn main() -> ExitCode {
                     ..r
                 };
                 sent = sent
-                    .and_then(|_| ipc::send(&robot, r))
-                    .and_then(|_| ipc::send(&odometry, odo))
+                    .and_then(|_| ipc::send(robot, r))
+                    .and_then(|_| ipc::send(odometry, odo))
                     .map(|_| ());
             }
             if let Err(e) = sent {
