@@ -127,17 +127,19 @@ pub struct Seen {
 pub struct Observer {
     commands: IpcSubscriber<WheelCommand>,
     status: IpcSubscriber<ControllerStatus>,
-    robot: IpcSubscriber<RobotState>,
-    object: IpcSubscriber<ObjectState>,
-    _services: (
-        IpcPubSub<WheelCommand>,
-        IpcPubSub<ControllerStatus>,
-        IpcPubSub<RobotState>,
-        IpcPubSub<ObjectState>,
-    ),
+    /// The perception streams (none for [`Observer::open_outputs`]).
+    states: Option<StateTaps>,
+    _services: (IpcPubSub<WheelCommand>, IpcPubSub<ControllerStatus>),
     _node: IpcNode,
     /// What was seen so far.
     pub seen: Seen,
+}
+
+/// The observer's subscriptions to the robot and object streams.
+struct StateTaps {
+    robot: IpcSubscriber<RobotState>,
+    object: IpcSubscriber<ObjectState>,
+    _services: (IpcPubSub<RobotState>, IpcPubSub<ObjectState>),
 }
 
 impl Observer {
@@ -146,6 +148,17 @@ impl Observer {
         Self::with_node(
             ipc::create_node(&format!("fault-observer-{prefix}"), false)?,
             prefix,
+            true,
+        )
+    }
+
+    /// As [`Observer::open`], but only the daemon's outputs (commands, status): for a
+    /// test that holds an input service with settings of its own.
+    pub fn open_outputs(prefix: &str) -> anyhow::Result<Self> {
+        Self::with_node(
+            ipc::create_node(&format!("fault-observer-{prefix}"), false)?,
+            prefix,
+            false,
         )
     }
 
@@ -160,23 +173,31 @@ impl Observer {
             .config(config)
             .create::<ipc::IpcService>()
             .map_err(|e| anyhow::anyhow!("creating node {name}: {e:?}"))?;
-        Self::with_node(node, prefix)
+        Self::with_node(node, prefix, true)
     }
 
-    fn with_node(node: IpcNode, prefix: &str) -> anyhow::Result<Self> {
+    fn with_node(node: IpcNode, prefix: &str, with_states: bool) -> anyhow::Result<Self> {
         let n = ServiceNames::new(prefix);
         let cmd_s =
             ipc::open_service::<WheelCommand>(&node, &n.sim_wheel_command(), Qos::Commands)?;
         let st_s =
             ipc::open_service::<ControllerStatus>(&node, &n.controller_status(), Qos::Samples)?;
-        let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
-        let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+        let states = if with_states {
+            let rob_s = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+            let obj_s = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+            Some(StateTaps {
+                robot: ipc::subscriber(&rob_s, "robot")?,
+                object: ipc::subscriber(&obj_s, "object")?,
+                _services: (rob_s, obj_s),
+            })
+        } else {
+            None
+        };
         Ok(Self {
             commands: ipc::subscriber(&cmd_s, "commands")?,
             status: ipc::subscriber(&st_s, "status")?,
-            robot: ipc::subscriber(&rob_s, "robot")?,
-            object: ipc::subscriber(&obj_s, "object")?,
-            _services: (cmd_s, st_s, rob_s, obj_s),
+            states,
+            _services: (cmd_s, st_s),
             _node: node,
             seen: Seen::default(),
         })
@@ -192,10 +213,13 @@ impl Observer {
         while let Some(s) = self.status.receive().map_err(e)? {
             self.seen.status.push((now, *s.payload()));
         }
-        while let Some(s) = self.robot.receive().map_err(e)? {
+        let Some(taps) = &self.states else {
+            return Ok(());
+        };
+        while let Some(s) = taps.robot.receive().map_err(e)? {
             self.seen.robot_stamps.push(s.payload().stamp_ns);
         }
-        while let Some(s) = self.object.receive().map_err(e)? {
+        while let Some(s) = taps.object.receive().map_err(e)? {
             if s.payload().valid == 1 {
                 self.seen.object_stamps.push(s.payload().stamp_ns);
             }

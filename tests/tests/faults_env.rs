@@ -218,7 +218,7 @@ fn incompatible(
     let n = ServiceNames::new(&prefix);
     let node = ipc::create_node(&format!("fault-holder-{prefix}"), false)?;
     let _held = hold(&node, &n)?;
-    let mut obs = Observer::open(&prefix)?;
+    let mut obs = Observer::open_outputs(&prefix)?;
     let mut daemon = spawn_daemon(&prefix, &[], &dir.join("d.err"))?;
     let st = daemon.wait(Duration::from_secs(20))?;
     obs.drain()?;

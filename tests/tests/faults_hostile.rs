@@ -17,7 +17,7 @@
 //! Either way the daemon must not panic, must reject and count every hostile sample,
 //! and its command stream must be bit-identical to the clean run's.
 //!
-//! CI: 9 000 samples each; `BASEPUSH_SOAK=1`: 10⁵. Run:
+//! CI: 9 000 hostile states and 9 000 hostile goals; `BASEPUSH_SOAK=1`: 10⁵ each. Run:
 //! `cargo test -p basepush-tests --test faults_hostile -- --test-threads=1 --nocapture`.
 
 use std::path::Path;
@@ -48,7 +48,9 @@ struct Run {
 /// Simulated seconds of both runs: enough ticks (0.1 s each) for `count` hostile
 /// samples, plus a margin.
 fn seconds_for(count: u64) -> String {
-    ((count / PER_TICK) as f64 * 0.1 + 10.0)
+    // the hostile process sends PER_TICK per tick it sees, and sees about one tick
+    // in four of a lockstep run (the pair runs faster than it polls)
+    ((count / PER_TICK) as f64 * 0.4 + 10.0)
         .max(40.0)
         .to_string()
 }

@@ -56,8 +56,8 @@ fn parse() -> anyhow::Result<Args> {
             "--prefix" => prefix = Some(value),
             "--duration" => {
                 let s: f64 = value.parse().context("--duration: seconds")?;
-                if !(0.0..=600.0).contains(&s) {
-                    bail!("--duration {s}: allowed 0–600 s");
+                if !(0.0..=3600.0).contains(&s) {
+                    bail!("--duration {s}: allowed 0–3600 s");
                 }
                 duration = Duration::from_secs_f64(s);
             }

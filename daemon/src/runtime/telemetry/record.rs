@@ -234,10 +234,19 @@ impl RunRecorder {
 
     fn failed(&mut self, what: &str, e: &WriteError) {
         self.stats.errors += 1;
+        // the whole chain: the MCAP writer's own message hides the OS error
+        // ("No space left on device") in its source
+        let mut chain = e.to_string();
+        let mut source = std::error::Error::source(e);
+        while let Some(s) = source {
+            chain.push_str(": ");
+            chain.push_str(&s.to_string());
+            source = s.source();
+        }
         // Logged once: the recording stops here, the control loop runs on.
         tracing::error!(
             file = %self.path.display(),
-            error = %e,
+            error = %chain,
             "cannot write the recording ({what}): recording stopped, control continues"
         );
         self.inner = None;
