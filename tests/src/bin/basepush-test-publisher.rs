@@ -15,6 +15,8 @@
 use std::process::ExitCode;
 use std::time::{Duration, Instant};
 
+use iceoryx2::port::update_connections::UpdateConnections;
+
 use anyhow::{Context, bail};
 use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
@@ -170,6 +172,10 @@ fn main() -> ExitCode {
             goal_sent = true;
         }
         if tick {
+            // A subscriber that joins later (a restarted daemon) gets the goal from
+            // the service's history only when its publisher updates its
+            // connections: the goal is sent once.
+            let _ = goal.update_connections();
             next_tick += Duration::from_millis(10);
             // After a stall (SIGSTOP in the dropout test) resume the 100 Hz beat
             // instead of catching up in a burst.
