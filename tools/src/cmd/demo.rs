@@ -15,31 +15,29 @@
 //! printed) or the run failed; 2 for bad arguments.
 
 mod children;
+mod drive;
+mod progress;
 mod summary;
 mod truth;
 
-use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
-use std::process::ExitCode;
-use std::time::{Duration, Instant};
+use std::process::{ExitCode, ExitStatus};
+use std::time::Duration;
 
 use anyhow::{Context, Result, anyhow};
 use basepush_dynamics::scenario::Scenario;
 use basepush_ipc_types::clock::monotonic_ns;
-use basepush_ipc_types::ipc::{self, IpcSubscriber};
-use basepush_ipc_types::{
-    ControllerStatus, Pose2, PushGoal, SafeStopReason, ServiceNames, TaskState,
-};
+use basepush_ipc_types::ipc::IpcSubscriber;
+use basepush_ipc_types::{ControllerStatus, Pose2, ServiceNames};
 use basepush_recording::plot::{Footprints, Trajectories, write_trajectory_plot};
 use children::Child;
+use drive::{Outcome, drain, drive};
 use summary::Summary;
 
 use super::goal::GoalLink;
 
 /// Grace period between SIGTERM and SIGKILL for a child.
 const GRACE: Duration = Duration::from_secs(5);
-/// How long (daemon clock) a safe stop may last before the demo gives up, ns.
-const SAFE_STOP_PATIENCE_NS: u64 = 2_000_000_000;
 
 /// How simulated time advances in the demo.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -205,101 +203,6 @@ fn sibling(name: &str, package: &str) -> Result<PathBuf> {
     ))
 }
 
-fn task(s: &ControllerStatus) -> &'static str {
-    TaskState::from_code(s.task_state).map_or("unknown", TaskState::as_str)
-}
-
-/// One progress line: task state, distance and yaw error to the goal, cycle.
-fn line(s: &ControllerStatus) -> String {
-    format!(
-        "{:<8} dist {:>6.3} m  yaw {:>6.1}°  cycle {}",
-        task(s),
-        s.distance_to_goal,
-        s.yaw_error.to_degrees(),
-        s.cycle
-    )
-}
-
-/// Progress on the terminal: an indicatif bar on a TTY, a plain line a second otherwise.
-struct Progress {
-    bar: Option<indicatif::ProgressBar>,
-    start_dist: Option<f64>,
-    last_line: Option<Instant>,
-}
-
-impl Progress {
-    fn new() -> Self {
-        let bar = std::io::stdout().is_terminal().then(|| {
-            let b = indicatif::ProgressBar::new(1000);
-            if let Ok(style) =
-                indicatif::ProgressStyle::with_template("{elapsed_precise} [{bar:20}] {msg}")
-            {
-                b.set_style(style.progress_chars("=> "));
-            }
-            b
-        });
-        Self {
-            bar,
-            start_dist: None,
-            last_line: None,
-        }
-    }
-
-    fn show(&mut self, s: &ControllerStatus) {
-        let msg = line(s);
-        match &self.bar {
-            Some(b) => {
-                if s.distance_to_goal.is_finite() {
-                    let d0 = *self.start_dist.get_or_insert(s.distance_to_goal.max(1e-6));
-                    b.set_position(
-                        (1000.0 * (1.0 - s.distance_to_goal / d0)).clamp(0.0, 1000.0) as u64,
-                    );
-                }
-                b.set_message(msg);
-            }
-            None => {
-                if self
-                    .last_line
-                    .is_none_or(|t| t.elapsed() >= Duration::from_secs(1))
-                {
-                    println!("{msg}");
-                    self.last_line = Some(Instant::now());
-                }
-            }
-        }
-    }
-
-    /// Clears the bar and leaves the last status as a plain line.
-    fn finish(&self, last: Option<&ControllerStatus>) {
-        if let Some(b) = &self.bar {
-            b.finish_and_clear();
-            if let Some(s) = last {
-                println!("{}", line(s));
-            }
-        }
-    }
-}
-
-/// How the wait for the goal ended.
-enum Outcome {
-    Done {
-        stamp_ns: u64,
-        taken_ns: u64,
-    },
-    /// Why, in one line, and a longer detail (log tails) for the terminal only.
-    Failed(String, String),
-}
-
-fn drain(sub: &IpcSubscriber<ControllerStatus>, mut f: impl FnMut(ControllerStatus)) -> Result<()> {
-    while let Some(s) = sub
-        .receive()
-        .map_err(|e| anyhow!("reading the controller status: {e:?}"))?
-    {
-        f(*s.payload());
-    }
-    Ok(())
-}
-
 /// Runs `basepush demo`.
 pub fn run(a: Args) -> Result<ExitCode> {
     let plan = match check(&a) {
@@ -318,8 +221,38 @@ pub fn run(a: Args) -> Result<ExitCode> {
     let names = ServiceNames::new(plan.prefix.clone());
     // Signal handling on: Ctrl-C makes `node.wait` fail, and the children are stopped.
     let link = GoalLink::open(&format!("basepush-demo-{}", std::process::id()), &names)?;
-    let (node, goal_pub, status_sub) = (&link.node, &link.goal, &link.status);
+    let (daemon_args, sim_args) = child_args(&a, &plan, &truth_path);
+    println!(
+        "basepush demo: {} mode, prefix {}, goal ({}, {}, {}); logs in {}",
+        a.mode.as_str(),
+        plan.prefix,
+        plan.goal.x,
+        plan.goal.y,
+        plan.goal.theta,
+        a.out.display()
+    );
+    // The daemon first: in lockstep the simulator's first tick must find it listening.
+    let mut daemon = Child::spawn(
+        "basepushd",
+        &daemon_bin,
+        &daemon_args,
+        &a.out.join("basepushd.log"),
+    )?;
+    std::thread::sleep(Duration::from_millis(500));
+    let mut sim = Child::spawn(
+        "basepush-sim",
+        &sim_bin,
+        &sim_args,
+        &a.out.join("basepush-sim.log"),
+    )?;
 
+    let (outcome, mut last) = drive(&a, &plan, &link, &mut daemon, &mut sim)?;
+    stop_children(daemon, sim, &link.status, &mut last)?;
+    finish(&a, &plan, outcome, last, &truth_path)
+}
+
+/// The command lines of basepushd and basepush-sim for this run.
+fn child_args(a: &Args, plan: &Plan, truth_path: &Path) -> (Vec<String>, Vec<String>) {
     let period = format!("{}", a.period);
     let mut daemon_args = vec![
         "--prefix".to_owned(),
@@ -354,152 +287,36 @@ pub fn run(a: Args) -> Result<ExitCode> {
         "--report-every".to_owned(),
         "0".to_owned(),
     ];
-    println!(
-        "basepush demo: {} mode, prefix {}, goal ({}, {}, {}); logs in {}",
-        a.mode.as_str(),
-        plan.prefix,
-        plan.goal.x,
-        plan.goal.y,
-        plan.goal.theta,
-        a.out.display()
-    );
-    // The daemon first: in lockstep the simulator's first tick must find it listening.
-    let mut daemon = Child::spawn(
-        "basepushd",
-        &daemon_bin,
-        &daemon_args,
-        &a.out.join("basepushd.log"),
-    )?;
-    std::thread::sleep(Duration::from_millis(500));
-    let mut sim = Child::spawn(
-        "basepush-sim",
-        &sim_bin,
-        &sim_args,
-        &a.out.join("basepush-sim.log"),
-    )?;
+    (daemon_args, sim_args)
+}
 
-    let goal_id = monotonic_ns();
-    let mut last: Option<ControllerStatus> = None;
-    let mut progress = Progress::new();
-    let start = Instant::now();
-    let mut last_sent: Option<Instant> = None;
-    let mut taken_ns: Option<u64> = None;
-    let mut safe_since: Option<u64> = None;
-    let outcome = loop {
-        // The goal is stamped on the daemon's clock (the simulator's tick in lockstep),
-        // read from its newest status: a stamp from our clock would be rejected as in
-        // the future in lockstep.
-        let daemon_now = last.map(|s| s.stamp_ns);
-        if let Some(stamp_ns) = daemon_now.filter(|_| {
-            taken_ns.is_none()
-                && last_sent.is_none_or(|t| t.elapsed() >= Duration::from_millis(100))
-        }) {
-            let goal = PushGoal {
-                stamp_ns,
-                seq: monotonic_ns(),
-                id: goal_id,
-                pose: plan.goal,
-                pos_tolerance: a.pos_tol,
-                yaw_tolerance: a.yaw_tol_deg.to_radians(),
-            };
-            ipc::send(goal_pub, goal).map_err(|e| anyhow!("sending the goal: {e:?}"))?;
-            last_sent = Some(Instant::now());
-        }
-        let mut verdict = None;
-        drain(status_sub, |s| {
-            last = Some(s);
-            if s.goal_id != goal_id {
-                return;
-            }
-            taken_ns.get_or_insert(s.stamp_ns);
-            progress.show(&s);
-            match TaskState::from_code(s.task_state) {
-                Some(TaskState::Done) if verdict.is_none() => {
-                    verdict = Some(Outcome::Done {
-                        stamp_ns: s.stamp_ns,
-                        taken_ns: taken_ns.unwrap_or(s.stamp_ns),
-                    });
-                }
-                Some(TaskState::Failed) if verdict.is_none() => {
-                    let why = SafeStopReason::from_code(s.safe_stop_reason)
-                        .map_or("unknown", SafeStopReason::as_str);
-                    verdict = Some(Outcome::Failed(
-                        format!("the controller gave the goal up ({why})"),
-                        String::new(),
-                    ));
-                }
-                // The daemon leaves a safe stop by itself once its inputs are healthy
-                // again (a dropout, a late sample): only a lasting one ends the demo.
-                Some(TaskState::SafeStop) if verdict.is_none() => {
-                    let since = *safe_since.get_or_insert(s.stamp_ns);
-                    if s.stamp_ns.saturating_sub(since) < SAFE_STOP_PATIENCE_NS {
-                        return;
-                    }
-                    let why = SafeStopReason::from_code(s.safe_stop_reason)
-                        .map_or("unknown", SafeStopReason::as_str);
-                    verdict = Some(Outcome::Failed(
-                        format!("the controller stayed in a safe stop ({why}) for 2 s"),
-                        String::new(),
-                    ));
-                }
-                _ => safe_since = None,
-            }
-        })?;
-        if let Some(v) = verdict {
-            break v;
-        }
-        if let Some(s) = daemon.exited() {
-            break Outcome::Failed(format!("basepushd exited early ({s})"), daemon.log_tail(15));
-        }
-        if let Some(s) = sim.exited() {
-            break Outcome::Failed(format!("basepush-sim exited early ({s})"), sim.log_tail(15));
-        }
-        if start.elapsed() > plan.timeout {
-            let why = match (taken_ns, &last) {
-                (None, None) => format!(
-                    "no ControllerStatus from basepushd within {:.0} s",
-                    plan.timeout.as_secs_f64()
-                ),
-                (None, Some(_)) => format!(
-                    "basepushd did not take the goal within {:.0} s",
-                    plan.timeout.as_secs_f64()
-                ),
-                (Some(_), Some(s)) => format!(
-                    "timeout after {:.0} s in task state {} at {:.3} m from the goal",
-                    plan.timeout.as_secs_f64(),
-                    task(s),
-                    s.distance_to_goal
-                ),
-                (Some(_), None) => "timeout".to_owned(),
-            };
-            break Outcome::Failed(why, daemon.log_tail(15));
-        }
-        if node.wait(Duration::from_millis(10)).is_err() {
-            break Outcome::Failed("interrupted (Ctrl-C)".to_owned(), String::new());
-        }
-    };
-    progress.finish(last.as_ref().filter(|s| s.goal_id == goal_id));
-
+/// Stops both children, keeps the daemon's final status in `last`, and warns about
+/// a child that did not end cleanly.
+fn stop_children(
+    mut daemon: Child,
+    mut sim: Child,
+    status_sub: &IpcSubscriber<ControllerStatus>,
+    last: &mut Option<ControllerStatus>,
+) -> Result<()> {
     // The daemon first: it commands zero velocity and publishes its final status;
     // then the simulator, which closes the truth file.
     let daemon_status = daemon.stop(GRACE);
     let sim_status = sim.stop(GRACE);
-    drain(status_sub, |s| last = Some(s))?;
-    for (name, st, child) in [
-        ("basepushd", daemon_status, &daemon),
-        ("basepush-sim", sim_status, &sim),
-    ] {
-        if !st.is_some_and(|s| s.success()) {
-            eprintln!(
-                "basepush demo: warning: {name} ended with {}\n{}",
-                st.map_or("no status".to_owned(), |s| s.to_string()),
-                child.log_tail(10)
-            );
-        }
-    }
-    drop((daemon, sim));
+    drain(status_sub, |s| *last = Some(s))?;
+    warn_unclean("basepushd", daemon_status, &daemon);
+    warn_unclean("basepush-sim", sim_status, &sim);
+    Ok(())
+}
 
-    finish(&a, &plan, outcome, last, &truth_path)
+/// Warns, with the tail of its log, when a child did not exit successfully.
+fn warn_unclean(name: &str, status: Option<ExitStatus>, child: &Child) {
+    if !status.is_some_and(|s| s.success()) {
+        eprintln!(
+            "basepush demo: warning: {name} ended with {}\n{}",
+            status.map_or("no status".to_owned(), |s| s.to_string()),
+            child.log_tail(10)
+        );
+    }
 }
 
 /// Reads the truth, writes the plot and `summary.json`, prints the summary.
@@ -514,6 +331,36 @@ fn finish(
     let end = rows
         .last()
         .ok_or_else(|| anyhow!("{}: no truth rows", truth_path.display()))?;
+    let summary = judge(a, plan, outcome, end, last);
+    let [svg, png] = write_plot(a, plan, &rows, summary.success)?;
+    let json_path = a.out.join("summary.json");
+    let json = serde_json::to_string_pretty(&summary.to_json())?;
+    std::fs::write(&json_path, json + "\n")
+        .with_context(|| format!("writing {}", json_path.display()))?;
+
+    print!("{}", summary.to_text());
+    println!(
+        "wrote {}, {}, {}",
+        svg.display(),
+        png.display(),
+        json_path.display()
+    );
+    Ok(if summary.success {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::FAILURE
+    })
+}
+
+/// The verdict of the run: the controller's word, checked against the simulator's
+/// truth at the end (a `done` the truth contradicts is a failure).
+fn judge(
+    a: &Args,
+    plan: &Plan,
+    outcome: Outcome,
+    end: &truth::TruthRow,
+    last: Option<ControllerStatus>,
+) -> Summary {
     let g = plan.goal;
     let pos_err = (end.object.x - g.x).hypot(end.object.y - g.y);
     let yaw_err = basepush_dynamics::wrap_angle(end.object.theta - g.theta)
@@ -542,7 +389,7 @@ fn finish(
             a.yaw_tol_deg
         ));
     }
-    let summary = Summary {
+    Summary {
         success,
         failure,
         mode: a.mode.as_str(),
@@ -552,8 +399,16 @@ fn finish(
         final_yaw_err_deg: yaw_err,
         sim_time_s: end.t,
         status: last,
-    };
+    }
+}
 
+/// Writes `trajectory.svg` and `trajectory.png` from the truth; returns their paths.
+fn write_plot(
+    a: &Args,
+    plan: &Plan,
+    rows: &[truth::TruthRow],
+    success: bool,
+) -> Result<[PathBuf; 2]> {
     // Every 20th world step is plenty for the paths (and keeps the SVG small).
     let thin = |f: fn(&truth::TruthRow) -> Pose2| {
         rows.iter()
@@ -579,27 +434,10 @@ fn finish(
             box_depth: plan.scenario.body.depth,
             box_width: plan.scenario.body.width,
         },
-        goal: Some(g),
+        goal: Some(plan.goal),
         plans: Vec::new(),
         snapshots: 8,
     };
-    let [svg, png] = write_trajectory_plot(&trajectories, &a.out.join("trajectory"))
-        .context("writing the trajectory plot")?;
-    let json_path = a.out.join("summary.json");
-    let json = serde_json::to_string_pretty(&summary.to_json())?;
-    std::fs::write(&json_path, json + "\n")
-        .with_context(|| format!("writing {}", json_path.display()))?;
-
-    print!("{}", summary.to_text());
-    println!(
-        "wrote {}, {}, {}",
-        svg.display(),
-        png.display(),
-        json_path.display()
-    );
-    Ok(if summary.success {
-        ExitCode::SUCCESS
-    } else {
-        ExitCode::FAILURE
-    })
+    write_trajectory_plot(&trajectories, &a.out.join("trajectory"))
+        .context("writing the trajectory plot")
 }

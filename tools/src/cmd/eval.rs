@@ -183,35 +183,8 @@ fn num(x: f64) -> serde_json::Value {
 
 /// Runs the evaluation.
 pub fn run(args: Args) -> Result<ExitCode> {
-    if args.tasks == 0 {
-        bail!("--tasks must be at least 1");
-    }
-    if args.jobs == 0 {
-        bail!("--jobs must be at least 1");
-    }
-    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
-        bail!(
-            "--time-limit must be a positive number of seconds, got {}",
-            args.time_limit
-        );
-    }
-    let scenario = Scenario::load(&args.scenario)
-        .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
-    let mut controller = ControllerConfig::default();
-    if let Some(path) = &args.config {
-        let c = basepush_daemon::config::Config::load(path)
-            .and_then(|c| c.validate().map(|()| c))
-            .with_context(|| format!("loading the configuration {}", path.display()))?;
-        controller.mpc = c.mpc.clone();
-        controller.task = c.controller;
-        controller.dt = c.runtime.period_s;
-    }
-    let spec = EpisodeSpec {
-        scenario,
-        randomize: args.randomize,
-        time_limit_s: args.time_limit,
-        controller,
-    };
+    check_args(&args)?;
+    let spec = episode_spec(&args)?;
     if args.print_task && args.out.is_some() {
         bail!("--print-task prints the task and exits: leave out --out");
     }
@@ -231,90 +204,111 @@ pub fn run(args: Args) -> Result<ExitCode> {
         Some(i) => vec![i],
         None => (0..args.tasks).collect(),
     };
+    let (eps, command_log) = run_tasks(&args, &spec, &indices)?;
+    if let Some(path) = &args.commands_out {
+        write_commands(path, &command_log)?;
+    }
+    let summary = Summary::of(&eps);
+    let report = report_json(&args, &summary, &eps);
+    let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
+    std::fs::write(&out_path, text + "\n")
+        .with_context(|| format!("writing {}", out_path.display()))?;
+    println!("{}", summary.line(&out_path));
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Rejects counts and limits that would make an empty or endless run.
+fn check_args(args: &Args) -> Result<()> {
+    if args.tasks == 0 {
+        bail!("--tasks must be at least 1");
+    }
+    if args.jobs == 0 {
+        bail!("--jobs must be at least 1");
+    }
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        bail!(
+            "--time-limit must be a positive number of seconds, got {}",
+            args.time_limit
+        );
+    }
+    Ok(())
+}
+
+/// The scenario and the controller (the defaults, or `--config`'s tuning) every task
+/// of the run shares.
+fn episode_spec(args: &Args) -> Result<EpisodeSpec> {
+    let scenario = Scenario::load(&args.scenario)
+        .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
+    let mut controller = ControllerConfig::default();
+    if let Some(path) = &args.config {
+        let c = basepush_daemon::config::Config::load(path)
+            .and_then(|c| c.validate().map(|()| c))
+            .with_context(|| format!("loading the configuration {}", path.display()))?;
+        controller.mpc = c.mpc.clone();
+        controller.task = c.controller;
+        controller.dt = c.runtime.period_s;
+    }
+    Ok(EpisodeSpec {
+        scenario,
+        randomize: args.randomize,
+        time_limit_s: args.time_limit,
+        controller,
+    })
+}
+
+/// A progress bar on a terminal; hidden otherwise, so that logs stay clean.
+fn progress_bar(n_tasks: usize) -> indicatif::ProgressBar {
+    if !std::io::stderr().is_terminal() {
+        return indicatif::ProgressBar::hidden();
+    }
+    let b = indicatif::ProgressBar::new(n_tasks as u64);
+    if let Ok(style) = indicatif::ProgressStyle::with_template(
+        "{elapsed_precise} [{bar:40}] {pos}/{len} tasks {msg}",
+    ) {
+        b.set_style(style);
+    }
+    b
+}
+
+/// What the worker threads share: the tasks to take, where to put the results.
+struct Workers<'a> {
+    args: &'a Args,
+    spec: &'a EpisodeSpec,
+    indices: &'a [usize],
+    bar: indicatif::ProgressBar,
+    next: AtomicUsize,
+    succeeded: AtomicUsize,
+    results: Mutex<Vec<Option<Result<EpisodeResult>>>>,
+    command_log: Mutex<Vec<WheelCommand>>,
+}
+
+/// Runs the tasks `indices` on `--jobs` threads; the episodes come back in the order
+/// of `indices` whatever thread ran them, with the commands of the last one (with
+/// `--commands-out` there is one task).
+fn run_tasks(
+    args: &Args,
+    spec: &EpisodeSpec,
+    indices: &[usize],
+) -> Result<(Vec<EpisodeResult>, Vec<WheelCommand>)> {
     let n_tasks = indices.len();
-    let command_log: Mutex<Vec<WheelCommand>> = Mutex::new(Vec::new());
-    let bar = if std::io::stderr().is_terminal() {
-        let b = indicatif::ProgressBar::new(n_tasks as u64);
-        if let Ok(style) = indicatif::ProgressStyle::with_template(
-            "{elapsed_precise} [{bar:40}] {pos}/{len} tasks {msg}",
-        ) {
-            b.set_style(style);
-        }
-        b
-    } else {
-        indicatif::ProgressBar::hidden()
+    let workers = Workers {
+        args,
+        spec,
+        indices,
+        bar: progress_bar(n_tasks),
+        next: AtomicUsize::new(0),
+        succeeded: AtomicUsize::new(0),
+        results: Mutex::new((0..n_tasks).map(|_| None).collect()),
+        command_log: Mutex::new(Vec::new()),
     };
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<Result<EpisodeResult>>>> =
-        Mutex::new((0..n_tasks).map(|_| None).collect());
-    let succeeded = AtomicUsize::new(0);
     std::thread::scope(|scope| {
         for _ in 0..args.jobs.min(n_tasks) {
-            scope.spawn(|| {
-                loop {
-                    let slot = next.fetch_add(1, Ordering::Relaxed);
-                    if slot >= n_tasks {
-                        break;
-                    }
-                    let i = indices[slot];
-                    let task = draw_task(&spec, task_seed(args.seed, i as u64));
-                    let mut log = Vec::new();
-                    let r = run_episode_logged(
-                        &spec,
-                        &task,
-                        None,
-                        args.commands_out.is_some().then_some(&mut log),
-                    );
-                    if args.commands_out.is_some()
-                        && let Ok(mut l) = command_log.lock()
-                    {
-                        *l = log;
-                    }
-                    if args.verbose
-                        && let Ok(e) = &r
-                    {
-                        bar.suspend(|| {
-                            eprintln!(
-                                "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {}+{} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2}) {}",
-                                e.seed,
-                                if e.success { "ok  " } else { "FAIL" },
-                                e.final_pos_err,
-                                e.final_yaw_err_deg,
-                                e.duration_s,
-                                e.time_to_goal_s,
-                                e.contact_losses,
-                                e.violations,
-                                e.release_violations,
-                                e.approach_touches,
-                                e.final_state,
-                                task.goal[0],
-                                task.goal[1],
-                                task.goal[2],
-                                task.robot[0],
-                                task.robot[1],
-                                task.robot[2],
-                                phases::verbose(e),
-                            )
-                        });
-                    }
-                    if r.as_ref().is_ok_and(|e| e.success) {
-                        succeeded.fetch_add(1, Ordering::Relaxed);
-                    }
-                    if let Ok(mut v) = results.lock() {
-                        v[slot] = Some(r);
-                    }
-                    bar.inc(1);
-                    let done = bar.position().max(1);
-                    bar.set_message(format!(
-                        "success {:.0}%",
-                        100.0 * succeeded.load(Ordering::Relaxed) as f64 / done as f64
-                    ));
-                }
-            });
+            scope.spawn(|| workers.work());
         }
     });
-    bar.finish_and_clear();
-    let results = results
+    workers.bar.finish_and_clear();
+    let results = workers
+        .results
         .into_inner()
         .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
     let mut eps = Vec::with_capacity(n_tasks);
@@ -326,71 +320,191 @@ pub fn run(args: Args) -> Result<ExitCode> {
             None => bail!("task {i} did not run"),
         }
     }
-    if let Some(path) = &args.commands_out {
-        let log = command_log
+    let log = if args.commands_out.is_some() {
+        workers
+            .command_log
             .into_inner()
-            .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?;
-        write_commands(path, &log)?;
+            .map_err(|_| anyhow::anyhow!("a worker thread panicked"))?
+    } else {
+        Vec::new()
+    };
+    Ok((eps, log))
+}
+
+impl Workers<'_> {
+    /// One thread's loop: takes the next task until none is left.
+    fn work(&self) {
+        loop {
+            let slot = self.next.fetch_add(1, Ordering::Relaxed);
+            if slot >= self.indices.len() {
+                break;
+            }
+            self.run_slot(slot);
+        }
     }
-    let n = eps.len();
-    let successes = eps.iter().filter(|e| e.success).count();
-    let success_rate = successes as f64 / n as f64;
-    let times = sorted(
-        eps.iter()
-            .filter(|e| e.success)
-            .filter_map(|e| e.time_to_goal_s)
-            .collect(),
-    );
-    let solve_us: Vec<f64> = eps
-        .iter()
-        .flat_map(|e| e.solve_ns.iter().map(|&s| s as f64 / 1e3))
-        .collect();
-    let solve_s = sorted(solve_us);
-    let contact_losses: u64 = eps.iter().map(|e| e.contact_losses).sum();
-    let violations: u64 = eps.iter().map(|e| e.violations).sum();
-    let release_violations: u64 = eps.iter().map(|e| e.release_violations).sum();
-    let touches: u64 = eps.iter().map(|e| e.approach_touches).sum();
-    let misses: u64 = eps.iter().map(|e| e.deadline_misses).sum();
-    let fallbacks: u64 = eps.iter().map(|e| e.fallbacks).sum();
-    let failed: Vec<u64> = eps.iter().filter(|e| !e.success).map(|e| e.seed).collect();
+
+    /// Runs the task of `slot` and files its result.
+    fn run_slot(&self, slot: usize) {
+        let args = self.args;
+        let i = self.indices[slot];
+        let task = draw_task(self.spec, task_seed(args.seed, i as u64));
+        let mut log = Vec::new();
+        let r = run_episode_logged(
+            self.spec,
+            &task,
+            None,
+            args.commands_out.is_some().then_some(&mut log),
+        );
+        if args.commands_out.is_some()
+            && let Ok(mut l) = self.command_log.lock()
+        {
+            *l = log;
+        }
+        if args.verbose
+            && let Ok(e) = &r
+        {
+            self.bar
+                .suspend(|| eprintln!("{}", verbose_line(i, e, &task)));
+        }
+        if r.as_ref().is_ok_and(|e| e.success) {
+            self.succeeded.fetch_add(1, Ordering::Relaxed);
+        }
+        if let Ok(mut v) = self.results.lock() {
+            v[slot] = Some(r);
+        }
+        self.bar.inc(1);
+        let done = self.bar.position().max(1);
+        self.bar.set_message(format!(
+            "success {:.0}%",
+            100.0 * self.succeeded.load(Ordering::Relaxed) as f64 / done as f64
+        ));
+    }
+}
+
+/// `--verbose`'s line for task `i`.
+fn verbose_line(i: usize, e: &EpisodeResult, task: &episode::Task) -> String {
+    format!(
+        "task {i:3} seed {:20} {} pos {:.3} m yaw {:5.2} deg t {:5.1} s done@{:?} losses {} viol {}+{} touches {} state {:?} goal ({:.2},{:.2},{:.2}) robot ({:.2},{:.2},{:.2}) {}",
+        e.seed,
+        if e.success { "ok  " } else { "FAIL" },
+        e.final_pos_err,
+        e.final_yaw_err_deg,
+        e.duration_s,
+        e.time_to_goal_s,
+        e.contact_losses,
+        e.violations,
+        e.release_violations,
+        e.approach_touches,
+        e.final_state,
+        task.goal[0],
+        task.goal[1],
+        task.goal[2],
+        task.robot[0],
+        task.robot[1],
+        task.robot[2],
+        phases::verbose(e),
+    )
+}
+
+/// The run's totals and distributions, shared by the report and the summary line.
+struct Summary {
+    n: usize,
+    successes: usize,
+    success_rate: f64,
+    /// Times to goal of the successful episodes, sorted.
+    times: Vec<f64>,
+    /// Every MPC solve time of the run in µs, sorted.
+    solve_us: Vec<f64>,
+    contact_losses: u64,
+    violations: u64,
+    release_violations: u64,
+    touches: u64,
+    misses: u64,
+    fallbacks: u64,
+    failed: Vec<u64>,
+}
+
+impl Summary {
+    fn of(eps: &[EpisodeResult]) -> Self {
+        let n = eps.len();
+        let successes = eps.iter().filter(|e| e.success).count();
+        let times = sorted(
+            eps.iter()
+                .filter(|e| e.success)
+                .filter_map(|e| e.time_to_goal_s)
+                .collect(),
+        );
+        let solve_us = sorted(
+            eps.iter()
+                .flat_map(|e| e.solve_ns.iter().map(|&s| s as f64 / 1e3))
+                .collect(),
+        );
+        Self {
+            n,
+            successes,
+            success_rate: successes as f64 / n as f64,
+            times,
+            solve_us,
+            contact_losses: eps.iter().map(|e| e.contact_losses).sum(),
+            violations: eps.iter().map(|e| e.violations).sum(),
+            release_violations: eps.iter().map(|e| e.release_violations).sum(),
+            touches: eps.iter().map(|e| e.approach_touches).sum(),
+            misses: eps.iter().map(|e| e.deadline_misses).sum(),
+            fallbacks: eps.iter().map(|e| e.fallbacks).sum(),
+            failed: eps.iter().filter(|e| !e.success).map(|e| e.seed).collect(),
+        }
+    }
+
+    fn solve_max(&self) -> f64 {
+        self.solve_us.last().copied().unwrap_or(f64::NAN)
+    }
+
+    /// The line printed at the end of the run.
+    fn line(&self, out_path: &std::path::Path) -> String {
+        let (n, successes) = (self.n, self.successes);
+        let (contact_losses, violations) = (self.contact_losses, self.violations);
+        let (release_violations, touches, misses) =
+            (self.release_violations, self.touches, self.misses);
+        format!(
+            "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations} (+{release_violations} while releasing), approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
+            100.0 * self.success_rate,
+            percentile(&self.times, 50.0),
+            percentile(&self.solve_us, 50.0),
+            percentile(&self.solve_us, 99.0),
+            self.solve_max(),
+            out_path.display()
+        )
+    }
+}
+
+/// The JSON report of `--out`.
+fn report_json(args: &Args, s: &Summary, eps: &[EpisodeResult]) -> serde_json::Value {
     let mut report = json!({
-        "tasks": n,
+        "tasks": s.n,
         "seed": args.seed,
         "randomize": args.randomize,
         "time_limit_s": args.time_limit,
         "success_definition": "true box within 0.05 m and 5 deg of the goal at the end of the episode (controller done or given up and box at rest, or the time limit), no Eq. 1 violation in contact, no approach touch",
-        "success_rate": success_rate,
-        "median_time_to_goal_s": num(percentile(&times, 50.0)),
-        "contact_losses": contact_losses,
-        "constraint_violations": violations,
-        "release_violations": release_violations,
-        "approach_touches": touches,
+        "success_rate": s.success_rate,
+        "median_time_to_goal_s": num(percentile(&s.times, 50.0)),
+        "contact_losses": s.contact_losses,
+        "constraint_violations": s.violations,
+        "release_violations": s.release_violations,
+        "approach_touches": s.touches,
         "final_pos_err_m": stats(eps.iter().map(|e| e.final_pos_err).collect(), 95.0),
         "final_yaw_err_deg": stats(eps.iter().map(|e| e.final_yaw_err_deg).collect(), 95.0),
         "solve_us": {
-            "p50": num(percentile(&solve_s, 50.0)),
-            "p99": num(percentile(&solve_s, 99.0)),
-            "max": num(solve_s.last().copied().unwrap_or(f64::NAN)),
+            "p50": num(percentile(&s.solve_us, 50.0)),
+            "p99": num(percentile(&s.solve_us, 99.0)),
+            "max": num(s.solve_max()),
         },
-        "mpc_solves": solve_s.len(),
-        "mpc_fallbacks": fallbacks,
-        "deadline_misses": misses,
-        "failed_seeds": failed,
+        "mpc_solves": s.solve_us.len(),
+        "mpc_fallbacks": s.fallbacks,
+        "deadline_misses": s.misses,
+        "failed_seeds": s.failed,
     });
     if let Some(m) = report.as_object_mut() {
-        m.extend(phases::report_keys(&eps));
+        m.extend(phases::report_keys(eps));
     }
-    let text = serde_json::to_string_pretty(&report).context("serialising the report")?;
-    std::fs::write(&out_path, text + "\n")
-        .with_context(|| format!("writing {}", out_path.display()))?;
-    println!(
-        "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations} (+{release_violations} while releasing), approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
-        100.0 * success_rate,
-        percentile(&times, 50.0),
-        percentile(&solve_s, 50.0),
-        percentile(&solve_s, 99.0),
-        solve_s.last().copied().unwrap_or(f64::NAN),
-        out_path.display()
-    );
-    Ok(ExitCode::SUCCESS)
+    report
 }
