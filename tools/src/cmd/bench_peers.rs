@@ -218,18 +218,12 @@ fn open_loop(
 
 /// Runs the benchmark.
 pub fn run(args: Args) -> Result<ExitCode> {
-    if args.tasks == 0 || args.jobs == 0 || args.segment == 0 || args.closed_loop_tasks == Some(0) {
-        bail!("--tasks, --jobs, --segment and --closed-loop-tasks must be at least 1");
-    }
-    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
-        bail!("--time-limit must be a positive number of seconds");
-    }
+    check_args(&args)?;
     let kinds = parse_peers(&args.peers, "--peers")?;
     let closed = match &args.closed_loop {
         Some(list) => parse_peers(list, "--closed-loop")?,
         None => kinds.clone(),
     };
-    let cl_tasks = args.closed_loop_tasks.unwrap_or(args.tasks).min(args.tasks);
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
     let spec = EpisodeSpec {
@@ -259,8 +253,62 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &|| None,
     )?;
     let ours_cl = summarize("ours (Clarabel SQP, 2 it.)", &ours_eps, args.tasks, None);
-    let mut samples: Vec<Sample> = if let (Some((s, seed, tasks)), Some(path)) =
-        (loaded, &args.states)
+    let mut samples = benchmark_states(&args, loaded, &ours_eps)?;
+
+    // 2./3. segments, our warm starts and times, the model check states
+    let (segs, starts) = states::segments(&samples, args.segment, args.segments_per_task, cfg.dt);
+    let mut ours = Mpc::new(cfg.mpc.clone(), cfg.body, cfg.robot).context("building our MPC")?;
+    let ours_times = states::our_warm_starts(&mut ours, &mut samples, &segs, &starts);
+    let checks = model_check_states(args.seed, &samples, &ours);
+    println!(
+        "timing: {} segments of {} consecutive states inside one push ({} solves per solver), N = {n}",
+        segs.len(),
+        args.segment,
+        segs.iter().map(Vec::len).sum::<usize>()
+    );
+    let env = py_env(&args, &kinds, &closed)?;
+    let mut rows = vec![Timing {
+        name: ours_cl.name.clone(),
+        times: ours_times,
+        status: "-".into(),
+    }];
+    for &k in &kinds {
+        rows.push(open_loop(
+            k,
+            &cfg,
+            env.as_ref(),
+            &samples,
+            &segs,
+            &checks,
+            &ours,
+        )?);
+    }
+
+    // 4. the peers' closed loops
+    let summaries = closed_loops(&args, &spec, &closed, env.as_ref(), ours_cl, &ours_eps)?;
+    print_tables(&rows, &summaries, args.tasks, &closed, &kinds);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Rejects counts and limits that would make an empty or endless run.
+fn check_args(args: &Args) -> Result<()> {
+    if args.tasks == 0 || args.jobs == 0 || args.segment == 0 || args.closed_loop_tasks == Some(0) {
+        bail!("--tasks, --jobs, --segment and --closed-loop-tasks must be at least 1");
+    }
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        bail!("--time-limit must be a positive number of seconds");
+    }
+    Ok(())
+}
+
+/// The open-loop states: those of `--states` if given, else every MPC request our
+/// closed loop recorded; saved to `--save-states` if asked.
+fn benchmark_states(
+    args: &Args,
+    loaded: Option<(Vec<Sample>, u64, usize)>,
+    ours_eps: &[closed_loop::Episode],
+) -> Result<Vec<Sample>> {
+    let samples: Vec<Sample> = if let (Some((s, seed, tasks)), Some(path)) = (loaded, &args.states)
     {
         println!(
             "states: {} MPC calls from {} (recorded from {tasks} tasks of seed {seed})",
@@ -294,13 +342,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if let Some(path) = &args.save_states {
         states::save(path, args.seed, args.tasks, &args.scenario, &samples)?;
     }
+    Ok(samples)
+}
 
-    // 2./3. segments, our warm starts and times, the model check states
-    let (segs, starts) = states::segments(&samples, args.segment, args.segments_per_task, cfg.dt);
-    let mut ours = Mpc::new(cfg.mpc.clone(), cfg.body, cfg.robot).context("building our MPC")?;
-    let ours_times = states::our_warm_starts(&mut ours, &mut samples, &segs, &starts);
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0x5eed);
-    let checks: Vec<(usize, State, Input)> = (0..20)
+/// 20 (orientation, state, input) triples of the model check: states drawn from the
+/// samples, inputs uniform inside our limits, from a seed derived from `seed`.
+fn model_check_states(seed: u64, samples: &[Sample], ours: &Mpc) -> Vec<(usize, State, Input)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    (0..20)
         .map(|_| {
             let s = &samples[rng.random_range(0..samples.len())];
             let lim = ours.limits(s.orientation);
@@ -310,64 +359,67 @@ pub fn run(args: Args) -> Result<ExitCode> {
             );
             (s.orientation, State::from_column_slice(&s.x0), u)
         })
-        .collect();
-    println!(
-        "timing: {} segments of {} consecutive states inside one push ({} solves per solver), N = {n}",
-        segs.len(),
-        args.segment,
-        segs.iter().map(Vec::len).sum::<usize>()
-    );
-    let env = if kinds.iter().chain(&closed).any(|k| *k != Kind::Open) {
-        Some(PyEnv {
-            python: casadi::venv_python(args.venv.as_deref(), &args.python)?,
-            qpsol: args.qpsol.clone(),
-        })
-    } else {
-        None
-    };
-    let mut rows = vec![Timing {
-        name: ours_cl.name.clone(),
-        times: ours_times,
-        status: "-".into(),
-    }];
-    for &k in &kinds {
-        rows.push(open_loop(
-            k,
-            &cfg,
-            env.as_ref(),
-            &samples,
-            &segs,
-            &checks,
-            &ours,
-        )?);
-    }
+        .collect()
+}
 
-    // 4. the peers' closed loops
+/// The Python environment of the CasADi peers, when any of them runs.
+fn py_env(args: &Args, kinds: &[Kind], closed: &[Kind]) -> Result<Option<PyEnv>> {
+    if !kinds.iter().chain(closed).any(|k| *k != Kind::Open) {
+        return Ok(None);
+    }
+    Ok(Some(PyEnv {
+        python: casadi::venv_python(args.venv.as_deref(), &args.python)?,
+        qpsol: args.qpsol.clone(),
+    }))
+}
+
+/// The closed-loop rows: ours (on all tasks, and on the peers' tasks when fewer),
+/// then each peer of `closed`.
+fn closed_loops(
+    args: &Args,
+    spec: &EpisodeSpec,
+    closed: &[Kind],
+    env: Option<&PyEnv>,
+    ours_cl: Summary,
+    ours_eps: &[closed_loop::Episode],
+) -> Result<Vec<Summary>> {
+    let cl_tasks = args.closed_loop_tasks.unwrap_or(args.tasks).min(args.tasks);
     let mut summaries: Vec<Summary> = vec![ours_cl];
     if cl_tasks < args.tasks {
         summaries.push(summarize(
             &format!("ours, first {cl_tasks} tasks"),
-            &ours_eps,
+            ours_eps,
             cl_tasks,
             None,
         ));
     }
-    for &k in &closed {
-        let counts = Arc::new(ClosedLoopCounts::default());
-        let make = || Some(Pool::new(k, env.clone(), counts.clone()));
-        let eps = closed_loop::run(
-            &spec,
-            args.seed,
-            cl_tasks,
-            args.jobs,
-            k.label(),
-            false,
-            &make,
-        )?;
-        summaries.push(summarize(k.label(), &eps, cl_tasks, Some(&counts)));
+    for &k in closed {
+        summaries.push(peer_closed_loop(args, spec, k, env, cl_tasks)?);
     }
-    print_tables(&rows, &summaries, args.tasks, &closed, &kinds);
-    Ok(ExitCode::SUCCESS)
+    Ok(summaries)
+}
+
+/// Peer `k`'s closed loop on the first `cl_tasks` tasks, as the push solver of the
+/// eval episodes.
+fn peer_closed_loop(
+    args: &Args,
+    spec: &EpisodeSpec,
+    k: Kind,
+    env: Option<&PyEnv>,
+    cl_tasks: usize,
+) -> Result<Summary> {
+    let counts = Arc::new(ClosedLoopCounts::default());
+    let make = || Some(Pool::new(k, env.cloned(), counts.clone()));
+    let eps = closed_loop::run(
+        spec,
+        args.seed,
+        cl_tasks,
+        args.jobs,
+        k.label(),
+        false,
+        &make,
+    )?;
+    Ok(summarize(k.label(), &eps, cl_tasks, Some(&counts)))
 }
 
 fn print_tables(

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use anyhow::{Result, anyhow, bail};
 use basepush_daemon::controller::ControllerConfig;
@@ -64,34 +64,19 @@ pub(super) fn run(
                     let task = draw_task(spec, task_seed(seed, i as u64));
                     let mut rec = Vec::new();
                     let started = Instant::now();
-                    let r = run_episode_with(
-                        spec,
-                        &task,
-                        record.then_some(&mut rec),
-                        None,
-                        factory,
-                    )
-                    .map(|result| Episode {
-                        index: i,
-                        result,
-                        record: rec,
-                    });
+                    let r =
+                        run_episode_with(spec, &task, record.then_some(&mut rec), None, factory)
+                            .map(|result| Episode {
+                                index: i,
+                                result,
+                                record: rec,
+                            });
                     let k = done.fetch_add(1, Ordering::Relaxed) + 1;
                     if let Ok(e) = &r {
-                        let e = &e.result;
+                        let (wall, total) = (started.elapsed(), t0.elapsed());
                         eprintln!(
-                            "bench peers: {label:<26} task {i:3} ({k}/{tasks}) {} pos {:.3} m yaw {:4.1} deg, done@{} s, {} solves, {} fallbacks, losses {}, viol {}; {:.0} s wall ({:.0} s total)",
-                            if e.success { "ok  " } else { "FAIL" },
-                            e.final_pos_err,
-                            e.final_yaw_err_deg,
-                            e.time_to_goal_s
-                                .map_or_else(|| "-".to_string(), |t| format!("{t:.1}")),
-                            e.solve_ns.len(),
-                            e.fallbacks,
-                            e.contact_losses,
-                            e.violations,
-                            started.elapsed().as_secs_f64(),
-                            t0.elapsed().as_secs_f64(),
+                            "{}",
+                            episode_line(label, (i, k, tasks), &e.result, wall, total)
                         );
                     }
                     if let Ok(mut v) = results.lock() {
@@ -101,6 +86,15 @@ pub(super) fn run(
             });
         }
     });
+    collect(results, label, tasks)
+}
+
+/// The episodes in task order, or the first task's error.
+fn collect(
+    results: Mutex<Vec<Option<Result<Episode>>>>,
+    label: &str,
+    tasks: usize,
+) -> Result<Vec<Episode>> {
     let results = results
         .into_inner()
         .map_err(|_| anyhow!("a worker thread panicked"))?;
@@ -113,6 +107,30 @@ pub(super) fn run(
         }
     }
     Ok(eps)
+}
+
+/// The progress line of task `i`, the `k`th of `tasks` to finish.
+fn episode_line(
+    label: &str,
+    (i, k, tasks): (usize, usize, usize),
+    e: &EpisodeResult,
+    wall: Duration,
+    total: Duration,
+) -> String {
+    format!(
+        "bench peers: {label:<26} task {i:3} ({k}/{tasks}) {} pos {:.3} m yaw {:4.1} deg, done@{} s, {} solves, {} fallbacks, losses {}, viol {}; {:.0} s wall ({:.0} s total)",
+        if e.success { "ok  " } else { "FAIL" },
+        e.final_pos_err,
+        e.final_yaw_err_deg,
+        e.time_to_goal_s
+            .map_or_else(|| "-".to_string(), |t| format!("{t:.1}")),
+        e.solve_ns.len(),
+        e.fallbacks,
+        e.contact_losses,
+        e.violations,
+        wall.as_secs_f64(),
+        total.as_secs_f64(),
+    )
 }
 
 /// Percentile by nearest rank (p in 0..=100) of sorted data; NaN when empty.
