@@ -13,17 +13,13 @@
 //! p50/p90/p99/p99.9/max, written as histogram plots (SVG and PNG), and with `--json`
 //! as a JSON report. `--load` keeps a CPU-bound thread spinning meanwhile.
 
-use std::io::IsTerminal;
+mod live;
+
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
-use std::sync::Arc;
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::Duration;
 
-use anyhow::{Context, Result, bail};
-use basepush_ipc_types::clock::monotonic_ns;
-use basepush_ipc_types::ipc::{self, Qos};
-use basepush_ipc_types::{ObjectState, PushGoal, RobotState, ServiceNames, WheelCommand};
+use anyhow::{Result, bail};
+use basepush_ipc_types::{ObjectState, PushGoal, RobotState, WheelCommand};
 use basepush_recording::plot::{Figure, Panel, Series, SeriesKind, write_figure};
 use basepush_recording::{CycleRecord, Recording, Stamped};
 use serde_json::{Value, json};
@@ -276,7 +272,7 @@ pub fn run(a: Args) -> Result<ExitCode> {
         );
     }
     let (plan, goal) = schedule(&rec, a.rate)?;
-    let report = measure_live(&a, &plan, goal)?;
+    let report = live::measure_live(&a, &plan, goal)?;
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
@@ -306,149 +302,6 @@ fn print_report(r: &Value) {
             println!("{}", f.as_str().unwrap_or_default());
         }
     }
-}
-
-/// Publishes `plan` into the daemon and collects its commands; returns the report.
-fn measure_live(a: &Args, plan: &[(u64, Input)], goal: Option<PushGoal>) -> Result<Value> {
-    let names = ServiceNames::new(a.prefix.clone());
-    let node = ipc::create_node(&format!("basepush-latency-{}", std::process::id()), true)?;
-    let robot_s = ipc::open_service::<RobotState>(&node, &names.robot_state(), Qos::Samples)?;
-    let object_s = ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)?;
-    let goal_s = ipc::open_service::<PushGoal>(&node, &names.push_goal(), Qos::Goals)?;
-    let cmd_name = match a.backend.as_str() {
-        "sim" => names.sim_wheel_command(),
-        "tiago" => names.tiago_wheel_command(),
-        other => bail!("--backend must be sim or tiago, got {other:?}"),
-    };
-    let cmd_s = ipc::open_service::<WheelCommand>(&node, &cmd_name, Qos::Commands)?;
-    let robot_p = ipc::publisher(&robot_s, "robot_state")?;
-    let object_p = ipc::publisher(&object_s, "object_state")?;
-    let goal_p = ipc::publisher(&goal_s, "push_goal")?;
-    let cmd_sub = ipc::subscriber(&cmd_s, &cmd_name)?;
-
-    let stop = Arc::new(AtomicBool::new(false));
-    let hog = a.load.then(|| {
-        let stop = Arc::clone(&stop);
-        std::thread::spawn(move || {
-            let mut x = 0u64;
-            while !stop.load(Ordering::Relaxed) {
-                x = x.wrapping_mul(6364136223846793005).wrapping_add(1);
-                std::hint::black_box(x);
-            }
-        })
-    });
-
-    let bar = std::io::stdout().is_terminal().then(|| {
-        let b = indicatif::ProgressBar::new(plan.len() as u64);
-        b.set_style(
-            indicatif::ProgressStyle::with_template("latency {bar:40} {pos}/{len} samples")
-                .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar()),
-        );
-        b
-    });
-    let poll = Duration::from_micros(a.poll_us.max(1));
-    let mut published = Vec::with_capacity(plan.len());
-    let mut commands: Vec<(u64, WheelCommand)> = Vec::with_capacity(plan.len());
-    let drain = |commands: &mut Vec<(u64, WheelCommand)>| -> Result<()> {
-        while let Some(s) = cmd_sub.receive().context("receiving commands")? {
-            commands.push((monotonic_ns(), *s.payload()));
-        }
-        Ok(())
-    };
-    let start = monotonic_ns();
-    let (mut robot_seq, mut object_seq) = (0u64, 0u64);
-    if let Some(mut g) = goal {
-        g.stamp_ns = start;
-        g.seq = 1;
-        ipc::send(&goal_p, g)?;
-    }
-    let mut interrupted = false;
-    for (k, (at, input)) in plan.iter().enumerate() {
-        let due = start + at;
-        while monotonic_ns() < due {
-            drain(&mut commands)?;
-            std::thread::sleep(poll);
-        }
-        let now = monotonic_ns();
-        match *input {
-            Input::Robot(mut r) => {
-                robot_seq += 1;
-                r.stamp_ns = now;
-                r.seq = robot_seq;
-                ipc::send(&robot_p, r)?;
-            }
-            Input::Object(mut o) => {
-                object_seq += 1;
-                o.stamp_ns = now;
-                o.seq = object_seq;
-                ipc::send(&object_p, o)?;
-            }
-        }
-        published.push(now);
-        if let Some(b) = &bar
-            && k % 32 == 0
-        {
-            b.set_position(k as u64);
-        }
-        if node.wait(Duration::ZERO).is_err() {
-            interrupted = true;
-            break;
-        }
-        if k == 0 {
-            // Nothing more is worth sending if no daemon answers.
-            let give_up = now + (a.wait * 1e9) as u64;
-            while commands.is_empty() && monotonic_ns() < give_up {
-                drain(&mut commands)?;
-                std::thread::sleep(poll);
-            }
-            if commands.is_empty() {
-                stop.store(true, Ordering::Relaxed);
-                bail!(
-                    "no WheelCommand on {cmd_name} within {} s: is basepushd running with --prefix {}?",
-                    a.wait,
-                    a.prefix
-                );
-            }
-        }
-    }
-    // The last cycles' commands.
-    let tail = monotonic_ns() + 300_000_000;
-    while monotonic_ns() < tail {
-        drain(&mut commands)?;
-        std::thread::sleep(poll);
-    }
-    let end = monotonic_ns();
-    stop.store(true, Ordering::Relaxed);
-    if let Some(h) = hog {
-        let _ = h.join();
-    }
-    if let Some(b) = bar {
-        b.finish_and_clear();
-    }
-    // Commands from before our first sample answer someone else's inputs.
-    commands.retain(|(_, c)| c.stamp_ns >= start);
-    let (mut latency, mut jitter) = measure(&published, &commands);
-    let plots = if latency.is_empty() {
-        Vec::new()
-    } else {
-        plot(&latency, &jitter, &a.out, &a.file.display().to_string())?
-    };
-    let lat = Percentiles::of(&mut latency);
-    let jit = Percentiles::of(&mut jitter);
-    Ok(json!({
-        "file": a.file.display().to_string(),
-        "prefix": a.prefix,
-        "rate_hz": a.rate,
-        "interrupted": interrupted,
-        "duration_s": (end - start) as f64 / 1e9,
-        "samples_published": published.len(),
-        "commands_received": commands.len(),
-        "poll_interval_us": a.poll_us,
-        "load": a.load,
-        "latency_us": lat.map_or(Value::Null, Percentiles::to_json_us),
-        "jitter_us": jit.map_or(Value::Null, Percentiles::to_json_us),
-        "plots": plots.iter().map(|p| p.display().to_string()).collect::<Vec<_>>(),
-    }))
 }
 
 #[cfg(test)]
@@ -484,107 +337,6 @@ mod tests {
         assert_eq!(lat, vec![60, 120, 260]);
         // Intervals: 40-260 saturates to 0, 380, 140; median 140.
         assert_eq!(jit, vec![140, 240, 0]);
-    }
-
-    /// `basepushd` of the same build: `target/<profile>/basepushd`, beside `deps/`.
-    fn basepushd() -> PathBuf {
-        let exe = std::env::current_exe().unwrap();
-        let dir = exe.parent().and_then(Path::parent).unwrap();
-        let bin = dir.join("basepushd");
-        assert!(
-            bin.exists(),
-            "{} is missing: build it first (cargo build -p basepush-daemon)",
-            bin.display()
-        );
-        bin
-    }
-
-    #[test]
-    fn a_live_daemon_yields_a_complete_report() {
-        let prefix = format!("lattest{}", std::process::id());
-        let dir = std::env::temp_dir().join(format!("basepush-latency-{}", std::process::id()));
-        std::fs::create_dir_all(&dir).unwrap();
-        let file = dir.join("inputs.mcap");
-        let names = ServiceNames::new("rec");
-        let mut w = basepush_recording::RecordingWriter::create(&file).unwrap();
-        for k in 0..150u64 {
-            let t = 1_000_000_000 + k * 10_000_000;
-            let robot = RobotState {
-                stamp_ns: t,
-                seq: k,
-                pose: basepush_ipc_types::Pose2::new(-0.6, 0.0, 0.0),
-                source: 1,
-                ..RobotState::default()
-            };
-            let object = ObjectState {
-                stamp_ns: t,
-                seq: k,
-                valid: 1,
-                source: 1,
-                ..ObjectState::default()
-            };
-            w.write_to(&names.robot_state(), t, &robot).unwrap();
-            w.write_to(&names.object_state(), t + 1000, &object)
-                .unwrap();
-        }
-        w.finish().unwrap();
-
-        let mut daemon = std::process::Command::new(basepushd())
-            .args([
-                "--realtime",
-                "--hal",
-                "sim",
-                "--no-mlockall",
-                "--period",
-                "0.01",
-            ])
-            .args(["--prefix", &prefix])
-            .stdout(std::process::Stdio::null())
-            .stderr(std::process::Stdio::null())
-            .spawn()
-            .unwrap();
-        let args = Args {
-            file: file.clone(),
-            prefix,
-            rate: None,
-            backend: "sim".into(),
-            wait: 20.0,
-            poll_us: 50,
-            out: dir.join("plots"),
-            json: true,
-            load: true,
-        };
-        let rec = Recording::open(&file).unwrap();
-        let (plan, goal) = schedule(&rec, None).unwrap();
-        assert_eq!(plan.len(), 300);
-        assert!(goal.is_none());
-        let report = measure_live(&args, &plan, goal);
-        // SIGINT, as Ctrl-C would send: the daemon stops the base and exits 0.
-        let killed = std::process::Command::new("kill")
-            .args(["-INT", &daemon.id().to_string()])
-            .status()
-            .unwrap();
-        assert!(killed.success());
-        let status = daemon.wait().unwrap();
-        let report = report.unwrap();
-        assert!(status.success(), "{status:?}");
-        assert_eq!(report["samples_published"], 300);
-        assert!(
-            report["commands_received"].as_u64().unwrap() > 10,
-            "{report}"
-        );
-        for key in ["latency_us", "jitter_us"] {
-            for p in ["count", "p50", "p90", "p99", "p99_9", "max"] {
-                assert!(report[key][p].is_number(), "{key}.{p} in {report}");
-            }
-            assert!(report[key]["p50"].as_f64() <= report[key]["max"].as_f64());
-        }
-        assert_eq!(report["load"], true);
-        let plots = report["plots"].as_array().unwrap();
-        assert_eq!(plots.len(), 4);
-        for p in plots {
-            assert!(Path::new(p.as_str().unwrap()).exists());
-        }
     }
 
     #[test]
