@@ -39,6 +39,8 @@
 //! rising edge) while the controller is in approach or idle counts as an
 //! `approach_touch`.
 
+mod checks;
+
 use anyhow::{Context, Result, bail};
 use basepush_daemon::config::{BaseConfig, BoxConfig, Config};
 use basepush_daemon::controller::{Controller, ControllerConfig};
@@ -47,15 +49,16 @@ use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::runtime::harness::SimHarness;
 use basepush_daemon::runtime::law;
 use basepush_dynamics::BoxParams;
-use basepush_dynamics::geometry::{Footprint, disk_contact};
+use basepush_dynamics::geometry::Footprint;
 use basepush_dynamics::scenario::Scenario;
 use basepush_dynamics::wrap_angle;
 use basepush_dynamics::{FrictionLaw, FrictionModel};
 use basepush_hal::sim::{SimCore, SimOptions};
-use basepush_ipc_types::{Pose2, PushGoal, TaskState, WheelCommand};
+use basepush_ipc_types::{Pose2, PushGoal, SimTruth, TaskState, WheelCommand};
 use rand::{Rng, SeedableRng};
 
 use super::phases::PhaseLog;
+use checks::ContactChecks;
 use rand_chacha::ChaCha8Rng;
 
 /// Success tolerances.
@@ -346,19 +349,11 @@ pub fn run_episode_with(
         .robot
         .a_max
         .min(cfg.mpc.accel_friction_fraction * task.body.friction_deceleration());
-    let ctrl = match push_solver {
-        None => law::build(&config)?,
-        Some(make) => {
-            let solver = make(&cfg).context("building the push solver")?;
-            Controller::with_push_solver(cfg, solver).context("building the controller")?
-        }
-    };
+    let ctrl = build_controller(&config, cfg, push_solver)?;
     let mut harness = SimHarness::new(&config, ctrl).context("building the control loop")?;
     let period_ns = config.period_ns();
     let mut sim = SimCore::new(&scenario, SimOptions::lockstep(task.seed, period_ns))
         .context("building the simulator")?;
-    let footprint = scenario.footprint.clone();
-    let radius = scenario.robot.radius;
     let goal = task_goal(task);
     let mut res = EpisodeResult {
         seed: task.seed,
@@ -367,24 +362,15 @@ pub fn run_episode_with(
     };
     let period_s = period_ns as f64 * 1e-9;
     let ticks = (spec.time_limit_s * 1e9 / period_ns as f64).ceil() as u64;
-    let mut prev_contact = false;
-    let mut prev_v = sim.output().truth.v;
+    let mut checks = ContactChecks::new(&scenario, a_max, sim.output().truth.v);
     let mut rest_ticks = 0u32;
-    let mut state_before = TaskState::Idle;
     let mut final_state = TaskState::Idle;
-    let dt = scenario.dt;
     for tick in 0..ticks {
         let now = sim.output().stamp_ns;
         let c = harness.cycle(sim.output(), (tick == 0).then_some(&goal));
         let out = c.telemetry.output;
         if out.solve_ns > 0 {
-            res.solve_ns.push(out.solve_ns);
-            if !out.mpc_ok {
-                res.fallbacks += 1;
-            }
-            if out.solve_ns > period_ns {
-                res.deadline_misses += 1;
-            }
+            count_solve(&mut res, out.solve_ns, out.mpc_ok, period_ns);
             if let Some(rec) = record.as_deref_mut()
                 && let Some((req, _)) = harness.law().last_mpc()
             {
@@ -400,32 +386,7 @@ pub fn run_episode_with(
             log.push(cmd);
         }
         let o = sim.tick(c.command.as_ref());
-        let pushing = matches!(state, TaskState::Engage | TaskState::Push | TaskState::Done);
-        for s in &o.steps {
-            if s.in_contact {
-                let c = disk_contact(&footprint, s.object, [s.robot[0], s.robot[1]], radius);
-                let push_dir = (-c.normal[1]).atan2(-c.normal[0]);
-                let bad = u64::from(s.v < -1e-3)
-                    + u64::from(
-                        wrap_angle(s.robot[2] - push_dir).abs() >= std::f64::consts::FRAC_PI_2,
-                    )
-                    + u64::from(((s.v - prev_v) / dt).abs() > a_max + 1e-6);
-                if pushing {
-                    res.violations += bad;
-                } else {
-                    res.release_violations += bad;
-                }
-                if !prev_contact
-                    && matches!(state, TaskState::Approach | TaskState::Idle)
-                    && matches!(state_before, TaskState::Approach | TaskState::Idle)
-                {
-                    res.approach_touches += 1;
-                }
-            }
-            prev_contact = s.in_contact;
-            prev_v = s.v;
-        }
-        state_before = state;
+        checks.tick(&o.steps, state, &mut res);
         let t = o.truth;
         res.phases.tick(
             state,
@@ -433,30 +394,75 @@ pub fn run_episode_with(
             t.object_twist.vx.hypot(t.object_twist.vy),
             (out.distance_to_goal, out.yaw_error),
         );
-        let speed = t.object_twist.vx.hypot(t.object_twist.vy) + t.object_twist.omega.abs();
-        // done (or given up) and at rest: nothing more happens
-        let finished = matches!(state, TaskState::Done | TaskState::Failed);
-        if finished && speed < 1e-3 && t.v.abs() < 1e-3 {
-            rest_ticks += 1;
-            if rest_ticks >= 3 {
-                break;
-            }
-        } else {
-            rest_ticks = 0;
+        if settled(state, &t, &mut rest_ticks) {
+            break;
         }
     }
+    let losses = harness.law().task().contact_losses();
+    Ok(conclude(res, &sim, task, losses, final_state))
+}
+
+/// The episode's controller: `basepushd`'s law, or the same with the push cycles
+/// solved by `push_solver`'s solver.
+fn build_controller(
+    config: &Config,
+    cfg: ControllerConfig,
+    push_solver: Option<PushSolverFactory<'_>>,
+) -> Result<Controller> {
+    Ok(match push_solver {
+        None => law::build(config)?,
+        Some(make) => {
+            let solver = make(&cfg).context("building the push solver")?;
+            Controller::with_push_solver(cfg, solver).context("building the controller")?
+        }
+    })
+}
+
+/// Counts one MPC solve of `solve_ns`: its time, a fallback, a missed deadline.
+fn count_solve(res: &mut EpisodeResult, solve_ns: u64, mpc_ok: bool, period_ns: u64) {
+    res.solve_ns.push(solve_ns);
+    if !mpc_ok {
+        res.fallbacks += 1;
+    }
+    if solve_ns > period_ns {
+        res.deadline_misses += 1;
+    }
+}
+
+/// Counts ticks in a row with the controller finished (done or given up) and box and
+/// robot at rest; true at the third: nothing more happens.
+fn settled(state: TaskState, t: &SimTruth, rest_ticks: &mut u32) -> bool {
+    let speed = t.object_twist.vx.hypot(t.object_twist.vy) + t.object_twist.omega.abs();
+    let finished = matches!(state, TaskState::Done | TaskState::Failed);
+    if finished && speed < 1e-3 && t.v.abs() < 1e-3 {
+        *rest_ticks += 1;
+        *rest_ticks >= 3
+    } else {
+        *rest_ticks = 0;
+        false
+    }
+}
+
+/// The final errors of the true box and the verdict (module docs), once the loop ended.
+fn conclude(
+    mut res: EpisodeResult,
+    sim: &SimCore,
+    task: &Task,
+    contact_losses: u64,
+    final_state: TaskState,
+) -> EpisodeResult {
     res.phases.close();
     let t = sim.output().truth;
     res.duration_s = sim.now_ns() as f64 * 1e-9;
     res.final_pos_err = (t.object.x - task.goal[0]).hypot(t.object.y - task.goal[1]);
     res.final_yaw_err_deg = wrap_angle(t.object.theta - task.goal[2]).abs().to_degrees();
-    res.contact_losses = harness.law().task().contact_losses();
+    res.contact_losses = contact_losses;
     res.final_state = Some(final_state);
     res.success = res.final_pos_err <= POS_TOL
         && res.final_yaw_err_deg.to_radians() <= YAW_TOL
         && res.violations == 0
         && res.approach_touches == 0;
-    Ok(res)
+    res
 }
 
 #[cfg(test)]
