@@ -219,38 +219,7 @@ fn rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<Timing> {
 
 /// Runs `bench rollout`.
 pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
-    if !(args.seconds.is_finite() && args.seconds > 0.0) {
-        bail!(
-            "--seconds must be positive and finite, got {}",
-            args.seconds
-        );
-    }
-    if !(args.dt.is_finite() && args.dt > 0.0) {
-        bail!("--dt must be positive and finite, got {}", args.dt);
-    }
-    if args.resolution < 1 || args.repeat < 1 {
-        bail!("--resolution and --repeat must be at least 1");
-    }
-    if !(args.command_period.is_finite() && args.command_period >= 0.0) {
-        bail!(
-            "--command-period must be finite and >= 0, got {}",
-            args.command_period
-        );
-    }
-    for m in &args.models {
-        if m != "patch" && m != "corners" {
-            bail!("--models takes `patch` and `corners`, got `{m}`");
-        }
-    }
-    let integrators: Vec<Integrator> = [Integrator::Rk4, Integrator::SemiImplicitEuler]
-        .into_iter()
-        .filter(|i| args.integrators.is_empty() || args.integrators.iter().any(|n| n == i.name()))
-        .collect();
-    for n in &args.integrators {
-        if n != "rk4" && n != "semi-implicit-euler" {
-            bail!("--integrators takes `rk4` and `semi-implicit-euler`, got `{n}`");
-        }
-    }
+    let integrators = check_rollout_args(&args)?;
     println!(
         "{} s rollouts, dt = {} s, push {} m/s with a ±{} rad/s weave, set-points every {} s; best of {}",
         args.seconds, args.dt, args.speed, args.turn, args.command_period, args.repeat
@@ -284,36 +253,86 @@ pub fn run_rollout(args: RolloutArgs) -> anyhow::Result<ExitCode> {
             config.friction.model = model;
             config.integrator = integrator;
             config.dt = args.dt;
-            let mut best: Option<Timing> = None;
-            for _ in 0..args.repeat {
-                let t = rollout(&config, &args)?;
-                if best.as_ref().is_none_or(|b| t.wall < b.wall) {
-                    best = Some(t);
-                }
-            }
-            let Some(t) = best else { continue };
-            let secs = t.wall.as_secs_f64();
-            let steps = (args.seconds / args.dt).round();
-            let (cpu_ms, cpu_x) = match t.cpu {
-                Some(c) => (
-                    format!("{:.1}", c * 1e3),
-                    format!("{:.0}", args.seconds / c),
-                ),
-                None => ("n/a".into(), "n/a".into()),
+            let Some(t) = best_rollout(&config, &args)? else {
+                continue;
             };
-            println!(
-                "| {name} | {} | {:.1} | {:.0} | {cpu_ms} | {cpu_x} | {:.2} | {:.1} % |",
-                integrator.name(),
-                secs * 1e3,
-                args.seconds / secs,
-                secs * 1e6 / steps,
-                t.contact * 100.0
-            );
+            print_rollout_row(&name, integrator, &t, &args);
             ends.push((name.clone(), integrator, t.end));
         }
     }
     print_integrator_agreement(&ends, args.seconds);
     Ok(ExitCode::SUCCESS)
+}
+
+/// Rejects what would make an empty or endless rollout; returns the integrators of
+/// `--integrators` (all when empty), in their table order.
+fn check_rollout_args(args: &RolloutArgs) -> anyhow::Result<Vec<Integrator>> {
+    if !(args.seconds.is_finite() && args.seconds > 0.0) {
+        bail!(
+            "--seconds must be positive and finite, got {}",
+            args.seconds
+        );
+    }
+    if !(args.dt.is_finite() && args.dt > 0.0) {
+        bail!("--dt must be positive and finite, got {}", args.dt);
+    }
+    if args.resolution < 1 || args.repeat < 1 {
+        bail!("--resolution and --repeat must be at least 1");
+    }
+    if !(args.command_period.is_finite() && args.command_period >= 0.0) {
+        bail!(
+            "--command-period must be finite and >= 0, got {}",
+            args.command_period
+        );
+    }
+    for m in &args.models {
+        if m != "patch" && m != "corners" {
+            bail!("--models takes `patch` and `corners`, got `{m}`");
+        }
+    }
+    let integrators: Vec<Integrator> = [Integrator::Rk4, Integrator::SemiImplicitEuler]
+        .into_iter()
+        .filter(|i| args.integrators.is_empty() || args.integrators.iter().any(|n| n == i.name()))
+        .collect();
+    for n in &args.integrators {
+        if n != "rk4" && n != "semi-implicit-euler" {
+            bail!("--integrators takes `rk4` and `semi-implicit-euler`, got `{n}`");
+        }
+    }
+    Ok(integrators)
+}
+
+/// The fastest of `--repeat` rollouts of `config` (wall time).
+fn best_rollout(config: &WorldConfig, args: &RolloutArgs) -> anyhow::Result<Option<Timing>> {
+    let mut best: Option<Timing> = None;
+    for _ in 0..args.repeat {
+        let t = rollout(config, args)?;
+        if best.as_ref().is_none_or(|b| t.wall < b.wall) {
+            best = Some(t);
+        }
+    }
+    Ok(best)
+}
+
+/// One row of the rollout table.
+fn print_rollout_row(name: &str, integrator: Integrator, t: &Timing, args: &RolloutArgs) {
+    let secs = t.wall.as_secs_f64();
+    let steps = (args.seconds / args.dt).round();
+    let (cpu_ms, cpu_x) = match t.cpu {
+        Some(c) => (
+            format!("{:.1}", c * 1e3),
+            format!("{:.0}", args.seconds / c),
+        ),
+        None => ("n/a".into(), "n/a".into()),
+    };
+    println!(
+        "| {name} | {} | {:.1} | {:.0} | {cpu_ms} | {cpu_x} | {:.2} | {:.1} % |",
+        integrator.name(),
+        secs * 1e3,
+        args.seconds / secs,
+        secs * 1e6 / steps,
+        t.contact * 100.0
+    );
 }
 
 /// For each model rolled out with both integrators: how far apart the two runs' boxes

@@ -224,25 +224,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
         controller: ControllerConfig::default(),
     };
     let cfg = ControllerConfig::default();
-    let mut episodes = Vec::new();
-    for i in 0..args.episodes {
-        let task = draw_task(&spec, task_seed(args.seed, i as u64));
-        let mut rec = Vec::new();
-        run_episode(&spec, &task, Some(&mut rec))
-            .with_context(|| format!("recording episode {i}"))?;
-        let reqs: Vec<MpcRequest> = rec
-            .into_iter()
-            .map(|(req, _)| MpcRequest {
-                budget_ns: None,
-                stops: None,
-                ..req
-            })
-            .collect();
-        episodes.push((task, reqs));
-    }
-    if episodes.iter().all(|(_, r)| r.is_empty()) {
-        bail!("the episodes recorded no push cycle");
-    }
+    let episodes = record_episodes(&spec, args.seed, args.episodes)?;
     println!(
         "MPC: N = {}, {} SQP iterations, qp_max_iter {}, default formulation {:?}, default QP solver {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
         cfg.mpc.horizon,
@@ -280,16 +262,50 @@ pub fn run(args: Args) -> Result<ExitCode> {
             clarabel.push((name, report(&format!("clarabel, {name}"), &m, s)));
         }
     }
-    if let Some((r50, r99)) = riccati {
-        for (name, (c50, c99)) in clarabel {
-            println!(
-                "riccati / clarabel ({name}), same run: p50 {:.3} ({:.1}x faster), p99 {:.3} ({:.1}x faster)",
-                r50 / c50,
-                c50 / r50,
-                r99 / c99,
-                c99 / r99
-            );
-        }
+    if let Some(r) = riccati {
+        print_ratios(r, &clarabel);
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Runs episodes 0..`episodes` of `seed` and keeps their MPC requests, without their
+/// solve budget (the replays measure whole solves).
+fn record_episodes(
+    spec: &EpisodeSpec,
+    seed: u64,
+    episodes: usize,
+) -> Result<Vec<(Task, Vec<MpcRequest>)>> {
+    let mut out = Vec::new();
+    for i in 0..episodes {
+        let task = draw_task(spec, task_seed(seed, i as u64));
+        let mut rec = Vec::new();
+        run_episode(spec, &task, Some(&mut rec))
+            .with_context(|| format!("recording episode {i}"))?;
+        let reqs: Vec<MpcRequest> = rec
+            .into_iter()
+            .map(|(req, _)| MpcRequest {
+                budget_ns: None,
+                stops: None,
+                ..req
+            })
+            .collect();
+        out.push((task, reqs));
+    }
+    if out.iter().all(|(_, r)| r.is_empty()) {
+        bail!("the episodes recorded no push cycle");
+    }
+    Ok(out)
+}
+
+/// Riccati's step p50/p99 against each Clarabel formulation's, measured in this run.
+fn print_ratios((r50, r99): (f64, f64), clarabel: &[(&str, (f64, f64))]) {
+    for &(name, (c50, c99)) in clarabel {
+        println!(
+            "riccati / clarabel ({name}), same run: p50 {:.3} ({:.1}x faster), p99 {:.3} ({:.1}x faster)",
+            r50 / c50,
+            c50 / r50,
+            r99 / c99,
+            c99 / r99
+        );
+    }
 }

@@ -62,6 +62,34 @@ struct Compare {
 }
 
 impl Compare {
+    /// Compares the QPs of `req`'s state off the plan: about zero inputs, and about a
+    /// random plan with a random previous input and goal offset.
+    fn off_plan(
+        &mut self,
+        mpc: &mut Mpc,
+        req: &MpcRequest,
+        horizon: usize,
+        rng: &mut Rng,
+        case: &str,
+        kinds: &mut Kinds,
+    ) {
+        let zeros = vec![Input::zeros(); horizon];
+        let d = mpc.linearise(req, &zeros);
+        self.run(&d, &format!("{case} (zeros)"), kinds);
+        let lim = *mpc.limits(req.orientation);
+        let u: Vec<Input> = (0..horizon)
+            .map(|_| Input::new(lim.a_max * rng.next(), lim.alpha_max * rng.next()))
+            .collect();
+        let mut rreq = *req;
+        rreq.u_prev = Input::new(lim.a_max * rng.next(), lim.alpha_max * rng.next());
+        rreq.target.x += 0.5 * rng.next();
+        rreq.target.y += 0.5 * rng.next();
+        rreq.target.theta += 0.5 * rng.next();
+        let d = mpc.linearise(&rreq, &u);
+        self.run(&d, &format!("{case} (random)"), kinds);
+        kinds.random += 1;
+    }
+
     /// Solves `d` with both; panics with `case` if they disagree.
     fn run(&mut self, d: &QpData<'_>, case: &str, kinds: &mut Kinds) {
         let n = d.lin.n;
@@ -156,30 +184,8 @@ fn riccati_and_clarabel_agree_on_eval_and_random_qps() {
                 kinds.near_goal += 1;
             }
             if j % 3 == 0 {
-                let zeros = vec![Input::zeros(); plan.len()];
-                let d = mpc.linearise(&req, &zeros);
-                cmp.run(
-                    &d,
-                    &format!("episode {episode} cycle {j} (zeros)"),
-                    &mut kinds,
-                );
-                // a random plan, previous input and goal offset about the same state
-                let lim = *mpc.limits(req.orientation);
-                let u: Vec<Input> = (0..plan.len())
-                    .map(|_| Input::new(lim.a_max * rng.next(), lim.alpha_max * rng.next()))
-                    .collect();
-                let mut rreq = req;
-                rreq.u_prev = Input::new(lim.a_max * rng.next(), lim.alpha_max * rng.next());
-                rreq.target.x += 0.5 * rng.next();
-                rreq.target.y += 0.5 * rng.next();
-                rreq.target.theta += 0.5 * rng.next();
-                let d = mpc.linearise(&rreq, &u);
-                cmp.run(
-                    &d,
-                    &format!("episode {episode} cycle {j} (random)"),
-                    &mut kinds,
-                );
-                kinds.random += 1;
+                let case = format!("episode {episode} cycle {j}");
+                cmp.off_plan(&mut mpc, &req, plan.len(), &mut rng, &case, &mut kinds);
             }
             mpc.solve(&req);
         }

@@ -273,28 +273,15 @@ fn choose_config(a: &Args, recorded: Option<&RunInfo>) -> Result<Config> {
     Ok(given)
 }
 
+/// `--check`: replays the recording and reports whether it is identical.
 fn check(a: Args) -> Result<ExitCode> {
     if !a.check {
         bail!(
             "say what to do: `basepush replay FILE --check` compares the replay with the recording"
         );
     }
-    let rec = Recording::open(&a.file)?;
-    if let Some(d) = rec.damage() {
-        println!(
-            "warning: {} is {d}; replaying the cycles read before it",
-            a.file.display()
-        );
-    }
-    let infos: Vec<Stamped<RunInfo>> = rec.decode_all()?;
-    let cycles: Vec<Stamped<CycleRecord>> = rec.decode_all()?;
-    if cycles.is_empty() {
-        bail!(
-            "{} holds no per-cycle records: record with `basepushd --record FILE`",
-            a.file.display()
-        );
-    }
-    let recorded = infos.first().map(|i| &i.msg);
+    let (info, cycles) = read_recording(&a)?;
+    let recorded = info.as_ref();
     let config = choose_config(&a, recorded)?;
     let origin = match &a.config {
         Some(p) => p.display().to_string(),
@@ -310,7 +297,33 @@ fn check(a: Args) -> Result<ExitCode> {
             info.version
         );
     }
+    let outcome = replay_with_progress(&mut ctrl, &cycles);
+    Ok(report(outcome, cycles.len()))
+}
 
+/// The first run info and the per-cycle records of `a.file`; an error when it holds
+/// no cycle, since there is nothing to compare then.
+fn read_recording(a: &Args) -> Result<(Option<RunInfo>, Vec<Stamped<CycleRecord>>)> {
+    let rec = Recording::open(&a.file)?;
+    if let Some(d) = rec.damage() {
+        println!(
+            "warning: {} is {d}; replaying the cycles read before it",
+            a.file.display()
+        );
+    }
+    let infos: Vec<Stamped<RunInfo>> = rec.decode_all()?;
+    let cycles: Vec<Stamped<CycleRecord>> = rec.decode_all()?;
+    if cycles.is_empty() {
+        bail!(
+            "{} holds no per-cycle records: record with `basepushd --record FILE`",
+            a.file.display()
+        );
+    }
+    Ok((infos.into_iter().next().map(|i| i.msg), cycles))
+}
+
+/// [`replay`] with a progress bar on a terminal.
+fn replay_with_progress(ctrl: &mut Controller, cycles: &[Stamped<CycleRecord>]) -> Outcome {
     let bar = std::io::stdout().is_terminal().then(|| {
         let b = indicatif::ProgressBar::new(cycles.len() as u64);
         b.set_style(
@@ -319,7 +332,7 @@ fn check(a: Args) -> Result<ExitCode> {
         );
         b
     });
-    let outcome = replay(&mut ctrl, &cycles, &mut |n| {
+    let outcome = replay(ctrl, cycles, &mut |n| {
         if let Some(b) = &bar
             && n % 64 == 0
         {
@@ -329,18 +342,23 @@ fn check(a: Args) -> Result<ExitCode> {
     if let Some(b) = bar {
         b.finish_and_clear();
     }
+    outcome
+}
+
+/// Prints how the replay of `n_cycles` records ended; returns the exit status.
+fn report(outcome: Outcome, n_cycles: usize) -> ExitCode {
     match outcome {
         Outcome::Diverged(d) => {
             println!(
                 "DIVERGED at cycle {} (record {} of {}): {}: recorded {}, replayed {}",
                 d.cycle,
                 d.index + 1,
-                cycles.len(),
+                n_cycles,
                 d.field,
                 d.recorded,
                 d.replayed
             );
-            Ok(ExitCode::FAILURE)
+            ExitCode::FAILURE
         }
         Outcome::Gap {
             compared,
@@ -361,11 +379,11 @@ fn check(a: Args) -> Result<ExitCode> {
                  after it",
                 expected.saturating_sub(1),
             );
-            Ok(ExitCode::from(2))
+            ExitCode::from(2)
         }
         Outcome::Identical { cycles } => {
             println!("identical: {cycles} cycles replayed bit for bit (solve times not compared)");
-            Ok(ExitCode::SUCCESS)
+            ExitCode::SUCCESS
         }
     }
 }
