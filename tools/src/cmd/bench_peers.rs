@@ -24,13 +24,13 @@
 
 mod casadi;
 mod closed_loop;
+mod open_loop;
 mod peer;
 mod states;
 
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::sync::Arc;
-use std::time::Instant;
 
 use anyhow::{Context, Result, bail};
 use basepush_daemon::mpc::Mpc;
@@ -42,7 +42,8 @@ use rand_chacha::ChaCha8Rng;
 
 use super::eval::episode::{EpisodeSpec, daemon_config, draw_task, task_seed};
 use closed_loop::{Summary, percentile, summarize};
-use peer::{ClosedLoopCounts, Kind, Peer, Pool, PyEnv, shift};
+use open_loop::{Timing, open_loop};
+use peer::{ClosedLoopCounts, Kind, Pool, PyEnv};
 use states::Sample;
 
 /// Arguments of `basepush bench peers`.
@@ -128,108 +129,14 @@ fn us(v: &[u64]) -> Vec<f64> {
     v
 }
 
-/// One row of the open-loop table.
-struct Timing {
-    name: String,
-    times: Vec<u64>,
-    status: String,
-}
-
-/// The open-loop part of one peer: build, model check, timing on the segments.
-fn open_loop(
-    kind: Kind,
-    cfg: &basepush_daemon::controller::ControllerConfig,
-    env: Option<&PyEnv>,
-    samples: &[Sample],
-    segs: &[Vec<usize>],
-    checks: &[(usize, State, Input)],
-    ours: &Mpc,
-) -> Result<Timing> {
-    let label = kind.label();
-    let mut peer = Peer::new(kind, cfg, env)?;
-    let mut orientations: Vec<usize> = segs
-        .iter()
-        .map(|s| samples[s[0]].orientation)
-        .chain(checks.iter().map(|c| c.0))
-        .collect();
-    orientations.sort_unstable();
-    orientations.dedup();
-    for &o in &orientations {
-        let t0 = Instant::now();
-        let build = peer.start(o)?;
-        if kind != Kind::Open {
-            println!(
-                "{label}: NLP of orientation {o} built in {:.1} s (peer-reported {build:.1} s)",
-                t0.elapsed().as_secs_f64()
-            );
-        }
-    }
-    let mut worst: f64 = 0.0;
-    for (o, x, u) in checks {
-        let f = peer.step(*o, x, u)?;
-        worst = worst.max((f - ours.model(*o).step(x, u)).amax());
-    }
-    println!(
-        "model check {label}: max |f_peer − f_ours| = {worst:.2e} over {} samples",
-        checks.len()
-    );
-    if worst.is_nan() || worst > 1e-8 {
-        eprintln!("warning: {label}'s model differs from ours by {worst:.2e} (> 1e-8)");
-    }
-    let mut times = Vec::new();
-    let (mut usable, mut solves, mut errors) = (0usize, 0usize, 0usize);
-    let mut statuses: std::collections::BTreeMap<String, usize> = Default::default();
-    for seg in segs {
-        peer.reset();
-        let mut warm = samples[seg[0]].warm.clone();
-        for (k, &i) in seg.iter().enumerate() {
-            solves += 1;
-            match peer.solve(&samples[i].request(), &warm, k > 0) {
-                Ok(s) => {
-                    times.push(s.solve_ns);
-                    usable += usize::from(s.usable);
-                    *statuses.entry(s.status).or_default() += 1;
-                    warm = shift(&s.inputs);
-                }
-                Err(e) => {
-                    if errors == 0 {
-                        eprintln!("{label}: open-loop solve failed: {e:#}");
-                    }
-                    errors += 1;
-                    break;
-                }
-            }
-        }
-    }
-    let mut status = format!("{usable}/{solves} {}", kind.usable_word());
-    let seen: Vec<String> = statuses.iter().map(|(s, k)| format!("{s} x{k}")).collect();
-    if kind != Kind::Open {
-        status.push_str(&format!(" [{}]", seen.join(", ")));
-    }
-    if errors > 0 {
-        status.push_str(&format!(", {errors} errors"));
-    }
-    Ok(Timing {
-        name: label.into(),
-        times,
-        status,
-    })
-}
-
 /// Runs the benchmark.
 pub fn run(args: Args) -> Result<ExitCode> {
-    if args.tasks == 0 || args.jobs == 0 || args.segment == 0 || args.closed_loop_tasks == Some(0) {
-        bail!("--tasks, --jobs, --segment and --closed-loop-tasks must be at least 1");
-    }
-    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
-        bail!("--time-limit must be a positive number of seconds");
-    }
+    check_args(&args)?;
     let kinds = parse_peers(&args.peers, "--peers")?;
     let closed = match &args.closed_loop {
         Some(list) => parse_peers(list, "--closed-loop")?,
         None => kinds.clone(),
     };
-    let cl_tasks = args.closed_loop_tasks.unwrap_or(args.tasks).min(args.tasks);
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
     let spec = EpisodeSpec {
@@ -259,8 +166,62 @@ pub fn run(args: Args) -> Result<ExitCode> {
         &|| None,
     )?;
     let ours_cl = summarize("ours (Clarabel SQP, 2 it.)", &ours_eps, args.tasks, None);
-    let mut samples: Vec<Sample> = if let (Some((s, seed, tasks)), Some(path)) =
-        (loaded, &args.states)
+    let mut samples = benchmark_states(&args, loaded, &ours_eps)?;
+
+    // 2./3. segments, our warm starts and times, the model check states
+    let (segs, starts) = states::segments(&samples, args.segment, args.segments_per_task, cfg.dt);
+    let mut ours = Mpc::new(cfg.mpc.clone(), cfg.body, cfg.robot).context("building our MPC")?;
+    let ours_times = states::our_warm_starts(&mut ours, &mut samples, &segs, &starts);
+    let checks = model_check_states(args.seed, &samples, &ours);
+    println!(
+        "timing: {} segments of {} consecutive states inside one push ({} solves per solver), N = {n}",
+        segs.len(),
+        args.segment,
+        segs.iter().map(Vec::len).sum::<usize>()
+    );
+    let env = py_env(&args, &kinds, &closed)?;
+    let mut rows = vec![Timing {
+        name: ours_cl.name.clone(),
+        times: ours_times,
+        status: "-".into(),
+    }];
+    for &k in &kinds {
+        rows.push(open_loop(
+            k,
+            &cfg,
+            env.as_ref(),
+            &samples,
+            &segs,
+            &checks,
+            &ours,
+        )?);
+    }
+
+    // 4. the peers' closed loops
+    let summaries = closed_loops(&args, &spec, &closed, env.as_ref(), ours_cl, &ours_eps)?;
+    print_tables(&rows, &summaries, args.tasks, &closed, &kinds);
+    Ok(ExitCode::SUCCESS)
+}
+
+/// Rejects counts and limits that would make an empty or endless run.
+fn check_args(args: &Args) -> Result<()> {
+    if args.tasks == 0 || args.jobs == 0 || args.segment == 0 || args.closed_loop_tasks == Some(0) {
+        bail!("--tasks, --jobs, --segment and --closed-loop-tasks must be at least 1");
+    }
+    if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+        bail!("--time-limit must be a positive number of seconds");
+    }
+    Ok(())
+}
+
+/// The open-loop states: those of `--states` if given, else every MPC request our
+/// closed loop recorded; saved to `--save-states` if asked.
+fn benchmark_states(
+    args: &Args,
+    loaded: Option<(Vec<Sample>, u64, usize)>,
+    ours_eps: &[closed_loop::Episode],
+) -> Result<Vec<Sample>> {
+    let samples: Vec<Sample> = if let (Some((s, seed, tasks)), Some(path)) = (loaded, &args.states)
     {
         println!(
             "states: {} MPC calls from {} (recorded from {tasks} tasks of seed {seed})",
@@ -294,13 +255,14 @@ pub fn run(args: Args) -> Result<ExitCode> {
     if let Some(path) = &args.save_states {
         states::save(path, args.seed, args.tasks, &args.scenario, &samples)?;
     }
+    Ok(samples)
+}
 
-    // 2./3. segments, our warm starts and times, the model check states
-    let (segs, starts) = states::segments(&samples, args.segment, args.segments_per_task, cfg.dt);
-    let mut ours = Mpc::new(cfg.mpc.clone(), cfg.body, cfg.robot).context("building our MPC")?;
-    let ours_times = states::our_warm_starts(&mut ours, &mut samples, &segs, &starts);
-    let mut rng = ChaCha8Rng::seed_from_u64(args.seed ^ 0x5eed);
-    let checks: Vec<(usize, State, Input)> = (0..20)
+/// 20 (orientation, state, input) triples of the model check: states drawn from the
+/// samples, inputs uniform inside our limits, from a seed derived from `seed`.
+fn model_check_states(seed: u64, samples: &[Sample], ours: &Mpc) -> Vec<(usize, State, Input)> {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x5eed);
+    (0..20)
         .map(|_| {
             let s = &samples[rng.random_range(0..samples.len())];
             let lim = ours.limits(s.orientation);
@@ -310,64 +272,67 @@ pub fn run(args: Args) -> Result<ExitCode> {
             );
             (s.orientation, State::from_column_slice(&s.x0), u)
         })
-        .collect();
-    println!(
-        "timing: {} segments of {} consecutive states inside one push ({} solves per solver), N = {n}",
-        segs.len(),
-        args.segment,
-        segs.iter().map(Vec::len).sum::<usize>()
-    );
-    let env = if kinds.iter().chain(&closed).any(|k| *k != Kind::Open) {
-        Some(PyEnv {
-            python: casadi::venv_python(args.venv.as_deref(), &args.python)?,
-            qpsol: args.qpsol.clone(),
-        })
-    } else {
-        None
-    };
-    let mut rows = vec![Timing {
-        name: ours_cl.name.clone(),
-        times: ours_times,
-        status: "-".into(),
-    }];
-    for &k in &kinds {
-        rows.push(open_loop(
-            k,
-            &cfg,
-            env.as_ref(),
-            &samples,
-            &segs,
-            &checks,
-            &ours,
-        )?);
-    }
+        .collect()
+}
 
-    // 4. the peers' closed loops
+/// The Python environment of the CasADi peers, when any of them runs.
+fn py_env(args: &Args, kinds: &[Kind], closed: &[Kind]) -> Result<Option<PyEnv>> {
+    if !kinds.iter().chain(closed).any(|k| *k != Kind::Open) {
+        return Ok(None);
+    }
+    Ok(Some(PyEnv {
+        python: casadi::venv_python(args.venv.as_deref(), &args.python)?,
+        qpsol: args.qpsol.clone(),
+    }))
+}
+
+/// The closed-loop rows: ours (on all tasks, and on the peers' tasks when fewer),
+/// then each peer of `closed`.
+fn closed_loops(
+    args: &Args,
+    spec: &EpisodeSpec,
+    closed: &[Kind],
+    env: Option<&PyEnv>,
+    ours_cl: Summary,
+    ours_eps: &[closed_loop::Episode],
+) -> Result<Vec<Summary>> {
+    let cl_tasks = args.closed_loop_tasks.unwrap_or(args.tasks).min(args.tasks);
     let mut summaries: Vec<Summary> = vec![ours_cl];
     if cl_tasks < args.tasks {
         summaries.push(summarize(
             &format!("ours, first {cl_tasks} tasks"),
-            &ours_eps,
+            ours_eps,
             cl_tasks,
             None,
         ));
     }
-    for &k in &closed {
-        let counts = Arc::new(ClosedLoopCounts::default());
-        let make = || Some(Pool::new(k, env.clone(), counts.clone()));
-        let eps = closed_loop::run(
-            &spec,
-            args.seed,
-            cl_tasks,
-            args.jobs,
-            k.label(),
-            false,
-            &make,
-        )?;
-        summaries.push(summarize(k.label(), &eps, cl_tasks, Some(&counts)));
+    for &k in closed {
+        summaries.push(peer_closed_loop(args, spec, k, env, cl_tasks)?);
     }
-    print_tables(&rows, &summaries, args.tasks, &closed, &kinds);
-    Ok(ExitCode::SUCCESS)
+    Ok(summaries)
+}
+
+/// Peer `k`'s closed loop on the first `cl_tasks` tasks, as the push solver of the
+/// eval episodes.
+fn peer_closed_loop(
+    args: &Args,
+    spec: &EpisodeSpec,
+    k: Kind,
+    env: Option<&PyEnv>,
+    cl_tasks: usize,
+) -> Result<Summary> {
+    let counts = Arc::new(ClosedLoopCounts::default());
+    let make = || Some(Pool::new(k, env.cloned(), counts.clone()));
+    let eps = closed_loop::run(
+        spec,
+        args.seed,
+        cl_tasks,
+        args.jobs,
+        k.label(),
+        false,
+        &make,
+    )?;
+    Ok(summarize(k.label(), &eps, cl_tasks, Some(&counts)))
 }
 
 fn print_tables(
@@ -438,6 +403,7 @@ mod tests {
     use basepush_daemon::controller::ControllerConfig;
     use basepush_daemon::mpc::MpcRequest;
     use basepush_daemon::mpc::ocp::{Target, ix};
+    use peer::Peer;
     use std::process::Command;
 
     fn args(flags: &[&str]) -> Args {
