@@ -298,6 +298,9 @@ impl ValidationConfig {
 mod tests {
     use super::*;
 
+    /// A key and how to break it.
+    type Case<T> = (&'static str, fn(&mut T));
+
     #[test]
     fn defaults_are_the_pmb2_and_valid() {
         let b = BaseConfig::default();
@@ -312,7 +315,7 @@ mod tests {
 
     #[test]
     fn every_base_key_is_range_checked_by_name() {
-        let cases: [(&str, fn(&mut BaseConfig)); 8] = [
+        let cases: [Case<BaseConfig>; 8] = [
             ("base.wheel_radius_m", |b| b.wheel_radius_m = 0.0),
             ("base.wheel_separation_m", |b| b.wheel_separation_m = -1.0),
             ("base.v_min", |b| b.v_min = 0.1),
@@ -344,7 +347,7 @@ mod tests {
 
     #[test]
     fn every_validation_key_is_range_checked_by_name() {
-        let cases: [(&str, fn(&mut ValidationConfig)); 12] = [
+        let cases: [Case<ValidationConfig>; 12] = [
             ("validation.max_abs_position_m", |v| {
                 v.max_abs_position_m = 0.0
             }),

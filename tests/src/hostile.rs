@@ -193,7 +193,7 @@ impl Hostile {
             1 => g.stamp_ns = self.bad_stamp(now_ns),
             2 => {
                 let t = self.pick(&[0.0, -0.1, 1e300, f64::NAN, f64::from_bits(1)]);
-                if self.rng.next_u64() % 2 == 0 {
+                if self.rng.next_u64().is_multiple_of(2) {
                     g.pos_tolerance = t;
                 } else {
                     g.yaw_tolerance = t;

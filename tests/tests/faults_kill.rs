@@ -56,6 +56,23 @@ fn report(what: &str, recoveries: &[Duration], seed: u64) {
     );
 }
 
+/// Prints the stop times after the kills of a source of input and checks them: each
+/// within 4 periods (the 3-period staleness and one cycle), never a drive on stale
+/// input.
+fn check_stops(stops: &[Duration], obs: &Observer) -> anyhow::Result<()> {
+    let (p50, max) = p50_max(stops);
+    println!(
+        "  stop after the kill: p50 {:.0} ms, max {:.0} ms",
+        ms(p50),
+        ms(max)
+    );
+    ensure!(
+        max <= 4 * PERIOD + Duration::from_millis(50),
+        "a stop came {max:?} after the kill"
+    );
+    ensure_no_stale_drive(&obs.seen, STALE_NS)
+}
+
 #[test]
 fn sigkill_of_the_daemon_at_random_moments_recovers_and_never_drives_on_stale_input()
 -> anyhow::Result<()> {
@@ -134,17 +151,7 @@ fn sigkill_of_the_simulator_at_random_moments_stops_the_base_and_recovers() -> a
     stop(daemon)?;
     drop((goal, sim));
     report("basepush-sim", &recoveries, seed);
-    let (p50, max) = p50_max(&stops);
-    println!(
-        "  stop after the kill: p50 {:.0} ms, max {:.0} ms",
-        ms(p50),
-        ms(max)
-    );
-    ensure!(
-        max <= 4 * PERIOD + Duration::from_millis(50),
-        "a stop came {max:?} after the kill"
-    );
-    ensure_no_stale_drive(&obs.seen, STALE_NS)
+    check_stops(&stops, &obs)
 }
 
 #[test]
@@ -193,17 +200,7 @@ fn sigkill_of_a_perception_publisher_stops_the_base_and_its_restart_drives_again
     stop(daemon)?;
     drop(perception);
     report("perception publisher", &recoveries, seed);
-    let (p50, max) = p50_max(&stops);
-    println!(
-        "  stop after the kill: p50 {:.0} ms, max {:.0} ms",
-        ms(p50),
-        ms(max)
-    );
-    ensure!(
-        max <= 4 * PERIOD + Duration::from_millis(50),
-        "a stop came {max:?} after the kill"
-    );
-    ensure_no_stale_drive(&obs.seen, STALE_NS)
+    check_stops(&stops, &obs)
 }
 
 #[test]

@@ -294,6 +294,12 @@ impl Bridge {
         Self { child, log }
     }
 
+    /// SIGKILL, and reap it.
+    pub fn kill(&mut self) {
+        signal(self.child.id() as i32, libc::SIGKILL);
+        let _ = self.child.wait();
+    }
+
     /// SIGTERM and wait for the exit status.
     pub fn terminate(&mut self) -> std::process::ExitStatus {
         signal(self.child.id() as i32, libc::SIGTERM);

@@ -423,13 +423,7 @@ impl Mpc {
             clamp_input(w, &lim);
         }
         let target = self.reference(req);
-        rollout(
-            &self.models[o],
-            &req.x0,
-            &self.u_work,
-            &mut self.hz,
-            &mut self.step_lin,
-        );
+        self.linearise_work(o, &req.x0);
         QpData {
             lin: &self.hz,
             target,
@@ -519,6 +513,18 @@ impl Mpc {
         self.deadline.store(w, Ordering::Relaxed);
     }
 
+    /// The rollout of `u_work` from `x0` with model `o`, linearised along it, into
+    /// `hz`.
+    fn linearise_work(&mut self, o: usize, x0: &State) {
+        rollout(
+            &self.models[o],
+            x0,
+            &self.u_work,
+            &mut self.hz,
+            &mut self.step_lin,
+        );
+    }
+
     /// One SQP iteration: linearise along the current inputs, solve the QP, accept
     /// its inputs. False when the iteration failed (the loop stops, the last
     /// accepted plan stands).
@@ -532,13 +538,7 @@ impl Mpc {
         result: &mut MpcResult,
     ) -> bool {
         result.stops.qps += 1;
-        rollout(
-            &self.models[o],
-            &req.x0,
-            &self.u_work,
-            &mut self.hz,
-            &mut self.step_lin,
-        );
+        self.linearise_work(o, &req.x0);
         let lin_done = Instant::now();
         result.linearise_ns += lin_done.duration_since(it0).as_nanos() as u64;
         if !self.hz.x.iter().all(|x| x.iter().all(|v| v.is_finite())) {
