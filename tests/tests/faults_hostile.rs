@@ -208,10 +208,11 @@ fn hostile_goals_from_another_process_are_rejected_counted_and_change_nothing() 
 }
 
 /// One in-process lockstep episode of the default configuration on the shipped
-/// scenario; with `hostile`, that many hostile robot and object samples ride in the
-/// simulator's own streams, `PER_TICK` per tick, half before and half after its
-/// samples. Returns the wheel commands, the rejections counted and the samples sent.
-fn in_process_run(hostile: Option<u64>) -> anyhow::Result<(Vec<WheelCommand>, u64, u64)> {
+/// scenario, long enough for `count` hostile samples at `PER_TICK` per tick; with
+/// `attack`, they ride in the simulator's own robot and object streams, half before
+/// and half after its samples. Returns the wheel commands, the rejections counted and
+/// the samples sent.
+fn in_process_run(count: u64, attack: bool) -> anyhow::Result<(Vec<WheelCommand>, u64, u64)> {
     let scenario = Scenario::load(workspace_root().join("config/scenarios/tiago-box.toml"))?;
     let config = Config::default();
     let mut harness = SimHarness::from_config(&config)?;
@@ -226,8 +227,8 @@ fn in_process_run(hostile: Option<u64>) -> anyhow::Result<(Vec<WheelCommand>, u6
         yaw_tolerance: 5f64.to_radians(),
     };
     let mut hostile_gen = Hostile::new(seed());
-    let (mut left, mut sent) = (hostile.unwrap_or(0), 0u64);
-    let ticks = (hostile.unwrap_or(0) / PER_TICK).max(300) + 20;
+    let (mut left, mut sent) = (if attack { count } else { 0 }, 0u64);
+    let ticks = (count / PER_TICK).max(300) + 20;
     let mut commands = Vec::new();
     let mut rejected = 0;
     for tick in 0..ticks {
@@ -266,8 +267,8 @@ fn in_process_run(hostile: Option<u64>) -> anyhow::Result<(Vec<WheelCommand>, u6
 fn hostile_states_from_the_streams_own_publisher_are_rejected_counted_and_change_nothing()
 -> anyhow::Result<()> {
     let count = if soak() { 100_000 } else { 9_000 };
-    let (clean, clean_rejected, _) = in_process_run(None)?;
-    let (attacked, rejected, sent) = in_process_run(Some(count))?;
+    let (clean, clean_rejected, _) = in_process_run(count, false)?;
+    let (attacked, rejected, sent) = in_process_run(count, true)?;
     let moved = clean
         .iter()
         .filter(|c| c.left != 0.0 || c.right != 0.0)
