@@ -12,7 +12,10 @@
 //! takes the publisher out of a mutex the link thread holds for a swap.
 //!
 //! Known limit: rosrust never stops a dropped node's XML-RPC server thread, so each
-//! reconnection leaves one idle thread and one listening port behind.
+//! reconnection leaves one idle thread and one listening port behind. A node is only
+//! created once the master's port accepts a TCP connection ([`master_reachable`]):
+//! while the master is away nothing is created, so nothing piles up (a node created
+//! per retry used to leave its threads behind every `reconnect_period_s`).
 
 use crate::config::RosConfig;
 use crate::kinematics::BodyTwist;
@@ -154,11 +157,34 @@ fn nap(shared: &Shared, d: Duration) -> bool {
     !shared.stop.load(Ordering::Acquire)
 }
 
+/// Whether the master's XML-RPC port (`http://host:port` of `uri`) accepts a TCP
+/// connection within `timeout`: a cheap probe that starts no thread, made before a
+/// node (whose threads rosrust never stops) is created.
+pub fn master_reachable(uri: &str, timeout: Duration) -> bool {
+    use std::net::{TcpStream, ToSocketAddrs};
+    let Some(rest) = uri.strip_prefix("http://") else {
+        return false;
+    };
+    let authority = rest.split('/').next().unwrap_or_default();
+    let Ok(addrs) = authority.to_socket_addrs() else {
+        return false;
+    };
+    addrs
+        .into_iter()
+        .any(|a| TcpStream::connect_timeout(&a, timeout).is_ok())
+}
+
 fn connect(
     cfg: &RosConfig,
     shared: &Arc<Shared>,
     odom_tx: &SyncSender<OdomSample>,
 ) -> Result<(Node, Publisher<Twist>), String> {
+    // the probe is bounded by the retry period: a slow network answer must not
+    // stretch the retries
+    let probe = Duration::from_secs_f64(cfg.reconnect_period_s.clamp(0.01, 1.0));
+    if !master_reachable(&cfg.master_uri, probe) {
+        return Err(format!("nothing listens at {}", cfg.master_uri));
+    }
     let ros = Ros::new(&cfg.node_name).map_err(|e| e.to_string())?;
     let publisher = ros
         .publish::<Twist>(&cfg.cmd_vel_topic, 4)
@@ -265,4 +291,23 @@ fn run(cfg: &RosConfig, shared: &Arc<Shared>, odom_tx: &SyncSender<OdomSample>) 
             .take(),
     );
     drop(node);
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::net::TcpListener;
+
+    #[test]
+    fn the_probe_tells_a_listening_master_from_a_closed_port() {
+        let live = TcpListener::bind("127.0.0.1:0").unwrap();
+        let port = live.local_addr().unwrap().port();
+        let t = Duration::from_millis(200);
+        assert!(master_reachable(&format!("http://127.0.0.1:{port}"), t));
+        assert!(master_reachable(&format!("http://127.0.0.1:{port}/"), t));
+        drop(live);
+        assert!(!master_reachable(&format!("http://127.0.0.1:{port}"), t));
+        assert!(!master_reachable(&format!("https://127.0.0.1:{port}"), t));
+        assert!(!master_reachable("http://no-such-host.invalid:11311", t));
+    }
 }
