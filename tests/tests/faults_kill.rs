@@ -56,6 +56,39 @@ fn report(what: &str, recoveries: &[Duration], seed: u64) {
     );
 }
 
+/// SIGKILLs `source` (a source of input: `what`) and waits for the daemon's Stop
+/// command; returns the time from the kill to it.
+fn kill_until_stopped(
+    obs: &mut Observer,
+    source: &mut Process,
+    i: usize,
+    what: &str,
+) -> anyhow::Result<Duration> {
+    kill(source)?;
+    let killed = Instant::now();
+    obs.until_command(killed, RECOVERY_TIMEOUT, |c| {
+        c.mode == CommandMode::Stop.code()
+    })?
+    .with_context(|| format!("kill {i}: no stop after {what} died"))
+}
+
+/// Waits for the first drive command after a restart at `restarted`; returns the time
+/// from the restart to it.
+fn driving_again(
+    obs: &mut Observer,
+    restarted: Instant,
+    i: usize,
+    daemon: &Process,
+) -> anyhow::Result<Duration> {
+    obs.until_command(restarted, RECOVERY_TIMEOUT, drives)?
+        .with_context(|| {
+            format!(
+                "kill {i}: no drive after the restart:\n{}",
+                daemon.stderr_text()
+            )
+        })
+}
+
 /// Prints the stop times after the kills of a source of input and checks them: each
 /// within 4 periods (the 3-period staleness and one cycle), never a drive on stale
 /// input.
@@ -91,15 +124,7 @@ fn sigkill_of_the_daemon_at_random_moments_recovers_and_never_drives_on_stale_in
         kill(&mut daemon)?;
         let restarted = Instant::now();
         daemon = spawn_daemon(&prefix, &[], &dir.join(format!("d{}.err", i + 1)))?;
-        let back = obs
-            .until_command(restarted, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| {
-                format!(
-                    "kill {i}: no drive after the restart:\n{}",
-                    daemon.stderr_text()
-                )
-            })?;
-        recoveries.push(back);
+        recoveries.push(driving_again(&mut obs, restarted, i, &daemon)?);
     }
     stop(daemon)?;
     drop(publisher);
@@ -123,14 +148,7 @@ fn sigkill_of_the_simulator_at_random_moments_stops_the_base_and_recovers() -> a
     let (mut recoveries, mut stops) = (Vec::new(), Vec::new());
     for i in 0..kills() {
         obs.watch(rng.duration(Duration::from_millis(300), Duration::from_millis(2000)))?;
-        kill(&mut sim)?;
-        let killed = Instant::now();
-        let stopped = obs
-            .until_command(killed, RECOVERY_TIMEOUT, |c| {
-                c.mode == CommandMode::Stop.code()
-            })?
-            .with_context(|| format!("kill {i}: no stop after the simulator died"))?;
-        stops.push(stopped);
+        stops.push(kill_until_stopped(&mut obs, &mut sim, i, "the simulator")?);
         let restarted = Instant::now();
         sim = spawn_sim(
             "realtime",
@@ -138,15 +156,7 @@ fn sigkill_of_the_simulator_at_random_moments_stops_the_base_and_recovers() -> a
             &sim_args,
             &dir.join(format!("s{}.err", i + 1)),
         )?;
-        let back = obs
-            .until_command(restarted, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| {
-                format!(
-                    "kill {i}: no drive after the restart:\n{}",
-                    daemon.stderr_text()
-                )
-            })?;
-        recoveries.push(back);
+        recoveries.push(driving_again(&mut obs, restarted, i, &daemon)?);
     }
     stop(daemon)?;
     drop((goal, sim));
@@ -169,14 +179,12 @@ fn sigkill_of_a_perception_publisher_stops_the_base_and_its_restart_drives_again
     let (mut recoveries, mut stops) = (Vec::new(), Vec::new());
     for i in 0..kills() {
         obs.watch(rng.duration(Duration::from_millis(300), Duration::from_millis(1500)))?;
-        kill(&mut perception)?;
-        let killed = Instant::now();
-        let stopped = obs
-            .until_command(killed, RECOVERY_TIMEOUT, |c| {
-                c.mode == CommandMode::Stop.code()
-            })?
-            .with_context(|| format!("kill {i}: no stop after perception died"))?;
-        stops.push(stopped);
+        stops.push(kill_until_stopped(
+            &mut obs,
+            &mut perception,
+            i,
+            "perception",
+        )?);
         obs.watch(rng.duration(Duration::ZERO, Duration::from_millis(500)))?;
         let restarted = Instant::now();
         // The restarted tracker numbers its samples from 1 again; the goal stays latched.
@@ -187,15 +195,7 @@ fn sigkill_of_a_perception_publisher_stops_the_base_and_its_restart_drives_again
             &[],
             &dir.join(format!("p{}.err", i + 1)),
         )?;
-        let back = obs
-            .until_command(restarted, RECOVERY_TIMEOUT, drives)?
-            .with_context(|| {
-                format!(
-                    "kill {i}: no drive after perception restarted:\n{}",
-                    daemon.stderr_text()
-                )
-            })?;
-        recoveries.push(back);
+        recoveries.push(driving_again(&mut obs, restarted, i, &daemon)?);
     }
     stop(daemon)?;
     drop(perception);
