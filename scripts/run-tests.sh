@@ -16,6 +16,8 @@ log "system packages"
 ./scripts/install-deps.sh systemd
 # Debian's ROS 1 (roscore, rospy, message packages) for the Tiago bridge's end-to-end tests.
 ./scripts/install-ros.sh
+# Eclipse Cyclone DDS for Python (a venv in bridge/.venv-dds) for the bridge's ROS 2 tests.
+./scripts/install-cyclonedds.sh
 
 log "cargo fmt --check"
 cargo fmt --all -- --check
