@@ -3,7 +3,8 @@
 //! One thread polls the iceoryx2 command service every `poll_period_s` (sleeping in
 //! `Node::wait`, which also reports SIGINT/SIGTERM), forwards each fresh command at
 //! once and re-sends the ramping Twist at `publish_rate_hz` in between; the ROS traffic
-//! that can block (master calls) lives in [`crate::link`].
+//! that can block (master calls, DDS discovery) lives in the link's own thread
+//! ([`crate::base_link`]).
 //!
 //! Command rules:
 //! - a command is used only when it validates (finite, known mode, plausible wheel
@@ -19,10 +20,10 @@
 //!   publish period apart, a warning, then silence (twist_mux's other inputs are then
 //!   free); SIGTERM/SIGINT → `stop_repeats` zero Twists, then exit.
 
+use crate::base_link::BaseLink;
 use crate::clock_map::ClockMap;
 use crate::config::BridgeConfig;
 use crate::kinematics::{AccelLimiter, BodyTwist, clamp_velocity, wheels_to_body};
-use crate::link::RosLink;
 use crate::odometry::{OdomSample, to_robot_state};
 use anyhow::{Context, Result};
 use basepush_ipc_types::clock::monotonic_ns;
@@ -87,10 +88,12 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     let hb_pub = ipc::publisher(&hb_service, &hb_name)?;
 
     let (odom_tx, odom_rx) = sync_channel::<OdomSample>(ODOM_QUEUE);
-    let link = RosLink::start(&cfg.ros, odom_tx).context("cannot start the ROS link")?;
+    let link = BaseLink::start(cfg, odom_tx).context("cannot start the ROS link")?;
     tracing::info!(
         prefix = %cfg.ipc.prefix,
+        ros = cfg.ros.version,
         master = %cfg.ros.master_uri,
+        domain = cfg.ros2.domain_id,
         cmd_vel = %cfg.ros.cmd_vel_topic,
         odom = %cfg.ros.odom_topic,
         "bridge running"
@@ -235,8 +238,9 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
         }
         send(&link, &mut hb, BodyTwist::default());
     }
-    // Give rosrust's per-subscriber writer threads time to put the zeros on the wire
-    // before the publisher is unregistered and its connections close.
+    // Give rosrust's per-subscriber writer threads (ROS 1) or RustDDS's event loop
+    // (ROS 2) time to put the zeros on the wire before the publisher is unregistered
+    // and its connections close.
     std::thread::sleep(Duration::from_millis(100));
     hb.stamp_ns = monotonic_ns();
     hb.seq += 1;
@@ -254,7 +258,7 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     Ok(())
 }
 
-fn send(link: &RosLink, hb: &mut BridgeHeartbeat, twist: BodyTwist) {
+fn send(link: &BaseLink, hb: &mut BridgeHeartbeat, twist: BodyTwist) {
     if link.send(twist) {
         hb.twists_published += 1;
     }

@@ -36,31 +36,38 @@ pub enum ConfigError {
     },
 }
 
-/// The ROS side: master, node name, topics.
+/// The ROS side: which ROS, node name, topics; the master (ROS 1). ROS 2's own
+/// settings are in [`Ros2Config`](crate::ros2_config::Ros2Config).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct RosConfig {
-    /// The ROS master's XML-RPC URI (sets `ROS_MASTER_URI` for the ROS client).
+    /// 1: ROS 1 (a master, rosrust); 2: ROS 2 (DDS, ros2-client on RustDDS).
+    pub version: u8,
+    /// The ROS master's XML-RPC URI (sets `ROS_MASTER_URI` for the ROS client; ROS 1).
     pub master_uri: String,
     /// The address other ROS nodes reach this node at (sets `ROS_IP`); empty: taken
-    /// from the environment (`ROS_IP`/`ROS_HOSTNAME`), else the host name.
+    /// from the environment (`ROS_IP`/`ROS_HOSTNAME`), else the host name (ROS 1).
     pub ros_ip: String,
     /// The ROS node name (no slash).
     pub node_name: String,
     /// Where Twists go: `/nav_vel` (twist_mux's navigation input on Tiago, so the
-    /// joystick keeps priority) or `/mobile_base_controller/cmd_vel` (bypasses twist_mux).
+    /// joystick keeps priority) or the base controller's own input, which bypasses
+    /// twist_mux (`/mobile_base_controller/cmd_vel` on ROS 1,
+    /// `/mobile_base_controller/cmd_vel_unstamped` on ROS 2).
     pub cmd_vel_topic: String,
     /// The base controller's odometry topic.
     pub odom_topic: String,
-    /// Time between attempts to reach the master while the link is down, s.
+    /// Time between attempts to reach the master (ROS 1) or to create the DDS
+    /// participant (ROS 2) while that fails, s.
     pub reconnect_period_s: f64,
-    /// Time between checks that the master still knows this node, s.
+    /// Time between checks that the master still knows this node, s (ROS 1).
     pub health_period_s: f64,
 }
 
 impl Default for RosConfig {
     fn default() -> Self {
         Self {
+            version: 1,
             master_uri: "http://127.0.0.1:11311".into(),
             ros_ip: String::new(),
             node_name: "basepush_tiago_bridge".into(),
@@ -152,6 +159,8 @@ impl Default for ClockConfig {
 pub struct BridgeConfig {
     /// `[ros]`.
     pub ros: RosConfig,
+    /// `[ros2]` (used when `ros.version = 2`).
+    pub ros2: crate::ros2_config::Ros2Config,
     /// `[ipc]`.
     pub ipc: IpcConfig,
     /// `[base]`: the base's kinematics and limits (the daemon's table).
@@ -165,7 +174,7 @@ pub struct BridgeConfig {
     pub clock: ClockConfig,
 }
 
-fn check(
+pub(crate) fn check(
     ok: bool,
     key: &'static str,
     value: impl ToString,
@@ -182,7 +191,7 @@ fn check(
 /// is a mistake, and would overflow a `Duration` if huge.
 pub const MAX_PERIOD_S: f64 = 3600.0;
 
-fn seconds(key: &'static str, v: f64) -> Result<(), InvalidKey> {
+pub(crate) fn seconds(key: &'static str, v: f64) -> Result<(), InvalidKey> {
     check(
         v.is_finite() && v > 0.0 && v <= MAX_PERIOD_S,
         key,
@@ -238,6 +247,12 @@ impl BridgeConfig {
     /// Checks every value; the first bad key is named with its value and range.
     pub fn validate(&self) -> Result<(), InvalidKey> {
         let r = &self.ros;
+        check(
+            matches!(r.version, 1 | 2),
+            "ros.version",
+            r.version,
+            "must be 1 (ROS 1: a master) or 2 (ROS 2: DDS)",
+        )?;
         check(
             r.master_uri.starts_with("http://") && r.master_uri.len() > "http://".len(),
             "ros.master_uri",
@@ -297,6 +312,7 @@ impl BridgeConfig {
             t.poll_period_s,
             "must be in [0.00001, 0.05]",
         )?;
+        self.ros2.validate()?;
         check(
             (1..=1024).contains(&self.clock.window),
             "clock.window",

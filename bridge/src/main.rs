@@ -1,4 +1,4 @@
-//! `basepush-tiago-bridge`: iceoryx2 ⇄ ROS 1 bridge to the PAL Tiago base.
+//! `basepush-tiago-bridge`: iceoryx2 ⇄ ROS 1 / ROS 2 bridge to the PAL Tiago base.
 //!
 //! Exit codes: 0 after a clean stop (SIGINT/SIGTERM), 2 on a configuration error,
 //! 1 on any other failure at start-up.
@@ -9,7 +9,7 @@ use clap::Parser;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-/// iceoryx2 ⇄ ROS 1 bridge between basepushd and the Tiago base controller.
+/// iceoryx2 ⇄ ROS 1 / ROS 2 bridge between basepushd and the Tiago base controller.
 #[derive(Debug, Parser)]
 #[command(version, about)]
 struct Cli {
@@ -19,7 +19,13 @@ struct Cli {
     /// Overrides `ipc.prefix`.
     #[arg(long)]
     prefix: Option<String>,
-    /// Overrides `ros.master_uri`.
+    /// Overrides `ros.version` (1: ROS 1, 2: ROS 2).
+    #[arg(long)]
+    ros_version: Option<u8>,
+    /// Overrides `ros2.domain_id` (ROS 2).
+    #[arg(long)]
+    domain_id: Option<u16>,
+    /// Overrides `ros.master_uri` (ROS 1).
     #[arg(long)]
     master_uri: Option<String>,
     /// Overrides `ros.cmd_vel_topic`.
@@ -40,6 +46,12 @@ fn load(cli: &Cli) -> Result<BridgeConfig, ConfigError> {
     };
     if let Some(p) = &cli.prefix {
         cfg.ipc.prefix.clone_from(p);
+    }
+    if let Some(v) = cli.ros_version {
+        cfg.ros.version = v;
+    }
+    if let Some(d) = cli.domain_id {
+        cfg.ros2.domain_id = d;
     }
     if let Some(m) = &cli.master_uri {
         cfg.ros.master_uri.clone_from(m);
@@ -84,12 +96,14 @@ fn main() -> ExitCode {
         return ExitCode::SUCCESS;
     }
     // rosrust reads the master and its own address from the environment.
-    // SAFETY: no other thread exists yet (the ROS link and iceoryx2 start below), so
-    // nothing can read the environment concurrently.
-    unsafe {
-        std::env::set_var("ROS_MASTER_URI", &cfg.ros.master_uri);
-        if !cfg.ros.ros_ip.is_empty() {
-            std::env::set_var("ROS_IP", &cfg.ros.ros_ip);
+    if cfg.ros.version == 1 {
+        // SAFETY: no other thread exists yet (the ROS link and iceoryx2 start below),
+        // so nothing can read the environment concurrently.
+        unsafe {
+            std::env::set_var("ROS_MASTER_URI", &cfg.ros.master_uri);
+            if !cfg.ros.ros_ip.is_empty() {
+                std::env::set_var("ROS_IP", &cfg.ros.ros_ip);
+            }
         }
     }
     match basepush_tiago_bridge::bridge::run(&cfg).context("basepush-tiago-bridge") {

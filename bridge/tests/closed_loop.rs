@@ -1,8 +1,10 @@
-//! The whole path on a real ROS master: `basepushd` (tiago HAL backend, robot pose
-//! from the bridge's odometry) → bridge → ROS → the rospy stand-in base → Odometry →
-//! bridge → `basepushd`. The test plays perception: it publishes a box ahead of the
-//! robot and a goal beyond it, and checks that the daemon drives the base towards the
-//! box (the approach phase) and stops it on SIGTERM.
+//! The whole path: `basepushd` (tiago HAL backend, robot pose from the bridge's
+//! odometry) → bridge → ROS → the stand-in base → Odometry → bridge → `basepushd`,
+//! over ROS 1 (a real master, the rospy base) and over ROS 2 (the Cyclone DDS base,
+//! DDS on 127.0.0.1 only). The test plays perception: it
+//! publishes a box ahead of the robot and a goal beyond it, and checks that the
+//! daemon drives the base towards the box (the approach phase) and stops it on
+//! SIGTERM.
 //!
 //! Run: `cargo test -p basepush-tiago-bridge --test closed_loop -- --nocapture`
 
@@ -11,7 +13,9 @@ mod common;
 use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, Qos};
 use basepush_ipc_types::{ObjectSource, ObjectState, Pose2, PushGoal, ServiceNames};
+use common::dds::DdsEnv;
 use common::*;
+use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
@@ -33,8 +37,27 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
     let mut watch = Daemon::watch(&prefix);
     let _bridge = Bridge::start(&env, &prefix, 1.0, &[]);
     watch.wait_heartbeat("the bridge's ROS link", LONG, |h| h.ros_link_up == 1);
+    drive_toward_the_box(&env.home, &prefix, &base, &mut watch);
+    let _ = std::fs::remove_dir_all(&env.home);
+}
 
-    let conf = env.home.join("basepushd.toml");
+#[test]
+fn basepushd_drives_the_cyclone_dds_base_through_the_bridge_over_ros2() {
+    let _g = serial();
+    let env = DdsEnv::new("closed_loop_ros2", 7);
+    let prefix = format!("bridgetest{}_closed2", std::process::id());
+    let base = env.start_base(CMD, &[]);
+    let mut watch = Daemon::watch(&prefix);
+    let _bridge = env.start_bridge(&prefix, 1.0, &[]);
+    watch.wait_heartbeat("the bridge's ROS 2 link", LONG, |h| h.ros_link_up == 1);
+    drive_toward_the_box(&env.home, &prefix, &base, &mut watch);
+    let _ = std::fs::remove_dir_all(&env.home);
+}
+
+/// basepushd (tiago backend) with the test as perception: the base must move 0.3 m
+/// towards the box, and stand still after the daemon's SIGTERM.
+fn drive_toward_the_box(home: &Path, prefix: &str, base: &FakeBase, watch: &mut Daemon) {
+    let conf = home.join("basepushd.toml");
     std::fs::write(
         &conf,
         format!(
@@ -44,7 +67,7 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
     )
     .expect("write the daemon's configuration");
     let exe = basepush_tests::binary("basepush-daemon", "basepushd").expect("build basepushd");
-    let log = env.home.join("basepushd.log");
+    let log = home.join("basepushd.log");
     let mut daemon = Command::new(exe)
         .arg("--config")
         .arg(&conf)
@@ -56,7 +79,7 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
 
     // Perception: a box 1.8 m ahead of the base (which starts at the origin facing +x),
     // and a goal 1 m beyond it.
-    let names = ServiceNames::new(prefix.as_str());
+    let names = ServiceNames::new(prefix);
     let node = ipc::create_node("bridge-test-perception", false).expect("node");
     let os = ipc::open_service::<ObjectState>(&node, &names.object_state(), Qos::Samples)
         .expect("object service");
@@ -101,7 +124,7 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
     let forward = base.twists().iter().filter(|(_, v, _)| *v > 0.01).count();
     let daemon_log = std::fs::read_to_string(&log).unwrap_or_default();
     println!(
-        "basepushd moved the rospy base {moved:.3} m in {:.1} s ({forward} forward Twists)",
+        "basepushd moved the stand-in base {moved:.3} m in {:.1} s ({forward} forward Twists)",
         start.elapsed().as_secs_f64()
     );
     assert!(
@@ -127,5 +150,4 @@ fn basepushd_drives_the_rospy_base_through_the_bridge() {
         v.abs() < 1e-9 && w.abs() < 1e-9,
         "last twist ({v}, {w}) is not zero"
     );
-    let _ = std::fs::remove_dir_all(&env.home);
 }

@@ -1,9 +1,12 @@
 //! Harness of the ROS end-to-end tests: a real roscore on a loopback port of its own,
 //! the rospy stand-in for the Tiago base (`fake_tiago_base.py`), the bridge binary, and
-//! an iceoryx2 node playing the daemon. Every process started here is killed by its own
-//! id (or process group, for roscore and its children) when its guard drops.
+//! an iceoryx2 node playing the daemon; [`dds`] holds the ROS 2 parts (Cyclone DDS
+//! base, network namespace). Every process started here is killed by its own id (or
+//! process group, for roscore and its children) when its guard drops.
 
 #![allow(dead_code)]
+
+pub mod dds;
 
 use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, IpcNode, IpcPublisher, IpcSubscriber, Qos};
@@ -24,7 +27,7 @@ pub fn serial() -> MutexGuard<'static, ()> {
     SERIAL.lock().unwrap_or_else(|e| e.into_inner())
 }
 
-fn repo() -> PathBuf {
+pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
 }
 
@@ -77,7 +80,7 @@ impl RosEnv {
 }
 
 /// Sends `sig` to a process (or, negated, a process group) we started.
-fn signal(pid: i32, sig: i32) {
+pub fn signal(pid: i32, sig: i32) {
     // SAFETY: plain kill(2) on an id of our own child.
     unsafe {
         libc::kill(pid, sig);
@@ -171,13 +174,19 @@ impl FakeBase {
         let mut cmd = Command::new("/usr/bin/python3");
         cmd.arg(script).arg("--cmd-topic").arg(cmd_topic);
         env.apply(&mut cmd);
-        let log = std::fs::File::create(env.home.join(format!("base-{}.log", monotonic_ns())))
+        Self::spawn(cmd, &env.home)
+    }
+
+    /// Starts a stand-in base (`cmd`, which prints the lines `fake_tiago_base.py`
+    /// prints) with its stderr in `home`, and waits for its `ready`.
+    pub fn spawn(mut cmd: Command, home: &Path) -> Self {
+        let log = std::fs::File::create(home.join(format!("base-{}.log", monotonic_ns())))
             .expect("base log");
         let mut child = cmd
             .stdout(Stdio::piped())
             .stderr(log)
             .spawn()
-            .expect("start the rospy base");
+            .expect("start the stand-in base");
         let out = child.stdout.take().expect("piped stdout");
         let events = Arc::new(Mutex::new(Vec::new()));
         let ready = Arc::new(Mutex::new(false));
@@ -212,9 +221,11 @@ impl FakeBase {
             events,
             ready,
         };
-        wait_for("the rospy base to start", Duration::from_secs(30), || {
-            *base.ready.lock().unwrap()
-        });
+        wait_for(
+            "the stand-in base to start",
+            Duration::from_secs(30),
+            || *base.ready.lock().unwrap(),
+        );
         base
     }
 
@@ -263,29 +274,47 @@ impl Bridge {
     /// Starts the bridge with the shipped configuration, its command timeout set to
     /// `command_timeout_s`.
     pub fn start(env: &RosEnv, prefix: &str, command_timeout_s: f64, extra: &[&str]) -> Self {
+        let mut args = vec!["--master-uri".to_string(), env.uri()];
+        args.extend(extra.iter().map(|s| s.to_string()));
+        Self::spawn(&env.home, prefix, command_timeout_s, &[], &args, |cmd| {
+            env.apply(cmd);
+        })
+    }
+
+    /// Starts the bridge with the shipped configuration (command timeout
+    /// `command_timeout_s`, each `(from, to)` of `edits` replaced), `--prefix prefix`,
+    /// `args`, in `home`; `setup` adds the environment.
+    pub fn spawn(
+        home: &Path,
+        prefix: &str,
+        command_timeout_s: f64,
+        edits: &[(&str, &str)],
+        args: &[String],
+        setup: impl FnOnce(&mut Command),
+    ) -> Self {
         let shipped = std::fs::read_to_string(repo().join("config/tiago-bridge.toml"))
             .expect("read config/tiago-bridge.toml");
         let key = "command_timeout_s = 0.2\n";
         assert!(shipped.contains(key), "the shipped timeout moved");
-        let config = env.home.join(format!("bridge-{}.toml", monotonic_ns()));
-        std::fs::write(
-            &config,
-            shipped.replace(key, &format!("command_timeout_s = {command_timeout_s:?}\n")),
-        )
-        .expect("write the bridge config");
-        let log = env.home.join(format!("bridge-{}.log", monotonic_ns()));
+        let mut text =
+            shipped.replace(key, &format!("command_timeout_s = {command_timeout_s:?}\n"));
+        for (from, to) in edits {
+            assert!(text.contains(from), "the shipped config lacks {from:?}");
+            text = text.replace(from, to);
+        }
+        let config = home.join(format!("bridge-{}.toml", monotonic_ns()));
+        std::fs::write(&config, text).expect("write the bridge config");
+        let log = home.join(format!("bridge-{}.log", monotonic_ns()));
         let file = std::fs::File::create(&log).expect("bridge log");
         let mut cmd = Command::new(env!("CARGO_BIN_EXE_basepush-tiago-bridge"));
         cmd.arg("--config")
             .arg(&config)
             .arg("--prefix")
             .arg(prefix)
-            .arg("--master-uri")
-            .arg(env.uri())
-            .args(extra)
+            .args(args)
             // No iceoryx2.toml in the CWD (iceoryx2 searches config/ relative to it).
-            .current_dir(&env.home);
-        env.apply(&mut cmd);
+            .current_dir(home);
+        setup(&mut cmd);
         let child = cmd
             .stdout(file.try_clone().expect("log fd"))
             .stderr(file)
