@@ -4,6 +4,10 @@
 use basepush_daemon::mpc::{CommandSource, Input, Mpc, MpcConfig, MpcRequest, State, Target};
 use basepush_dynamics::{BoxParams, RobotParams};
 
+/// The prediction step of the default configuration (0.1 s), ns: one control period
+/// of the paper's 10 Hz loop.
+const STEP_NS: u64 = 100_000_000;
+
 fn mpc() -> Mpc {
     Mpc::new(
         MpcConfig::default(),
@@ -22,7 +26,7 @@ fn closed_loop(m: &mut Mpc, target: Target, cycles: usize) -> (State, f64, f64, 
     let mut u_prev = Input::zeros();
     let (mut yc_max, mut v_min) = (0.0f64, f64::INFINITY);
     let mut solved = 0;
-    for _ in 0..cycles {
+    for c in 0..cycles as u64 {
         let req = MpcRequest {
             orientation: 0,
             x0: x,
@@ -30,6 +34,7 @@ fn closed_loop(m: &mut Mpc, target: Target, cycles: usize) -> (State, f64, f64, 
             u_prev,
             budget_ns: None,
             stops: None,
+            now_ns: c * STEP_NS,
         };
         let r = m.solve(&req);
         if r.source == CommandSource::Solved {
@@ -100,21 +105,23 @@ fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
         u_prev: Input::zeros(),
         budget_ns: None,
         stops: None,
+        now_ns: 0,
     };
     let r = m.solve(&good);
     assert_eq!(r.source, CommandSource::Solved);
     let plan: Vec<Input> = m.plan_inputs().to_vec();
     let mut bad = good;
     bad.x0[0] = f64::NAN;
+    bad.now_ns = STEP_NS;
     let r = m.solve(&bad);
     assert_eq!(r.source, CommandSource::ShiftedPlan);
     assert_eq!(r.input, plan[1], "the plan's input for this period");
-    // once the plan is used up: braking within a_max
-    let n = m.config().horizon;
-    let mut last = r;
-    for _ in 0..n {
-        last = m.solve(&bad);
-    }
+    // N − 1 steps after the solve the plan still holds; one more: braking within a_max
+    let n = m.config().horizon as u64;
+    bad.now_ns = (n - 1) * STEP_NS;
+    assert_eq!(m.solve(&bad).source, CommandSource::ShiftedPlan);
+    bad.now_ns = n * STEP_NS;
+    let last = m.solve(&bad);
     assert_eq!(last.source, CommandSource::Braking);
     let mut fresh = mpc();
     let r = fresh.solve(&MpcRequest {
@@ -147,6 +154,7 @@ fn a_zero_budget_stops_before_the_first_iteration_after_one_measured() {
         u_prev: Input::zeros(),
         budget_ns: None,
         stops: None,
+        now_ns: 0,
     };
     m.solve(&req);
     let r = m.solve(&MpcRequest {
@@ -177,7 +185,7 @@ fn a_budget_limited_solve_repeats_bit_for_bit_from_its_stop_points() {
             .model(0)
             .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
         let mut u_prev = Input::zeros();
-        for cycle in 0..8 {
+        for cycle in 0..8u64 {
             let req = MpcRequest {
                 orientation: 0,
                 x0: x,
@@ -185,6 +193,7 @@ fn a_budget_limited_solve_repeats_bit_for_bit_from_its_stop_points() {
                 u_prev,
                 budget_ns: Some(budget_us * 1_000),
                 stops: None,
+                now_ns: cycle * STEP_NS,
             };
             let a = live.solve(&req);
             let b = twin.solve(&MpcRequest {
@@ -227,4 +236,59 @@ fn a_budget_limited_solve_repeats_bit_for_bit_from_its_stop_points() {
     }
     // 1 µs cannot cover a rollout with Jacobians: the first QP is cut at least once
     assert!(cuts > 0, "no solve was cut by its budget");
+}
+
+/// At a control period shorter than the prediction step (10 ms against 0.1 s) the
+/// warm start and the fallback follow the plan's own clock: the plan's input for the
+/// moment is the one of the step that moment falls in (rounded to the nearest step),
+/// and the fallback lasts N − 1 steps of time, not N − 1 cycles.
+#[test]
+fn at_a_10_ms_period_the_plan_moves_one_step_every_ten_cycles() {
+    const MS: u64 = 1_000_000;
+    let mut m = mpc();
+    let x = m
+        .model(0)
+        .pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
+    let good = MpcRequest {
+        orientation: 0,
+        x0: x,
+        target: Target {
+            x: 2.0,
+            y: 0.0,
+            theta: 0.0,
+        },
+        u_prev: Input::zeros(),
+        budget_ns: None,
+        stops: None,
+        now_ns: 5_000 * MS,
+    };
+    assert_eq!(m.solve(&good).source, CommandSource::Solved);
+    let plan: Vec<Input> = m.plan_inputs().to_vec();
+    assert_ne!(
+        plan[0], plan[1],
+        "the test needs a plan whose inputs differ"
+    );
+    let mut bad = good;
+    bad.x0[0] = f64::NAN;
+    // (ms after the solve, the plan step whose input applies)
+    for (t_ms, step) in [(10, 0), (40, 0), (60, 1), (110, 1), (160, 2), (240, 2)] {
+        bad.now_ns = good.now_ns + t_ms * MS;
+        let r = m.solve(&bad);
+        assert_eq!(r.source, CommandSource::ShiftedPlan, "{t_ms} ms");
+        assert_eq!(r.input, plan[step], "{t_ms} ms: the input of step {step}");
+    }
+    let n = m.config().horizon as u64;
+    let mut t = 250;
+    while t < (n - 1) * 100 {
+        t += 10;
+        bad.now_ns = good.now_ns + t * MS;
+        assert_eq!(m.solve(&bad).source, CommandSource::ShiftedPlan, "{t} ms");
+    }
+    bad.now_ns = good.now_ns + n * 100 * MS;
+    assert_eq!(
+        m.solve(&bad).source,
+        CommandSource::Braking,
+        "{} ms",
+        n * 100
+    );
 }

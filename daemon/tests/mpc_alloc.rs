@@ -39,8 +39,10 @@ fn solve_does_not_allocate(formulation: Formulation, qp_solver: QpSolver) {
         theta: 0.4,
     };
     let mut u = Input::zeros();
-    // one closed-loop period on the prediction model
+    let mut now_ns = 0;
+    // one closed-loop period (one prediction step) on the prediction model
     let mut period = |m: &mut Mpc, budget_ns| {
+        now_ns += 100_000_000;
         let r = m.solve(&MpcRequest {
             orientation: 0,
             x0: x,
@@ -48,6 +50,7 @@ fn solve_does_not_allocate(formulation: Formulation, qp_solver: QpSolver) {
             u_prev: u,
             budget_ns,
             stops: None,
+            now_ns,
         });
         u = r.input;
         x = m.model(0).step(&x, &u);

@@ -31,7 +31,7 @@ fn requests(target: Target, cycles: usize) -> Vec<MpcRequest> {
         .pushing_state([0.0, 0.0, 0.0], 0.1, 0.0, 0.0, 0.0);
     let mut u_prev = Input::zeros();
     let mut out = Vec::new();
-    for _ in 0..cycles {
+    for c in 0..cycles as u64 {
         let req = MpcRequest {
             orientation: 0,
             x0: x,
@@ -39,6 +39,7 @@ fn requests(target: Target, cycles: usize) -> Vec<MpcRequest> {
             u_prev,
             budget_ns: None,
             stops: None,
+            now_ns: c * 100_000_000,
         };
         out.push(req);
         let r = m.solve(&req);
@@ -110,6 +111,7 @@ fn the_condensed_mpc_pushes_straight_to_the_goal() {
             u_prev,
             budget_ns: None,
             stops: None,
+            now_ns: c * 100_000_000,
         });
         assert_eq!(r.source, CommandSource::Solved, "cycle {c}");
         u_prev = r.input;

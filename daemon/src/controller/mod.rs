@@ -249,6 +249,7 @@ impl Controller {
             u_prev: self.last_u,
             budget_ns: input.solve_budget_ns,
             stops: input.solve_stops,
+            now_ns: input.now_ns,
         };
         let res = match &mut self.external {
             Some(e) => e.0.solve(&req),
@@ -297,7 +298,8 @@ impl Controller {
         self.plan_seq += 1;
         out.plan.stamp_ns = now_ns;
         out.plan.seq = self.plan_seq;
-        out.plan.node_dt_ns = (self.cfg.dt * 1e9) as u64;
+        // the plan's nodes are the MPC's prediction steps, whatever the control period
+        out.plan.node_dt_ns = (self.mpc.step_s() * 1e9).round() as u64;
         out.plan.len = len as u32;
         for (i, x) in xs.iter().take(len).enumerate() {
             out.plan.robot[i] = Pose2::new(x[0], x[1], x[2]);

@@ -2,8 +2,11 @@
 //!
 //! Each cycle:
 //!
-//! 1. the previous accepted plan's inputs, shifted by one period (last input repeated),
-//!    are the initial guess ū (zeros on the first cycle of a push);
+//! 1. the previous accepted plan's inputs, shifted by the time elapsed since that plan
+//!    started, rounded to whole prediction steps (last input repeated), are the initial
+//!    guess ū (zeros on the first cycle of a push). At a control period equal to the
+//!    prediction step that is one node per cycle; at a 10 ms period with 0.1 s steps
+//!    the guess moves one node every ten cycles, as the plan's own clock does;
 //! 2. for each of `sqp_iterations` (default 2) iterations: roll the prediction model
 //!    out from the measured state x_0 under ū, linearising every period (Jacobians and
 //!    push forces on the sub-step grid with gradients), refill the fixed-pattern QP of
@@ -20,8 +23,9 @@
 //! time too, so it is not used). A QP whose iterate is unusable (numerical error,
 //! infeasibility certificate, non-finite) ends the SQP loop; the last accepted iterate
 //! of this cycle is used if there is one. If none: the **fallback** is the previous
-//! plan shifted by one period (its input for this period), for at most N − 1
-//! consecutive cycles; after that a **braking** command, a = −min(a_max, v/dt),
+//! plan shifted by the elapsed time (its input for this moment), until N − 1 prediction
+//! steps have passed since it was solved, whatever the control period; after that a
+//! **braking** command, a = −min(a_max, v/dt),
 //! α = −clamp(ω/dt, ±α_max), which brings the base to rest within its limits.
 
 mod clarabel_qp;
@@ -125,6 +129,9 @@ pub struct MpcRequest {
     /// Stop where a recorded solve stopped instead of at the budget (replay): the
     /// solve then depends on no clock. Overrides `budget_ns`.
     pub stops: Option<SolveStops>,
+    /// The cycle's clock, ns (monotonic, or the simulator's in lockstep): the warm
+    /// start and the fallback shift the last plan by the time elapsed since it started.
+    pub now_ns: u64,
 }
 
 /// Where a solve stopped, in iterations: enough to repeat a budget-limited solve bit
@@ -198,7 +205,10 @@ pub struct Mpc {
     u_plan: Vec<Input>,
     u_work: Vec<Input>,
     have_plan: bool,
+    /// Prediction steps the plan was shifted by since it was solved.
     plan_age: usize,
+    /// When the plan's first input (`u_plan[0]`) starts, on the requests' clock, ns.
+    plan_start_ns: u64,
     deadline: Arc<AtomicU64>,
     epoch: Instant,
     last_iter_ns: u64,
@@ -326,6 +336,7 @@ impl Mpc {
             u_work: vec![Input::zeros(); n],
             have_plan: false,
             plan_age: 0,
+            plan_start_ns: 0,
             deadline,
             epoch,
             last_iter_ns: 0,
@@ -438,7 +449,7 @@ impl Mpc {
         let o = req.orientation.min(1);
         let lim = self.limits[o];
         let budget = self.arm_deadline(req, t0);
-        self.warm_start(&lim);
+        self.warm_start(req.now_ns, &lim);
         let target = self.reference(req);
         let mut result = MpcResult::default();
         let finite = req.x0.iter().all(|v| v.is_finite());
@@ -488,18 +499,39 @@ impl Mpc {
         budget
     }
 
-    /// The first guess: the last plan shifted by one node (its last input repeated),
-    /// or zeros, within the limits.
-    fn warm_start(&mut self, lim: &OcpLimits) {
+    /// The prediction step (the node spacing of the plan), s.
+    pub fn step_s(&self) -> f64 {
+        self.models[0].config().dt
+    }
+
+    /// The first guess: the last plan shifted by the time elapsed since it started, in
+    /// whole prediction steps rounded to the nearest (its last input repeated), or
+    /// zeros, within the limits.
+    fn warm_start(&mut self, now_ns: u64, lim: &OcpLimits) {
         if self.have_plan {
-            self.u_plan.rotate_left(1);
+            let k = self.steps_elapsed(now_ns);
             let n = self.u_plan.len();
-            self.u_plan[n - 1] = self.u_plan[n - 2];
+            let last = self.u_plan[n - 1];
+            self.u_plan.rotate_left(k.min(n));
+            for u in &mut self.u_plan[n - k.min(n)..] {
+                *u = last;
+            }
+            self.plan_age = self.plan_age.saturating_add(k);
         }
         for (w, p) in self.u_work.iter_mut().zip(&self.u_plan) {
             *w = if self.have_plan { *p } else { Input::zeros() };
             clamp_input(w, lim);
         }
+    }
+
+    /// Whole prediction steps (rounded to the nearest) from the plan's start to
+    /// `now_ns`; moves the plan's start by them. A clock that went back counts 0.
+    fn steps_elapsed(&mut self, now_ns: u64) -> usize {
+        let step_ns = ((self.step_s() * 1e9).round() as u64).max(1);
+        let elapsed = now_ns.saturating_sub(self.plan_start_ns);
+        let k = elapsed.saturating_add(step_ns / 2) / step_ns;
+        self.plan_start_ns = self.plan_start_ns.saturating_add(k.saturating_mul(step_ns));
+        usize::try_from(k).unwrap_or(usize::MAX)
     }
 
     /// Replaying a recording: the last QP it started is cut where it was cut.
@@ -579,15 +611,15 @@ impl Mpc {
     }
 
     /// The command of this cycle: the solved plan, else the shifted last plan while
-    /// it lasts, else braking.
+    /// it lasts (fewer than N − 1 prediction steps since it was solved), else braking.
     fn conclude(&mut self, req: &MpcRequest, lim: &OcpLimits, result: &mut MpcResult) {
         if result.sqp_accepted > 0 {
             self.have_plan = true;
             self.plan_age = 0;
+            self.plan_start_ns = req.now_ns;
             result.source = CommandSource::Solved;
             result.input = self.u_plan[0];
-        } else if self.have_plan && self.plan_age + 1 < self.cfg.horizon {
-            self.plan_age += 1;
+        } else if self.have_plan && self.plan_age < self.cfg.horizon {
             result.source = CommandSource::ShiftedPlan;
             result.input = self.u_plan[0];
         } else {

@@ -558,6 +558,7 @@ mod tests {
             u_prev: Input::zeros(),
             budget_ns: None,
             stops: None,
+            now_ns: 0,
         };
         let mut bad = req;
         bad.x0[3] = f64::NAN;

@@ -502,6 +502,7 @@ mod tests {
                 u_prev: Input::zeros(),
                 budget_ns: None,
                 stops: None,
+                now_ns: 0,
             };
             let warm = vec![Input::zeros(); cfg.mpc.horizon];
             match p.solve(&req, &warm, false) {

@@ -65,6 +65,7 @@ impl Sample {
             u_prev: Input::new(self.u_prev[0], self.u_prev[1]),
             budget_ns: None,
             stops: None,
+            now_ns: 0,
         }
     }
 }
