@@ -137,11 +137,13 @@ impl Compare {
 /// reach the same optimum (relative objective ≤ 1e-6, inputs and largest slack within
 /// 1e-5 in the ∞-norm; the states follow from the inputs through the same dynamics).
 ///
-/// Ignored for now: on the branch it passed the recorded QPs of cycles 0–6 of episode 0
-/// and then failed on a random one (cycle 6: the Riccati solver returned no iterate,
-/// `NumericalError` at iteration 0, while Clarabel solved it); run with `--ignored`.
+/// Ignored for now: it passes the recorded QPs of cycles 0–6 of episode 0 and then
+/// fails on a random one (cycle 6: at the tight tolerances the Riccati recursion loses
+/// definiteness at iteration 24, reported as `NumericalError` at iteration 0, while
+/// Clarabel solves it; the analysis and what was tried are in wip/README.md,
+/// `riccati-numerics/`); run with `--ignored`.
 #[test]
-#[ignore = "a random QP of episode 0 cycle 6 fails (NumericalError at iteration 0); under investigation"]
+#[ignore = "a random QP of episode 0 cycle 6 fails at tight tolerances (the Riccati recursion loses definiteness near the optimum); see wip/README.md"]
 fn riccati_and_clarabel_agree_on_eval_and_random_qps() {
     let cfg = ControllerConfig::default();
     let spec = spec(cfg.clone());
