@@ -6,6 +6,7 @@
 
 #![allow(dead_code)]
 
+pub mod checks;
 pub mod dds;
 
 use basepush_ipc_types::clock::monotonic_ns;
