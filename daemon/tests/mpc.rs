@@ -88,13 +88,14 @@ fn a_turning_push_reaches_position_and_heading() {
     assert!(vmin >= -1e-9);
 }
 
-#[test]
-fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
-    let mut m = mpc();
+/// A fresh MPC and the request of a centred push at 0.2 m/s towards a goal 2 m
+/// straight ahead, at `now_ns`.
+fn straight_push(now_ns: u64) -> (Mpc, MpcRequest) {
+    let m = mpc();
     let x = m
         .model(0)
         .pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
-    let good = MpcRequest {
+    let req = MpcRequest {
         orientation: 0,
         x0: x,
         target: Target {
@@ -105,8 +106,15 @@ fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
         u_prev: Input::zeros(),
         budget_ns: None,
         stops: None,
-        now_ns: 0,
+        now_ns,
     };
+    (m, req)
+}
+
+#[test]
+fn without_a_usable_solve_the_shifted_plan_then_braking_is_used() {
+    let (mut m, good) = straight_push(0);
+    let x = good.x0;
     let r = m.solve(&good);
     assert_eq!(r.source, CommandSource::Solved);
     let plan: Vec<Input> = m.plan_inputs().to_vec();
@@ -245,23 +253,7 @@ fn a_budget_limited_solve_repeats_bit_for_bit_from_its_stop_points() {
 #[test]
 fn at_a_10_ms_period_the_plan_moves_one_step_every_ten_cycles() {
     const MS: u64 = 1_000_000;
-    let mut m = mpc();
-    let x = m
-        .model(0)
-        .pushing_state([0.0, 0.0, 0.0], 0.2, 0.0, 0.0, 0.0);
-    let good = MpcRequest {
-        orientation: 0,
-        x0: x,
-        target: Target {
-            x: 2.0,
-            y: 0.0,
-            theta: 0.0,
-        },
-        u_prev: Input::zeros(),
-        budget_ns: None,
-        stops: None,
-        now_ns: 5_000 * MS,
-    };
+    let (mut m, good) = straight_push(5_000 * MS);
     assert_eq!(m.solve(&good).source, CommandSource::Solved);
     let plan: Vec<Input> = m.plan_inputs().to_vec();
     assert_ne!(
