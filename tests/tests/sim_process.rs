@@ -479,3 +479,56 @@ fn sigterm_cleans_up_and_a_restart_after_sigkill_works() -> anyhow::Result<()> {
     }
     Ok(())
 }
+
+/// Whether a publisher on `prefix`'s robot and object state services can be created
+/// now (each admits one: false while the simulator holds it).
+fn state_publishers_free(prefix: &str) -> anyhow::Result<(bool, bool)> {
+    use basepush_ipc_types::ipc::{self, Qos};
+    use basepush_ipc_types::{ObjectState, RobotState, ServiceNames};
+    let n = ServiceNames::new(prefix);
+    let node = ipc::create_node(&format!("test-free-{prefix}"), false)?;
+    let rob = ipc::open_service::<RobotState>(&node, &n.robot_state(), Qos::Samples)?;
+    let obj = ipc::open_service::<ObjectState>(&node, &n.object_state(), Qos::Samples)?;
+    let free = (
+        ipc::publisher(&rob, "robot").is_ok(),
+        ipc::publisher(&obj, "object").is_ok(),
+    );
+    Ok(free)
+}
+
+#[test]
+fn no_object_state_and_no_robot_state_leave_those_services_free() -> anyhow::Result<()> {
+    let dir = scratch_dir("no-state")?;
+    let ctl_prefix = unique_prefix("nostate");
+    for (flags, expected) in [
+        (&[][..], (false, false)),
+        (&["--no-object-state"][..], (false, true)),
+        (&["--no-object-state", "--no-robot-state"][..], (true, true)),
+    ] {
+        let prefix = format!("{ctl_prefix}_{}", flags.len());
+        let ctl = Controller::open(&prefix)?;
+        let mut sim = start_sim(&prefix, &dir, "sim", flags)?;
+        // The first tick: every port of the simulator exists.
+        ctl.next_tick(TICK_TIMEOUT)
+            .with_context(|| sim.stderr_text())?;
+        let free = state_publishers_free(&prefix)?;
+        // The truth is still published.
+        let truth = Controller::drain(&ctl.truth)?;
+        sim.signal(Signal::SIGTERM)?;
+        sim.wait(Duration::from_secs(10))?;
+        ensure!(
+            free == expected,
+            "{flags:?}: (robot, object) publishers free {free:?}, expected {expected:?}"
+        );
+        ensure!(!truth.is_empty(), "{flags:?}: no truth");
+    }
+    // A bad --perception-wait is a configuration error (exit 2) before anything moves.
+    let mut sim = start_sim(&ctl_prefix, &dir, "bad", &["--perception-wait", "4000"])?;
+    let status = sim.wait(Duration::from_secs(10))?;
+    ensure!(
+        status.code() == Some(2) && sim.stderr_text().contains("--perception-wait"),
+        "{status}: {}",
+        sim.stderr_text()
+    );
+    Ok(())
+}

@@ -5,8 +5,11 @@
 //! is connected, so that tick 0's samples and the `--goal` reach it when they are
 //! sent: the run then does not depend on which process started first.
 //!
-//! Each tick: publish the tick's sensor samples and truth (at tick 0 also the goal),
-//! then `LockstepTick { seq }`; feed every command that arrives to the simulator
+//! Each tick: publish the tick's sensor samples and truth (at tick 0 also the goal);
+//! with a stream left to an external perception process (`--no-object-state`,
+//! `--no-robot-state`), wait up to `--perception-wait` wall-clock seconds for that
+//! process to publish a sample after this tick's truth (one that answers the truth), so
+//! the controller sees it with the tick; then `LockstepTick { seq }`; feed every command that arrives to the simulator
 //! (rejections are counted there); the tick is answered by the first command whose
 //! `seq` is at least the tick's (a controller that runs ahead must not dead-lock the
 //! run); then step.
@@ -43,6 +46,34 @@ fn wait_for_controller(config: &Config, ports: &Ports) -> anyhow::Result<bool> {
     Ok(true)
 }
 
+/// Waits up to `--perception-wait` for the external perception publishers to answer
+/// this tick's truth; false if a signal came first. A process that does not answer in
+/// time (killed, stalled) leaves the tick to go out without its sample: the controller
+/// then sees its input age, as it would on the robot.
+fn wait_for_perception(config: &Config, ports: &Ports) -> anyhow::Result<bool> {
+    if !config.external.any() || config.perception_wait.is_zero() {
+        return Ok(true);
+    }
+    let started = Instant::now();
+    let mut seen = (false, false);
+    let mut polls = 0u32;
+    while !ports.external_answered(&mut seen)? {
+        if started.elapsed() > config.perception_wait {
+            break;
+        }
+        polls = polls.wrapping_add(1);
+        if polls.is_multiple_of(256) && crate::signals::requested() {
+            return Ok(false);
+        }
+        if polls < SPIN_POLLS {
+            std::thread::yield_now();
+        } else {
+            std::thread::sleep(POLL_SLEEP);
+        }
+    }
+    Ok(true)
+}
+
 /// Polls before the waiting loop starts to sleep between polls.
 const SPIN_POLLS: u32 = 200;
 /// Sleep between polls once spinning is over.
@@ -64,9 +95,13 @@ pub(crate) fn run(
     let end = loop {
         let k = core.tick_index();
         let out = core.output();
+        ports.forget_external()?;
         ports.publish(out, |t| t, true)?;
         if k == 0 {
             ports.publish_goal(config.goal)?;
+        }
+        if !wait_for_perception(config, ports)? {
+            break "signal";
         }
         report::write_truth(&mut truth, out)?;
         let last = config.ticks == Some(k);

@@ -10,6 +10,9 @@
 //! `basepushd --lockstep` the command stream is then bit-identical to the in-process
 //! episode's (`--commands-out` writes it in the format eval writes).
 //!
+//! `--no-object-state` / `--no-robot-state` leave the box's (robot's) state to an
+//! external perception process, which reads the truth on `sim/truth` (docs/perception.md).
+//!
 //! Exit codes: 0 after the run's duration or SIGINT/SIGTERM; 1 on a run-time failure
 //! (for instance a lockstep timeout); 2 on a configuration error, before anything
 //! moves.
@@ -106,6 +109,20 @@ struct Args {
     /// left_bits right_bits left right` (bits: the doubles' 16 hex digits).
     #[arg(long, value_name = "FILE")]
     commands_out: Option<PathBuf>,
+    /// Leaves the box's ObjectState unpublished: an external perception process
+    /// publishes it on `<prefix>/object_state`, from the truth on `<prefix>/sim/truth`
+    /// (published as always) or from its own sensors.
+    #[arg(long)]
+    no_object_state: bool,
+    /// Leaves the robot's motion-capture RobotState (`<prefix>/robot_state`)
+    /// unpublished, likewise; wheel odometry is still published.
+    #[arg(long)]
+    no_robot_state: bool,
+    /// Lockstep with --no-object-state / --no-robot-state: wall-clock seconds each
+    /// tick waits for the external process to publish after the tick's truth before
+    /// the tick goes out without it (0: no waiting).
+    #[arg(long, default_value_t = 1.0, value_name = "SECONDS")]
+    perception_wait: f64,
 }
 
 /// A checked configuration: everything `run` needs, nothing left to fail on input.
@@ -125,6 +142,8 @@ pub(crate) struct Config {
     pub report_every: f64,
     pub goal: Option<PushGoal>,
     pub commands_out: Option<PathBuf>,
+    pub external: ports::External,
+    pub perception_wait: std::time::Duration,
 }
 
 impl Config {
@@ -266,6 +285,12 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
             args.report_every
         )));
     }
+    let wait = args.perception_wait;
+    if !(wait.is_finite() && (0.0..=3600.0).contains(&wait)) {
+        return Err(ConfigError(format!(
+            "--perception-wait = {wait}: must be a finite number in [0, 3600] s"
+        )));
+    }
     if args.prefix.is_empty() || args.prefix.contains(char::is_whitespace) {
         return Err(ConfigError(format!(
             "--prefix = {:?}: must be a non-empty name without white space",
@@ -287,6 +312,11 @@ fn check(args: Args) -> Result<(Config, SimCore), ConfigError> {
         report_every: args.report_every,
         goal,
         commands_out: args.commands_out,
+        external: ports::External {
+            object: args.no_object_state,
+            robot: args.no_robot_state,
+        },
+        perception_wait: std::time::Duration::from_secs_f64(wait),
     };
     let tick_ns = if config.realtime {
         realtime_tick_ns(dt_ns)
@@ -307,8 +337,8 @@ fn run(config: &Config, core: SimCore) -> anyhow::Result<()> {
             cleaned.removed, cleaned.failed
         );
     }
-    let ports =
-        ports::Ports::open(&config.prefix, config.goal.is_some()).context("setting up iceoryx2")?;
+    let ports = ports::Ports::open(&config.prefix, config.goal.is_some(), config.external)
+        .context("setting up iceoryx2")?;
     let truth = match &config.truth_out {
         Some(p) => Some(report::TruthFile::create(p)?),
         None => None,

@@ -11,12 +11,36 @@ use iceoryx2::identifiers::UniquePublisherId;
 use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::service::port_factory::PortFactory;
 
+/// Which of the perception streams the simulator leaves to an external process.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub(crate) struct External {
+    /// `--no-object-state`: the box's ObjectState comes from outside.
+    pub object: bool,
+    /// `--no-robot-state`: the robot's motion-capture RobotState comes from outside.
+    pub robot: bool,
+}
+
+impl External {
+    /// Whether any stream is left to an external process.
+    pub(crate) fn any(self) -> bool {
+        self.object || self.robot
+    }
+}
+
 /// Publishers and the command subscriber. Fields drop in declaration order: ports,
 /// then their services, then the node, which removes the node's resources.
+///
+/// A stream left to an external perception process has no publisher here (the input
+/// services may admit only the publishers they need) but a subscriber, through which
+/// lockstep sees when that process has answered a tick's truth.
 pub(crate) struct Ports {
-    pub mocap: IpcPublisher<RobotState>,
+    pub mocap: Option<IpcPublisher<RobotState>>,
     pub odometry: IpcPublisher<RobotState>,
-    pub object: IpcPublisher<ObjectState>,
+    pub object: Option<IpcPublisher<ObjectState>>,
+    /// `--no-robot-state`: the external robot_state publisher's samples.
+    pub external_mocap: Option<IpcSubscriber<RobotState>>,
+    /// `--no-object-state`: the external object_state publisher's samples.
+    pub external_object: Option<IpcSubscriber<ObjectState>>,
     pub truth: IpcPublisher<SimTruth>,
     pub tick: IpcPublisher<LockstepTick>,
     pub commands: IpcSubscriber<WheelCommand>,
@@ -39,8 +63,12 @@ struct Services {
 
 impl Ports {
     /// Creates the node and every service under `prefix` (and the goal publisher if
-    /// `with_goal`).
-    pub(crate) fn open(prefix: &str, with_goal: bool) -> Result<Self, IpcError> {
+    /// `with_goal`); the streams in `external` get a subscriber instead of a publisher.
+    pub(crate) fn open(
+        prefix: &str,
+        with_goal: bool,
+        external: External,
+    ) -> Result<Self, IpcError> {
         let names = ServiceNames::new(prefix);
         let node = ipc::create_node(&format!("basepush-sim-{prefix}"), false)?;
         let n = |s: String| s;
@@ -65,10 +93,22 @@ impl Ports {
         } else {
             (None, None)
         };
+        let (mocap, external_mocap) = if external.robot {
+            (None, Some(ipc::subscriber(&mocap_s, &mocap_n)?))
+        } else {
+            (Some(ipc::publisher(&mocap_s, &mocap_n)?), None)
+        };
+        let (object, external_object) = if external.object {
+            (None, Some(ipc::subscriber(&obj_s, &obj_n)?))
+        } else {
+            (Some(ipc::publisher(&obj_s, &obj_n)?), None)
+        };
         Ok(Self {
-            mocap: ipc::publisher(&mocap_s, &mocap_n)?,
+            mocap,
             odometry: ipc::publisher(&odo_s, &odo_n)?,
-            object: ipc::publisher(&obj_s, &obj_n)?,
+            object,
+            external_mocap,
+            external_object,
             truth: ipc::publisher(&truth_s, &truth_n)?,
             tick: ipc::publisher(&tick_s, &tick_n)?,
             commands: ipc::subscriber(&cmd_s, &cmd_n)?,
@@ -89,17 +129,20 @@ impl Ports {
 
     /// Publishes a tick's sensor samples, their stamps mapped by `stamp` (identity in
     /// lockstep, simulated → monotonic time in realtime), and the truth if `truth`.
+    /// Streams left to an external process are not published.
     pub(crate) fn publish(
         &self,
         out: &TickOutput,
         stamp: impl Fn(u64) -> u64,
         truth: bool,
     ) -> anyhow::Result<()> {
-        for s in &out.robot_mocap {
-            let mut s = *s;
-            s.stamp_ns = stamp(s.stamp_ns);
-            ipc::send(&self.mocap, s)
-                .map_err(|e| anyhow::anyhow!("publishing robot_state: {e:?}"))?;
+        if let Some(mocap) = &self.mocap {
+            for s in &out.robot_mocap {
+                let mut s = *s;
+                s.stamp_ns = stamp(s.stamp_ns);
+                ipc::send(mocap, s)
+                    .map_err(|e| anyhow::anyhow!("publishing robot_state: {e:?}"))?;
+            }
         }
         for s in &out.odometry {
             let mut s = *s;
@@ -107,11 +150,13 @@ impl Ports {
             ipc::send(&self.odometry, s)
                 .map_err(|e| anyhow::anyhow!("publishing robot_odometry: {e:?}"))?;
         }
-        for s in &out.object_mocap {
-            let mut s = *s;
-            s.stamp_ns = stamp(s.stamp_ns);
-            ipc::send(&self.object, s)
-                .map_err(|e| anyhow::anyhow!("publishing object_state: {e:?}"))?;
+        if let Some(object) = &self.object {
+            for s in &out.object_mocap {
+                let mut s = *s;
+                s.stamp_ns = stamp(s.stamp_ns);
+                ipc::send(object, s)
+                    .map_err(|e| anyhow::anyhow!("publishing object_state: {e:?}"))?;
+            }
         }
         if truth {
             ipc::send(&self.truth, out.truth)
@@ -151,9 +196,13 @@ impl Ports {
     /// goes last so that a controller that receives it has the samples before it.
     pub(crate) fn refresh(&self) {
         // A failed refresh only delays a late joiner; the next send retries.
-        let _ = self.mocap.update_connections();
+        if let Some(p) = &self.mocap {
+            let _ = p.update_connections();
+        }
         let _ = self.odometry.update_connections();
-        let _ = self.object.update_connections();
+        if let Some(p) = &self.object {
+            let _ = p.update_connections();
+        }
         let _ = self.truth.update_connections();
         if let Some(g) = &self.goal {
             let _ = g.update_connections();
@@ -174,5 +223,38 @@ impl Ports {
             f(*sample.payload(), sample.origin());
         }
         Ok(())
+    }
+
+    /// Discards what the external perception publishers sent so far, so that
+    /// [`Ports::external_answered`] waits for samples sent after this call.
+    pub(crate) fn forget_external(&self) -> anyhow::Result<()> {
+        if let Some(s) = &self.external_mocap {
+            ipc::receive_latest(s).map_err(|e| anyhow::anyhow!("receiving robot_state: {e:?}"))?;
+        }
+        if let Some(s) = &self.external_object {
+            ipc::receive_latest(s).map_err(|e| anyhow::anyhow!("receiving object_state: {e:?}"))?;
+        }
+        Ok(())
+    }
+
+    /// Whether every external stream has delivered a sample since the last
+    /// [`Ports::forget_external`]; `seen` keeps what was already seen across polls
+    /// (robot, object).
+    pub(crate) fn external_answered(&self, seen: &mut (bool, bool)) -> anyhow::Result<bool> {
+        if let Some(s) = &self.external_mocap {
+            seen.0 |= s
+                .has_samples()
+                .map_err(|e| anyhow::anyhow!("polling robot_state: {e:?}"))?;
+        } else {
+            seen.0 = true;
+        }
+        if let Some(s) = &self.external_object {
+            seen.1 |= s
+                .has_samples()
+                .map_err(|e| anyhow::anyhow!("polling object_state: {e:?}"))?;
+        } else {
+            seen.1 = true;
+        }
+        Ok(seen.0 && seen.1)
     }
 }
