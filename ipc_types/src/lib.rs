@@ -20,6 +20,7 @@
 pub mod clock;
 mod codes;
 pub mod ipc;
+pub mod layout;
 mod payloads;
 mod services;
 mod validate;
