@@ -18,6 +18,10 @@ log "system packages"
 ./scripts/install-ros.sh
 # Eclipse Cyclone DDS for Python (a venv in bridge/.venv-dds) for the bridge's ROS 2 tests.
 ./scripts/install-cyclonedds.sh
+# A C compiler for the C API's tests, and the venv of the Python perception package's
+# tests (iceoryx2 0.10.0 from the Python package index, `pip install ./python`).
+command -v cc >/dev/null || ./scripts/install-deps.sh gcc libc6-dev
+./scripts/install-python-sdk.sh >/dev/null
 
 log "cargo fmt --check"
 cargo fmt --all -- --check
