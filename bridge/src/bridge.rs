@@ -1,4 +1,5 @@
-//! The bridge's main loop: WheelCommand → Twist, Odometry → RobotState, heartbeat.
+//! The bridge's main loop: WheelCommand → Twist, Odometry → RobotState, relayed pose
+//! topics → ObjectState / RobotState ([`crate::pose_relay`]), heartbeat.
 //!
 //! One thread polls the iceoryx2 command service every `poll_period_s` (sleeping in
 //! `Node::wait`, which also reports SIGINT/SIGTERM), forwards each fresh command at
@@ -25,6 +26,7 @@ use crate::clock_map::ClockMap;
 use crate::config::BridgeConfig;
 use crate::kinematics::{AccelLimiter, BodyTwist, clamp_velocity, wheels_to_body};
 use crate::odometry::{OdomSample, to_robot_state};
+use crate::pose_relay::ros1::{RELAY_QUEUE, Relays};
 use anyhow::{Context, Result};
 use basepush_ipc_types::clock::monotonic_ns;
 use basepush_ipc_types::ipc::{self, IpcPublisher, Qos};
@@ -88,7 +90,10 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     let hb_pub = ipc::publisher(&hb_service, &hb_name)?;
 
     let (odom_tx, odom_rx) = sync_channel::<OdomSample>(ODOM_QUEUE);
-    let link = BaseLink::start(cfg, odom_tx).context("cannot start the ROS link")?;
+    let (relay_tx, relay_rx) = sync_channel(RELAY_QUEUE);
+    let mut relays = Relays::open(&node, &names, cfg, relay_rx)?;
+    let link =
+        BaseLink::start_with_relay(cfg, odom_tx, relay_tx).context("cannot start the ROS link")?;
     tracing::info!(
         prefix = %cfg.ipc.prefix,
         ros = cfg.ros.version,
@@ -207,6 +212,8 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
             &odom_pub,
         );
 
+        relays.drain(&cfg.relay);
+
         let up = link.is_up();
         if up != was_up {
             was_up = up;
@@ -247,6 +254,13 @@ pub fn run(cfg: &BridgeConfig) -> Result<()> {
     hb.ros_link_up = 0;
     hb.commanding = 0;
     let _ = hb_pub.send_copy(hb);
+    relays.log_summary();
+    if link.relay_dropped() > 0 {
+        tracing::warn!(
+            dropped = link.relay_dropped(),
+            "relayed pose messages dropped"
+        );
+    }
     link.shutdown();
     tracing::info!(
         commands = hb.commands_received,

@@ -172,6 +172,8 @@ pub struct BridgeConfig {
     pub timing: TimingConfig,
     /// `[clock]`.
     pub clock: ClockConfig,
+    /// `[relay]`: pose topics relayed into ObjectState / RobotState.
+    pub relay: crate::pose_relay::config::RelayConfig,
 }
 
 pub(crate) fn check(
@@ -319,7 +321,23 @@ impl BridgeConfig {
             self.clock.window,
             "must be in 1..=1024",
         )?;
-        Ok(())
+        let relay = &self.relay;
+        for (key, topic) in [
+            ("relay.object_topic", &relay.object_topic),
+            ("relay.robot_topic", &relay.robot_topic),
+        ] {
+            if !topic.is_empty() {
+                ros_name(key, topic, true)?;
+                check(
+                    self.ros.version == 1,
+                    key,
+                    format!("{topic:?}"),
+                    "must be empty with ros.version = 2 (the pose relay's ROS 2 side does \
+                     not exist yet; its transport-independent part is pose_relay)",
+                )?;
+            }
+        }
+        relay.validate()
     }
 }
 
@@ -392,6 +410,17 @@ mod tests {
                 "timing.publish_rate_hz",
             ),
             ("[clock]\nwindow = 0\n", "clock.window"),
+            (
+                "[relay]\nobject_topic = \"box pose\"\n",
+                "relay.object_topic",
+            ),
+            ("[relay]\nwindow_s = 0\n", "relay.window_s"),
+            (
+                "[ros]\nversion = 2\n[relay]\nobject_topic = \"/box/pose\"\n",
+                "relay.object_topic",
+            ),
+            ("[relay]\nmax_samples = 100\n", "relay.max_samples"),
+            ("[relay]\nframe = \"\"\n", "relay.frame"),
         ] {
             let err = BridgeConfig::from_toml(text, "t").unwrap_err();
             assert!(err.to_string().contains(key), "{text}: {err}");

@@ -11,9 +11,11 @@
 //!
 //! Modules: [`config`] (TOML), [`kinematics`] (wheel ⇄ body velocities, limits),
 //! [`clock_map`] (ROS stamps → `CLOCK_MONOTONIC`), [`odometry`] (Odometry →
-//! RobotState), [`link`] (the ROS 1 connection, kept alive across master restarts),
-//! [`ros2_link`], [`ros2_msgs`], [`ros2_config`] (the ROS 2 connection over DDS, its
-//! messages and settings), [`base_link`] (either of them), [`bridge`] (the main loop).
+//! RobotState), [`pose_relay`] (pose topics of the box or the robot → ObjectState /
+//! RobotState, transport-independent), [`link`] (the ROS 1 connection, kept alive
+//! across master restarts), [`ros2_link`], [`ros2_msgs`], [`ros2_config`] (the ROS 2
+//! connection over DDS, its messages and settings), [`base_link`] (either of them),
+//! [`bridge`] (the main loop).
 
 pub mod base_link;
 pub mod bridge;
@@ -23,6 +25,7 @@ pub mod kinematics;
 pub mod link;
 pub mod msgs;
 pub mod odometry;
+pub mod pose_relay;
 pub mod ros2_config;
 pub mod ros2_link;
 pub mod ros2_msgs;

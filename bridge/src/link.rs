@@ -22,6 +22,8 @@ use crate::kinematics::BodyTwist;
 use crate::msgs::geometry_msgs::{Twist, Vector3};
 use crate::msgs::nav_msgs::Odometry;
 use crate::odometry::OdomSample;
+use crate::pose_relay::config::RelayConfig;
+use crate::pose_relay::ros1::{self as relay_ros, RelayTx};
 use crate::realtime_ns;
 use basepush_ipc_types::clock::monotonic_ns;
 use rosrust::api::Ros;
@@ -47,6 +49,8 @@ struct Shared {
     up: AtomicBool,
     connects: AtomicU64,
     odom_dropped: AtomicU64,
+    /// Relayed pose messages dropped because the main loop fell behind.
+    relay_dropped: Arc<AtomicU64>,
     stop: AtomicBool,
 }
 
@@ -54,6 +58,7 @@ struct Shared {
 struct Node {
     ros: Ros,
     _odom: Subscriber,
+    _relay: Vec<Subscriber>,
 }
 
 /// Handle to the ROS link thread.
@@ -63,16 +68,31 @@ pub struct RosLink {
 }
 
 impl RosLink {
-    /// Starts the link thread. Odometry samples go to `odom_tx` (a full channel drops
-    /// the sample and counts it). `ROS_MASTER_URI` / `ROS_IP` must already be set.
+    /// Starts the link thread without pose relay. Odometry samples go to `odom_tx` (a
+    /// full channel drops the sample and counts it). `ROS_MASTER_URI` / `ROS_IP` must
+    /// already be set.
     pub fn start(cfg: &RosConfig, odom_tx: SyncSender<OdomSample>) -> Result<Self, LinkError> {
+        // No relayed topic: nothing is ever sent on the relay channel.
+        let (relay_tx, _) = std::sync::mpsc::sync_channel(1);
+        Self::start_with_relay(cfg, &RelayConfig::default(), odom_tx, relay_tx)
+    }
+
+    /// Starts the link thread. Odometry samples go to `odom_tx`, the relayed pose
+    /// topics of `relay` to `relay_tx` (a full channel drops the sample and counts
+    /// it). `ROS_MASTER_URI` / `ROS_IP` must already be set.
+    pub fn start_with_relay(
+        cfg: &RosConfig,
+        relay: &RelayConfig,
+        odom_tx: SyncSender<OdomSample>,
+        relay_tx: RelayTx,
+    ) -> Result<Self, LinkError> {
         let shared = Arc::new(Shared::default());
         let thread = std::thread::Builder::new()
             .name("ros-link".into())
             .spawn({
                 let shared = Arc::clone(&shared);
-                let cfg = cfg.clone();
-                move || run(&cfg, &shared, &odom_tx)
+                let (cfg, relay) = (cfg.clone(), relay.clone());
+                move || run(&cfg, &relay, &shared, &odom_tx, &relay_tx)
             })
             .map_err(LinkError::Spawn)?;
         Ok(Self {
@@ -94,6 +114,11 @@ impl RosLink {
     /// Odometry samples dropped because the main loop fell behind.
     pub fn odom_dropped(&self) -> u64 {
         self.shared.odom_dropped.load(Ordering::Relaxed)
+    }
+
+    /// Relayed pose messages dropped because the main loop fell behind.
+    pub fn relay_dropped(&self) -> u64 {
+        self.shared.relay_dropped.load(Ordering::Relaxed)
     }
 
     /// Publishes one Twist; `false` when the link is down or the send failed.
@@ -176,8 +201,10 @@ pub fn master_reachable(uri: &str, timeout: Duration) -> bool {
 
 fn connect(
     cfg: &RosConfig,
+    relay: &RelayConfig,
     shared: &Arc<Shared>,
     odom_tx: &SyncSender<OdomSample>,
+    relay_tx: &RelayTx,
 ) -> Result<(Node, Publisher<Twist>), String> {
     // the probe is bounded by the retry period: a slow network answer must not
     // stretch the retries
@@ -204,7 +231,15 @@ fn connect(
             }
         })
         .map_err(|e| format!("subscribe {}: {e}", cfg.odom_topic))?;
-    Ok((Node { ros, _odom: odom }, publisher))
+    let relayed = relay_ros::subscribe(&ros, relay, relay_tx, &shared.relay_dropped)?;
+    Ok((
+        Node {
+            ros,
+            _odom: odom,
+            _relay: relayed,
+        },
+        publisher,
+    ))
 }
 
 /// `Ok(())` while the master lists this node as a publisher of the command topic.
@@ -225,14 +260,20 @@ fn healthy(cfg: &RosConfig, node: &Node) -> Result<(), String> {
     }
 }
 
-fn run(cfg: &RosConfig, shared: &Arc<Shared>, odom_tx: &SyncSender<OdomSample>) {
+fn run(
+    cfg: &RosConfig,
+    relay: &RelayConfig,
+    shared: &Arc<Shared>,
+    odom_tx: &SyncSender<OdomSample>,
+    relay_tx: &RelayTx,
+) {
     let reconnect = Duration::from_secs_f64(cfg.reconnect_period_s);
     let health = Duration::from_secs_f64(cfg.health_period_s);
     let mut node: Option<Node> = None;
     let mut failures: u64 = 0;
     loop {
         match &node {
-            None => match connect(cfg, shared, odom_tx) {
+            None => match connect(cfg, relay, shared, odom_tx, relay_tx) {
                 Ok((n, publisher)) => {
                     *shared
                         .publisher

@@ -3,4 +3,8 @@
 //! `ros-nav-msgs` and `ros-std-msgs`; the definitions and their MD5 sums are frozen).
 #![allow(missing_docs, clippy::all, clippy::pedantic, unused_qualifications)]
 
-rosrust::rosmsg_include!(geometry_msgs / Twist, nav_msgs / Odometry);
+rosrust::rosmsg_include!(
+    geometry_msgs / Twist,
+    geometry_msgs / PoseStamped,
+    nav_msgs / Odometry
+);

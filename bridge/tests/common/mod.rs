@@ -70,7 +70,7 @@ impl RosEnv {
         format!("http://127.0.0.1:{}", self.port)
     }
 
-    fn apply(&self, cmd: &mut Command) {
+    pub fn apply(&self, cmd: &mut Command) {
         cmd.env("ROS_MASTER_URI", self.uri())
             .env("ROS_IP", "127.0.0.1")
             .env_remove("ROS_HOSTNAME")
