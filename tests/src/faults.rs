@@ -8,7 +8,7 @@ use std::time::{Duration, Instant};
 use anyhow::ensure;
 use basepush_ipc_types::ipc::{self, IpcNode, IpcPubSub, IpcSubscriber, Qos};
 use basepush_ipc_types::{
-    CommandMode, ControllerStatus, ObjectState, RobotState, ServiceNames, WheelCommand,
+    CommandMode, ControllerStatus, ObjectState, RobotState, ServiceNames, SimTruth, WheelCommand,
 };
 
 pub use basepush_ipc_types::clock::monotonic_ns;
@@ -120,6 +120,8 @@ pub struct Seen {
     pub robot_stamps: Vec<u64>,
     /// Stamps of the valid object samples.
     pub object_stamps: Vec<u64>,
+    /// The simulator's truth (only with [`Observer::open_with_truth`]).
+    pub truths: Vec<SimTruth>,
 }
 
 /// The test's side of a daemon: its commands and status, and the perception samples
@@ -129,6 +131,8 @@ pub struct Observer {
     status: IpcSubscriber<ControllerStatus>,
     /// The perception streams (none for [`Observer::open_outputs`]).
     states: Option<StateTaps>,
+    /// The simulator's truth ([`Observer::open_with_truth`]).
+    truth: Option<(IpcSubscriber<SimTruth>, IpcPubSub<SimTruth>)>,
     _services: (IpcPubSub<WheelCommand>, IpcPubSub<ControllerStatus>),
     _node: IpcNode,
     /// What was seen so far.
@@ -150,6 +154,16 @@ impl Observer {
             prefix,
             true,
         )
+    }
+
+    /// As [`Observer::open`], and the simulator's truth too (`Seen::truths`): for a
+    /// closed loop whose result is the box's true pose.
+    pub fn open_with_truth(prefix: &str) -> anyhow::Result<Self> {
+        let mut obs = Self::open(prefix)?;
+        let name = ServiceNames::new(prefix).sim_truth();
+        let service = ipc::open_service::<SimTruth>(&obs._node, &name, Qos::Samples)?;
+        obs.truth = Some((ipc::subscriber(&service, "truth")?, service));
+        Ok(obs)
     }
 
     /// As [`Observer::open`], but only the daemon's outputs (commands, status): for a
@@ -197,6 +211,7 @@ impl Observer {
             commands: ipc::subscriber(&cmd_s, "commands")?,
             status: ipc::subscriber(&st_s, "status")?,
             states,
+            truth: None,
             _services: (cmd_s, st_s),
             _node: node,
             seen: Seen::default(),
@@ -212,6 +227,11 @@ impl Observer {
         }
         while let Some(s) = self.status.receive().map_err(e)? {
             self.seen.status.push((now, *s.payload()));
+        }
+        if let Some((truth, _)) = &self.truth {
+            while let Some(s) = truth.receive().map_err(e)? {
+                self.seen.truths.push(*s.payload());
+            }
         }
         let Some(taps) = &self.states else {
             return Ok(());
@@ -235,6 +255,26 @@ impl Observer {
             std::thread::sleep(Duration::from_millis(1));
         }
         self.drain()
+    }
+
+    /// Drains every half millisecond until `until(seen)` holds (true) or `timeout`
+    /// passes (false).
+    pub fn watch_until(
+        &mut self,
+        timeout: Duration,
+        mut until: impl FnMut(&Seen) -> bool,
+    ) -> anyhow::Result<bool> {
+        let start = Instant::now();
+        loop {
+            self.drain()?;
+            if until(&self.seen) {
+                return Ok(true);
+            }
+            if start.elapsed() > timeout {
+                return Ok(false);
+            }
+            std::thread::sleep(Duration::from_micros(500));
+        }
     }
 
     /// Drains until a command after `since` satisfies `pred` or `timeout` passes;

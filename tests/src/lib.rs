@@ -4,7 +4,8 @@
 //! # How the binaries are found
 //!
 //! Cargo builds a package's own binaries for its integration tests, not those of
-//! other packages. [`binary`] therefore runs `cargo build -p <package> --bin <name>`
+//! other packages. [`binary`] (and [`library_dir`] for a shared library) therefore
+//! runs `cargo build -p <package> --bin <name>`
 //! once per test process, with the `cargo` that runs the tests (`$CARGO`), into the
 //! target directory and profile of the running test executable (derived from its own
 //! path, `target/<profile>/deps/…`), and returns `target/<profile>/<name>`. The
@@ -51,13 +52,15 @@ fn profile_dir() -> anyhow::Result<PathBuf> {
 
 static BUILT: OnceLock<Mutex<Vec<(String, PathBuf)>>> = OnceLock::new();
 
-/// Builds (once per test process) and returns the binary `name` of `package`.
-pub fn binary(package: &str, name: &str) -> anyhow::Result<PathBuf> {
+/// Runs `cargo build -p <package> <what…>` (once per test process and `key`) into the
+/// target directory and profile of the running test executable; returns
+/// `target/<profile>`.
+fn build_once(key: &str, package: &str, what: &[&str]) -> anyhow::Result<PathBuf> {
     let built = BUILT.get_or_init(|| Mutex::new(Vec::new()));
     let mut built = built
         .lock()
         .map_err(|_| anyhow::anyhow!("build lock poisoned"))?;
-    if let Some((_, p)) = built.iter().find(|(n, _)| n == name) {
+    if let Some((_, p)) = built.iter().find(|(n, _)| n == key) {
         return Ok(p.clone());
     }
     let dir = profile_dir()?;
@@ -70,7 +73,8 @@ pub fn binary(package: &str, name: &str) -> anyhow::Result<PathBuf> {
     let cargo = std::env::var("CARGO").unwrap_or_else(|_| "cargo".to_owned());
     let mut cmd = Command::new(&cargo);
     cmd.current_dir(workspace_root())
-        .args(["build", "--quiet", "-p", package, "--bin", name])
+        .args(["build", "--quiet", "-p", package])
+        .args(what)
         .env("CARGO_TARGET_DIR", target);
     match profile.as_str() {
         "debug" => {}
@@ -81,18 +85,28 @@ pub fn binary(package: &str, name: &str) -> anyhow::Result<PathBuf> {
             cmd.args(["--profile", other]);
         }
     }
-    let status = cmd
-        .status()
-        .with_context(|| format!("running {cargo} build -p {package} --bin {name}"))?;
+    let shown = format!("cargo build -p {package} {}", what.join(" "));
+    let status = cmd.status().with_context(|| format!("running {shown}"))?;
     if !status.success() {
-        bail!("`cargo build -p {package} --bin {name}` failed: {status}");
+        bail!("`{shown}` failed: {status}");
     }
-    let path = dir.join(name);
+    built.push((key.to_owned(), dir.clone()));
+    Ok(dir)
+}
+
+/// Builds (once per test process) and returns the binary `name` of `package`.
+pub fn binary(package: &str, name: &str) -> anyhow::Result<PathBuf> {
+    let path = build_once(&format!("bin:{name}"), package, &["--bin", name])?.join(name);
     if !path.exists() {
         bail!("{} does not exist after the build", path.display());
     }
-    built.push((name.to_owned(), path.clone()));
     Ok(path)
+}
+
+/// Builds (once per test process) the library of `package` (a `cdylib` such as
+/// `basepush-capi`'s `libbasepush_capi.so`) and returns the directory it is in.
+pub fn library_dir(package: &str) -> anyhow::Result<PathBuf> {
+    build_once(&format!("lib:{package}"), package, &["--lib"])
 }
 
 /// The `basepush-sim` binary.
