@@ -7,7 +7,7 @@ use crate::config::BridgeConfig;
 use crate::kinematics::BodyTwist;
 use crate::link::{LinkError, RosLink};
 use crate::odometry::OdomSample;
-use crate::pose_relay::ros1::RelayTx;
+use crate::pose_relay::RelayTx;
 use crate::ros2_link::Ros2Link;
 use std::sync::mpsc::SyncSender;
 
@@ -30,15 +30,14 @@ impl BaseLink {
     }
 
     /// As [`BaseLink::start`], with the pose relay's topics (`cfg.relay`) handed to
-    /// `relay_tx`. ROS 1 only so far: the configuration refuses relay topics with
-    /// `ros.version = 2`.
+    /// `relay_tx`, over the link's ROS version.
     pub fn start_with_relay(
         cfg: &BridgeConfig,
         odom_tx: SyncSender<OdomSample>,
         relay_tx: RelayTx,
     ) -> Result<Self, LinkError> {
         Ok(match cfg.ros.version {
-            2 => Self::Ros2(Ros2Link::start(cfg, odom_tx)?),
+            2 => Self::Ros2(Ros2Link::start_with_relay(cfg, odom_tx, relay_tx)?),
             _ => Self::Ros1(RosLink::start_with_relay(
                 &cfg.ros, &cfg.relay, odom_tx, relay_tx,
             )?),
@@ -49,7 +48,7 @@ impl BaseLink {
     pub fn relay_dropped(&self) -> u64 {
         match self {
             Self::Ros1(l) => l.relay_dropped(),
-            Self::Ros2(_) => 0,
+            Self::Ros2(l) => l.relay_dropped(),
         }
     }
 

@@ -328,13 +328,6 @@ impl BridgeConfig {
         ] {
             if !topic.is_empty() {
                 ros_name(key, topic, true)?;
-                check(
-                    self.ros.version == 1,
-                    key,
-                    format!("{topic:?}"),
-                    "must be empty with ros.version = 2 (the pose relay's ROS 2 side does \
-                     not exist yet; its transport-independent part is pose_relay)",
-                )?;
             }
         }
         relay.validate()
@@ -415,10 +408,6 @@ mod tests {
                 "relay.object_topic",
             ),
             ("[relay]\nwindow_s = 0\n", "relay.window_s"),
-            (
-                "[ros]\nversion = 2\n[relay]\nobject_topic = \"/box/pose\"\n",
-                "relay.object_topic",
-            ),
             ("[relay]\nmax_samples = 100\n", "relay.max_samples"),
             ("[relay]\nframe = \"\"\n", "relay.frame"),
         ] {

@@ -75,6 +75,11 @@ pub struct Ros2Config {
     /// QoS of the Odometry subscription (a reliable reader does not match a
     /// best-effort writer; a best-effort reader matches both).
     pub odom_qos: QosConfig,
+    /// QoS of the pose relay's subscriptions (`[relay]`). Default best effort,
+    /// volatile, keep last 10: it matches reliable and best-effort publishers alike
+    /// (motion-capture and detector nodes often publish with the sensor-data
+    /// profile), and a late pose is worth less than the next one.
+    pub relay_qos: QosConfig,
 }
 
 impl Default for Ros2Config {
@@ -85,6 +90,10 @@ impl Default for Ros2Config {
             link_timeout_s: 0.5,
             cmd_vel_qos: QosConfig::default(),
             odom_qos: QosConfig::default(),
+            relay_qos: QosConfig {
+                reliability: Reliability::BestEffort,
+                ..QosConfig::default()
+            },
         }
     }
 }
@@ -108,6 +117,7 @@ impl Ros2Config {
         for (key, q) in [
             ("ros2.cmd_vel_qos.depth", &self.cmd_vel_qos),
             ("ros2.odom_qos.depth", &self.odom_qos),
+            ("ros2.relay_qos.depth", &self.relay_qos),
         ] {
             check(
                 (1..=1000).contains(&q.depth),

@@ -18,6 +18,9 @@ use crate::config::{BridgeConfig, RosConfig};
 use crate::kinematics::BodyTwist;
 use crate::link::LinkError;
 use crate::odometry::OdomSample;
+use crate::pose_relay::RelayTx;
+use crate::pose_relay::config::RelayConfig;
+use crate::pose_relay::ros2 as relay_ros2;
 use crate::realtime_ns;
 use crate::ros2_config::{Durability, QosConfig, Reliability, Ros2Config};
 use crate::ros2_msgs::{ODOMETRY_TYPE, Odometry, TWIST_TYPE, Twist, Vector3};
@@ -43,12 +46,15 @@ struct Shared {
     up: AtomicBool,
     connects: AtomicU64,
     odom_dropped: AtomicU64,
+    /// Relayed pose messages dropped because the main loop fell behind.
+    relay_dropped: AtomicU64,
     stop: AtomicBool,
 }
 
 /// The DDS entities of a live link. Field order is drop order: endpoints first.
 struct Endpoints {
     odom: Subscription<Odometry>,
+    relay: relay_ros2::Subscriptions,
     _node: Node,
     _context: Context,
 }
@@ -60,16 +66,39 @@ pub struct Ros2Link {
 }
 
 impl Ros2Link {
-    /// Starts the link thread. Odometry samples go to `odom_tx` (a full channel drops
-    /// the sample and counts it).
+    /// Starts the link thread without pose relay. Odometry samples go to `odom_tx` (a
+    /// full channel drops the sample and counts it).
     pub fn start(cfg: &BridgeConfig, odom_tx: SyncSender<OdomSample>) -> Result<Self, LinkError> {
+        // No relayed topic: nothing is ever sent on the relay channel.
+        let (relay_tx, _) = std::sync::mpsc::sync_channel(1);
+        let cfg = BridgeConfig {
+            relay: RelayConfig::default(),
+            ..cfg.clone()
+        };
+        Self::start_with_relay(&cfg, odom_tx, relay_tx)
+    }
+
+    /// Starts the link thread. Odometry samples go to `odom_tx`, the pose relay's
+    /// topics (`cfg.relay`, with `ros2.relay_qos`) to `relay_tx` (a full channel drops
+    /// the message and counts it).
+    pub fn start_with_relay(
+        cfg: &BridgeConfig,
+        odom_tx: SyncSender<OdomSample>,
+        relay_tx: RelayTx,
+    ) -> Result<Self, LinkError> {
         let shared = Arc::new(Shared::default());
         let thread = std::thread::Builder::new()
             .name("ros2-link".into())
             .spawn({
                 let shared = Arc::clone(&shared);
-                let (ros, ros2) = (cfg.ros.clone(), cfg.ros2.clone());
-                move || run(&ros, &ros2, &shared, &odom_tx)
+                let (ros, ros2, relay) = (cfg.ros.clone(), cfg.ros2.clone(), cfg.relay.clone());
+                move || {
+                    let out = Outputs {
+                        odom: odom_tx,
+                        relay: relay_tx,
+                    };
+                    run(&ros, &ros2, &relay, &shared, &out)
+                }
             })
             .map_err(LinkError::Spawn)?;
         Ok(Self {
@@ -91,6 +120,11 @@ impl Ros2Link {
     /// Odometry samples dropped because the main loop fell behind.
     pub fn odom_dropped(&self) -> u64 {
         self.shared.odom_dropped.load(Ordering::Relaxed)
+    }
+
+    /// Relayed pose messages dropped because the main loop fell behind.
+    pub fn relay_dropped(&self) -> u64 {
+        self.shared.relay_dropped.load(Ordering::Relaxed)
     }
 
     /// Publishes one Twist; `false` when there is no participant or the write failed.
@@ -187,7 +221,7 @@ pub fn qos(c: &QosConfig) -> QosProfile {
 }
 
 /// A ROS 2 topic name (`/a/b/c`) as ros2-client's namespace + base name.
-fn topic_name(full: &str) -> Result<Name, String> {
+pub(crate) fn topic_name(full: &str) -> Result<Name, String> {
     let (ns, base) = full.rsplit_once('/').unwrap_or(("", full));
     let ns = if ns.is_empty() { "/" } else { ns };
     Name::new(ns, base).map_err(|e| format!("topic name {full}: {e}"))
@@ -205,7 +239,17 @@ fn nap(shared: &Shared, d: Duration) -> bool {
     !shared.stop.load(Ordering::Acquire)
 }
 
-fn connect(ros: &RosConfig, ros2: &Ros2Config) -> Result<(Endpoints, Publisher<Twist>), String> {
+/// Where the link thread hands over what it takes.
+struct Outputs {
+    odom: SyncSender<OdomSample>,
+    relay: RelayTx,
+}
+
+fn connect(
+    ros: &RosConfig,
+    ros2: &Ros2Config,
+    relay: &RelayConfig,
+) -> Result<(Endpoints, Publisher<Twist>), String> {
     let mut builder = DomainParticipantBuilder::new(ros2.domain_id);
     if !ros2.interfaces.is_empty() {
         builder = builder.with_only_networks(ros2.interfaces.iter().copied());
@@ -241,9 +285,11 @@ fn connect(ros: &RosConfig, ros2: &Ros2Config) -> Result<(Endpoints, Publisher<T
     let odom = node
         .create_subscription::<Odometry>(&odom_topic, None)
         .map_err(|e| format!("subscription {}: {e}", ros.odom_topic))?;
+    let relay = relay_ros2::Subscriptions::create(&mut node, relay, &qos(&ros2.relay_qos))?;
     Ok((
         Endpoints {
             odom,
+            relay,
             _node: node,
             _context: context,
         },
@@ -277,12 +323,18 @@ fn take_odometry(ep: &Endpoints, shared: &Shared, odom_tx: &SyncSender<OdomSampl
     }
 }
 
-fn run(ros: &RosConfig, ros2: &Ros2Config, shared: &Arc<Shared>, odom_tx: &SyncSender<OdomSample>) {
+fn run(
+    ros: &RosConfig,
+    ros2: &Ros2Config,
+    relay: &RelayConfig,
+    shared: &Arc<Shared>,
+    out: &Outputs,
+) {
     let reconnect = Duration::from_secs_f64(ros.reconnect_period_s);
     let timeout_ns = (ros2.link_timeout_s * 1e9) as u64;
     let mut failures: u64 = 0;
     let endpoints = loop {
-        match connect(ros, ros2) {
+        match connect(ros, ros2, relay) {
             Ok((ep, publisher)) => {
                 *shared
                     .publisher
@@ -309,9 +361,10 @@ fn run(ros: &RosConfig, ros2: &Ros2Config, shared: &Arc<Shared>, odom_tx: &SyncS
     };
     let mut last_odom: Option<u64> = None;
     while !shared.stop.load(Ordering::Acquire) {
-        if take_odometry(&endpoints, shared, odom_tx) > 0 {
+        if take_odometry(&endpoints, shared, &out.odom) > 0 {
             last_odom = Some(monotonic_ns());
         }
+        endpoints.relay.take(&out.relay, &shared.relay_dropped);
         let fresh = last_odom.is_some_and(|t| monotonic_ns().saturating_sub(t) <= timeout_ns);
         if fresh != shared.up.load(Ordering::Acquire) {
             shared.up.store(fresh, Ordering::Release);

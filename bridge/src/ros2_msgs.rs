@@ -13,6 +13,8 @@ use serde::{Deserialize, Deserializer, Serialize, Serializer};
 pub const TWIST_TYPE: (&str, &str) = ("geometry_msgs", "Twist");
 /// `(package, type)` of the odometry topic's messages.
 pub const ODOMETRY_TYPE: (&str, &str) = ("nav_msgs", "Odometry");
+/// ROS 2 type name of [`PoseStamped`] (package, type).
+pub const POSE_STAMPED_TYPE: (&str, &str) = ("geometry_msgs", "PoseStamped");
 
 /// `builtin_interfaces/msg/Time`: ROS time (system time, `CLOCK_REALTIME`, on a
 /// robot without simulated time).
@@ -170,7 +172,17 @@ pub struct Odometry {
     pub twist: TwistWithCovariance,
 }
 
+/// `geometry_msgs/msg/PoseStamped` (the pose relay's input).
+#[derive(Debug, Clone, PartialEq, Default, Serialize, Deserialize)]
+pub struct PoseStamped {
+    /// Stamp and frame.
+    pub header: Header,
+    /// Pose in `header.frame_id`.
+    pub pose: Pose,
+}
+
 impl ros2_client::Message for Twist {}
+impl ros2_client::Message for PoseStamped {}
 impl ros2_client::Message for Odometry {}
 
 #[cfg(test)]

@@ -13,12 +13,16 @@
 //! 4. **validation** with the daemon's own limits (finite, in range), so garbage is
 //!    dropped here and counted, not forwarded.
 //!
-//! The ROS side only copies a message's fields into a [`PoseInput`] in its callback and
-//! hands it over; everything that decides lives here and is tested without ROS.
+//! The ROS side ([`ros1`], [`ros2`]) only copies a message's fields into a
+//! [`PoseInput`] in the link's thread and hands it over; [`publish`] relays and
+//! publishes it in the bridge loop; everything that decides lives here and is tested
+//! without ROS.
 
 pub mod config;
 pub mod filter;
+pub mod publish;
 pub mod ros1;
+pub mod ros2;
 
 use crate::clock_map::ClockMap;
 use crate::odometry::yaw;
@@ -27,6 +31,22 @@ use basepush_ipc_types::{
     ValidationError,
 };
 use filter::{FilterError, Velocity, VelocityFilter};
+use std::sync::mpsc::SyncSender;
+
+/// Which relayed stream a message belongs to.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Stream {
+    /// The box.
+    Object,
+    /// The robot (motion capture).
+    Robot,
+}
+
+/// The hand-over from the ROS callbacks to the bridge loop.
+pub type RelayTx = SyncSender<(Stream, PoseInput)>;
+
+/// Capacity of the hand-over (≈ 1 s at 60 Hz).
+pub const RELAY_QUEUE: usize = 64;
 
 /// A pose message's fields, copied out in the transport's callback.
 #[derive(Debug, Clone, PartialEq, Default)]

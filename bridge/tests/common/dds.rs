@@ -62,7 +62,8 @@ impl DdsEnv {
         }
     }
 
-    fn apply(&self, cmd: &mut Command) {
+    /// The Cyclone DDS environment (loopback discovery) for a process of this test.
+    pub fn apply(&self, cmd: &mut Command) {
         cmd.env(
             "CYCLONEDDS_URI",
             format!("file://{}", self.cyclone_xml.display()),
