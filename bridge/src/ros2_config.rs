@@ -156,6 +156,7 @@ mod tests {
             ("[ros2]\ndomain_id = 233\n", "ros2.domain_id"),
             ("[ros2]\nlink_timeout_s = 0.0\n", "ros2.link_timeout_s"),
             ("[ros2.cmd_vel_qos]\ndepth = 0\n", "ros2.cmd_vel_qos.depth"),
+            ("[ros2.relay_qos]\ndepth = 1001\n", "ros2.relay_qos.depth"),
             ("[ros]\nversion = 3\n", "ros.version"),
         ] {
             let err = BridgeConfig::from_toml(text, "t").unwrap_err();

@@ -18,6 +18,29 @@
 //! publishes it in the bridge loop; everything that decides lives here and is tested
 //! without ROS.
 
+/// A [`PoseInput`] from a ROS message's parts, for any message types with
+/// `geometry_msgs/Pose`'s field names (rosrust's ROS 1 types and the ROS 2 serde types
+/// alike): `pose_input!(stamp_ns, header.frame_id, pose, mono_rx, real_rx, body_twist)`.
+macro_rules! pose_input {
+    ($stamp:expr, $frame:expr, $pose:expr, $mono:expr, $real:expr, $twist:expr) => {{
+        let p = &$pose;
+        $crate::pose_relay::PoseInput {
+            stamp_ns: $stamp,
+            mono_rx: $mono,
+            real_rx: $real,
+            frame_id: $frame.clone(),
+            x: p.position.x,
+            y: p.position.y,
+            q: [
+                p.orientation.x,
+                p.orientation.y,
+                p.orientation.z,
+                p.orientation.w,
+            ],
+            body_twist: $twist,
+        }
+    }};
+}
 pub mod config;
 pub mod filter;
 pub mod publish;

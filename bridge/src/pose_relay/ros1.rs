@@ -20,43 +20,28 @@ fn stamp_ns(h: &Header) -> u64 {
 
 /// A PoseStamped's fields with the receipt times.
 pub fn from_pose_stamped(m: &PoseStamped, mono_rx: u64, real_rx: u64) -> PoseInput {
-    let p = &m.pose;
-    PoseInput {
-        stamp_ns: stamp_ns(&m.header),
+    pose_input!(
+        stamp_ns(&m.header),
+        m.header.frame_id,
+        m.pose,
         mono_rx,
         real_rx,
-        frame_id: m.header.frame_id.clone(),
-        x: p.position.x,
-        y: p.position.y,
-        q: [
-            p.orientation.x,
-            p.orientation.y,
-            p.orientation.z,
-            p.orientation.w,
-        ],
-        body_twist: None,
-    }
+        None
+    )
 }
 
 /// An Odometry's fields (pose and child-frame twist) with the receipt times.
 pub fn from_odometry(m: &Odometry, mono_rx: u64, real_rx: u64) -> PoseInput {
-    let p = &m.pose.pose;
     let t = &m.twist.twist;
-    PoseInput {
-        stamp_ns: stamp_ns(&m.header),
+    let twist = Some([t.linear.x, t.linear.y, t.angular.z]);
+    pose_input!(
+        stamp_ns(&m.header),
+        m.header.frame_id,
+        m.pose.pose,
         mono_rx,
         real_rx,
-        frame_id: m.header.frame_id.clone(),
-        x: p.position.x,
-        y: p.position.y,
-        q: [
-            p.orientation.x,
-            p.orientation.y,
-            p.orientation.z,
-            p.orientation.w,
-        ],
-        body_twist: Some([t.linear.x, t.linear.y, t.angular.z]),
-    }
+        twist
+    )
 }
 
 fn subscribe_one(
