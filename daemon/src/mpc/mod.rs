@@ -23,8 +23,8 @@
 //! time too, so it is not used). A QP whose iterate is unusable (numerical error,
 //! infeasibility certificate, non-finite) ends the SQP loop; the last accepted iterate
 //! of this cycle is used if there is one. If none: the **fallback** is the previous
-//! plan shifted by the elapsed time (its input for this moment), until N − 1 prediction
-//! steps have passed since it was solved, whatever the control period; after that a
+//! plan shifted by the elapsed time (its input for this moment), for at most N − 1
+//! prediction steps after it was solved, whatever the control period; after that a
 //! **braking** command, a = −min(a_max, v/dt),
 //! α = −clamp(ω/dt, ±α_max), which brings the base to rest within its limits.
 
@@ -611,7 +611,7 @@ impl Mpc {
     }
 
     /// The command of this cycle: the solved plan, else the shifted last plan while
-    /// it lasts (fewer than N − 1 prediction steps since it was solved), else braking.
+    /// it lasts (at most N − 1 prediction steps after it was solved), else braking.
     fn conclude(&mut self, req: &MpcRequest, lim: &OcpLimits, result: &mut MpcResult) {
         if result.sqp_accepted > 0 {
             self.have_plan = true;
