@@ -8,7 +8,7 @@ A line protocol over stdin/stdout, one JSON object per line:
   ``{"ready": true, "build_s": ...}``;
 * ``{"op": "step", "x": [11], "u": [2]}`` -> ``{"x": [11]}``: the peer's discrete model
   f(x, u) (rootfinder on the implicit stages), for the model check;
-* ``{"op": "solve", "x0", "target": [x, y, th], "u_prev", "v_min": [N], "limits": [6],
+* ``{"op": "solve", "x0", "refs": [[x, y, th]]*N (the pose references of nodes 1..N), "yc_ref" (the contact reference), "u_prev", "v_min": [N], "limits": [6],
   "warm_u": [[a, al]]*N, "warm_x": [[11]]*(N+1), "shift": bool}`` ->
   ``{"u": [[a, al]]*N, "solve_us": t, "status": str, "success": bool, "usable": bool,
   "iters": n}``; ``shift`` asks the peer to warm start from its own previous solution
@@ -206,11 +206,12 @@ def build_nlp(spec, model):
     W = ca.SX.sym("W", 3 * ns, n)
     S = ca.SX.sym("S", n)
     x0 = ca.SX.sym("x0", NX)
-    tgt = ca.SX.sym("tgt", 3)
+    tgt = ca.SX.sym("tgt", 3, n)  # the pose reference of nodes 1..N
     up = ca.SX.sym("up", NU)
     vmin = ca.SX.sym("vmin", n)
+    ycref = ca.SX.sym("ycref", 1)  # the contact reference of the w_yc term
     lim = ca.SX.sym("lim", 6)  # a_max, alpha_max, omega_max, wheel_speed, half_track, yc_max
-    P = ca.vertcat(x0, tgt, up, vmin, lim)
+    P = ca.vertcat(x0, ca.vec(tgt), up, vmin, lim, ycref)
     eqs, ineqs, res = [], [], []
     prev_x = [x0[i] for i in range(NX)]
     prev_u = [up[0], up[1]]
@@ -235,8 +236,8 @@ def build_nlp(spec, model):
         sth, cth = ca.sin(xk[7]), ca.cos(xk[7])
         yc = -sth * (xk[0] - xk[5]) + cth * (xk[1] - xk[6])
         phi = xk[2] - xk[7]
-        res += [math.sqrt(wp) * (xk[5] - tgt[0]), math.sqrt(wp) * (xk[6] - tgt[1]),
-                math.sqrt(wy) * (xk[7] - tgt[2]), math.sqrt(w8["w_yc"]) * yc,
+        res += [math.sqrt(wp) * (xk[5] - tgt[0, k]), math.sqrt(wp) * (xk[6] - tgt[1, k]),
+                math.sqrt(wy) * (xk[7] - tgt[2, k]), math.sqrt(w8["w_yc"]) * (yc - ycref),
                 math.sqrt(w8["w_phi"]) * phi, math.sqrt(w8["w_v"]) * xk[3],
                 math.sqrt(w8["w_omega"]) * xk[4]]
         if term:
@@ -373,8 +374,8 @@ class Peer:
 
     def solve(self, req):
         lim = req["limits"]
-        p = ca.vertcat(ca.DM(req["x0"]), ca.DM(req["target"]), ca.DM(req["u_prev"]),
-                       ca.DM(req["v_min"]), ca.DM(lim))
+        p = ca.vertcat(ca.DM(req["x0"]), ca.vec(ca.DM(req["refs"]).T), ca.DM(req["u_prev"]),
+                       ca.DM(req["v_min"]), ca.DM(lim), ca.DM(req["yc_ref"]))
         z0, lx0, lg0 = self.initial_guess(req)
         n, ns = self.n, self.nlp["ns"]
         inf = ca.inf

@@ -47,6 +47,8 @@ fn solve_does_not_allocate(formulation: Formulation, qp_solver: QpSolver) {
             orientation: 0,
             x0: x,
             target,
+            path_start: None,
+            yc_ref: 0.0,
             u_prev: u,
             budget_ns,
             stops: None,

@@ -36,6 +36,8 @@ fn requests(target: Target, cycles: usize) -> Vec<MpcRequest> {
             orientation: 0,
             x0: x,
             target,
+            path_start: None,
+            yc_ref: 0.0,
             u_prev,
             budget_ns: None,
             stops: None,
@@ -73,8 +75,11 @@ fn condensed_and_multiple_shooting_qps_agree_on_the_same_linearisation() {
         let dc = (a.cost - b.cost).abs() / a.cost.abs().max(1.0);
         du_max = du_max.max(du);
         dcost_max = dcost_max.max(dc);
-        // the QPs stop at a 1e-4 duality gap: inputs agree to a few 1e-3 m/s², rad/s²
-        assert!(du < 1.5e-2, "request {i}: inputs differ by {du:e}");
+        // the QPs stop at a 1e-4 duality gap, so the inputs agree only as far as the
+        // cost's curvature pins them: to a few 1e-3 m/s², rad/s² with a heading weight
+        // above the position weight, to 1.5e-2 with the path-following weights (w_yaw
+        // 0.5: a flatter optimum), while the objectives agree to 2e-5
+        assert!(du < 2.5e-2, "request {i}: inputs differ by {du:e}");
         assert!(
             dc < 2e-5,
             "request {i}: objectives {} vs {}",
@@ -108,6 +113,8 @@ fn the_condensed_mpc_pushes_straight_to_the_goal() {
             orientation: 0,
             x0: x,
             target,
+            path_start: None,
+            yc_ref: 0.0,
             u_prev,
             budget_ns: None,
             stops: None,

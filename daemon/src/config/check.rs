@@ -250,6 +250,13 @@ fn check_task(t: &TaskConfig) -> Result<(), ConfigError> {
         100.0,
         "1 ≤ multiple of the goal's tolerances ≤ 100",
     )?;
+    range(
+        "controller.turn_distance",
+        t.turn_distance,
+        0.0,
+        10.0,
+        "0 ≤ m ≤ 10",
+    )?;
     Ok(())
 }
 
@@ -352,7 +359,24 @@ fn check_mpc(m: &MpcConfig) -> Result<(), ConfigError> {
     if let Some(n) = m.prediction_substeps {
         count("mpc.prediction_substeps", n, 1, MAX_SUBSTEPS, "1..=64")?;
     }
-    range("mpc.lookahead", m.lookahead, 0.0, 10.0, "0 ≤ m ≤ 10")?;
+    check(
+        "mpc.path_speed",
+        m.path_speed,
+        m.path_speed > 0.0 && m.path_speed <= 5.0,
+        "0 < m/s ≤ 5",
+    )?;
+    check(
+        "mpc.path_accel",
+        m.path_accel,
+        m.path_accel > 0.0 && m.path_accel <= 20.0,
+        "0 < m/s² ≤ 20",
+    )?;
+    check(
+        "mpc.path_tangent",
+        m.path_tangent,
+        m.path_tangent > 0.0 && m.path_tangent <= 3.0,
+        "0 < path_tangent ≤ 3",
+    )?;
     let weights = [
         ("mpc.w_pos", m.w_pos),
         ("mpc.w_yaw", m.w_yaw),

@@ -286,6 +286,7 @@ fn every_controller_key_is_range_checked() {
         ("progress_step = inf", "controller.progress_step"),
         ("max_reapproaches = 5000", "controller.max_reapproaches"),
         ("knocked_out = 0.5", "controller.knocked_out"),
+        ("turn_distance = -0.1", "controller.turn_distance"),
     ] {
         rejected(&format!("[controller]\n{text}\n"), key);
     }
@@ -342,7 +343,10 @@ fn every_mpc_key_is_range_checked() {
         ("qp_max_iter = 0", "mpc.qp_max_iter"),
         ("prediction_k = 0.0", "mpc.prediction_k"),
         ("prediction_substeps = 65", "mpc.prediction_substeps"),
-        ("lookahead = -1.0", "mpc.lookahead"),
+        ("path_speed = 0.0", "mpc.path_speed"),
+        ("path_speed = 6.0", "mpc.path_speed"),
+        ("path_accel = nan", "mpc.path_accel"),
+        ("path_tangent = 0.0", "mpc.path_tangent"),
         ("rho_l1 = 0.0", "mpc.rho_l1"),
         ("rho_l2 = nan", "mpc.rho_l2"),
         ("v_min = -0.1", "mpc.v_min"),

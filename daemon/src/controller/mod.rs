@@ -84,6 +84,8 @@ pub struct Controller {
     last_omega: f64,
     last_u: Input,
     last_state: TaskState,
+    /// The re-labelled box pose at the push's first cycle: where its path starts.
+    push_start: Option<[f64; 3]>,
     plan_seq: u64,
     last_mpc: Option<(MpcRequest, MpcResult)>,
 }
@@ -105,6 +107,7 @@ impl Controller {
             last_omega: 0.0,
             last_u: Input::zeros(),
             last_state: TaskState::Idle,
+            push_start: None,
             plan_seq: 0,
             last_mpc: None,
         })
@@ -180,7 +183,7 @@ impl Controller {
         match action {
             Action::Stop => self.stop(input, out),
             Action::Drive { v, omega } => self.drive(v, omega, out),
-            Action::Push { face } => self.push(input, face, out),
+            Action::Push { face, contact } => self.push(input, face, contact, out),
         }
         self.finish(state, out);
     }
@@ -208,13 +211,14 @@ impl Controller {
     }
 
     /// A push cycle: the MPC (or the external push solver) from the contact state.
-    fn push(&mut self, input: &CycleInput, face: Face, out: &mut CycleOutput) {
+    fn push(&mut self, input: &CycleInput, face: Face, contact: f64, out: &mut CycleOutput) {
         if self.last_state != TaskState::Push {
             match &mut self.external {
                 Some(e) => e.0.reset(),
                 None => self.mpc.reset(),
             }
             self.last_u = Input::zeros();
+            self.push_start = None;
         }
         // the task machine only answers Push with both states present
         let (Some(r), Some(o), Some(g)) = (input.robot, input.object, input.goal) else {
@@ -226,6 +230,7 @@ impl Controller {
         };
         let orientation = face.orientation();
         let box_pose = [o.pose.x, o.pose.y, face.heading(o.pose.theta)];
+        let path_start = *self.push_start.get_or_insert(box_pose);
         // Headings arrive unwrapped (odometry and motion capture may count
         // turns): φ = θ_r − θ_o must be the angle between the two, not that
         // plus whole turns, or the MPC spins the robot to "undo" them.
@@ -246,6 +251,8 @@ impl Controller {
                 y: g.pose.y,
                 theta: face.heading(g.pose.theta),
             },
+            path_start: Some(path_start),
+            yc_ref: contact,
             u_prev: self.last_u,
             budget_ns: input.solve_budget_ns,
             stops: input.solve_stops,

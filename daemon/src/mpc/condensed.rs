@@ -165,7 +165,7 @@ fn condense_cost(w: &mut Work, lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
         let xb = &d.lin.x[k];
         let (_, gyc) = contact_coordinate(xb.as_slice());
         let q = node_hessian(cfg, terminal, &gyc);
-        let qv = node_gradient(cfg, terminal, &d.target, xb);
+        let qv = node_gradient(cfg, terminal, d.refs.at(k), d.refs.yc, xb);
         let dk = &w.sens.d[k];
         let r = q * dk + qv;
         w.constant += 0.5 * dk.dot(&(q * dk)) + qv.dot(dk);
@@ -304,7 +304,7 @@ fn fill_b(b: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>, w: &Work
         let (yc, g) = contact_coordinate(xb.as_slice());
         let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>();
         let ycd = g.iter().map(|&(i, gi)| gi * dk[i]).sum::<f64>();
-        b[r] = -v_min_at(cfg, xb.as_slice(), &d.target) + v;
+        b[r] = -v_min_at(cfg, xb.as_slice(), &d.refs.goal) + v;
         b[r + 1] = cfg.phi_max - phi;
         b[r + 2] = cfg.phi_max + phi;
         b[r + 3] = lim.omega_max - om;
@@ -539,6 +539,7 @@ mod tests {
     use super::*;
     use crate::mpc::linearisation::{Horizon, State};
     use crate::mpc::ocp::{OcpLimits, Target};
+    use crate::mpc::reference::References;
     use crate::mpc::{prediction_model, rollout};
     use basepush_dynamics::prediction::Linearisation;
     use basepush_dynamics::{BoxParams, RobotParams};
@@ -603,9 +604,10 @@ mod tests {
                             hz.x[k] += State::from_fn(|i, _| 1e-3 * ((i + 3 * k) % 5) as f64);
                         }
                     }
+                    let refs = References::constant(n, *target);
                     let d = QpData {
                         lin: &hz,
-                        target: *target,
+                        refs: &refs,
                         u_prev: Input::new(0.05, -0.1),
                         limits,
                     };

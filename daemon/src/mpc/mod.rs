@@ -34,6 +34,7 @@ pub mod linearisation;
 pub mod ocp;
 mod pattern;
 pub mod push_solver;
+pub mod reference;
 pub mod riccati;
 pub mod riccati_qp;
 pub mod sparse;
@@ -58,6 +59,7 @@ use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
 use ocp::ix;
 pub use ocp::{Formulation, MpcConfig, OcpLimits, QpSolver, Target};
+use reference::References;
 use sparse::QpData;
 
 /// Why the MPC could not be built or refilled.
@@ -119,9 +121,17 @@ pub struct MpcRequest {
     pub orientation: usize,
     /// The current state, on the contact manifold (see [`Mpc::contact_state`]).
     pub x0: State,
-    /// The goal in the same (re-labelled) frame; the cost's position reference is the
-    /// [`ocp::carrot`] on its approach line.
+    /// The goal in the same (re-labelled) frame; the cost's pose references are the
+    /// box's path to it ([`reference`]).
     pub target: Target,
+    /// The box's pose [x, y, θ] (same frame) where the push's path starts: the
+    /// controller passes the pose at the push's first cycle, so that the path stays
+    /// put while the box follows it; `None`: from x0's box pose (a path re-planned
+    /// every cycle).
+    pub path_start: Option<[f64; 3]>,
+    /// The contact coordinate y_c the cost's `w_yc` term pulls towards, m (0: the
+    /// face's centre; off it for a push that is to turn the box).
+    pub yc_ref: f64,
     /// The input applied last cycle.
     pub u_prev: Input,
     /// Wall-clock budget, ns; `None`: only the iteration caps bound the solve.
@@ -200,6 +210,7 @@ pub struct Mpc {
     models: [PredictionModel; 2],
     limits: [OcpLimits; 2],
     hz: Horizon,
+    refs: References,
     step_lin: prediction::Linearisation,
     qp: Qp,
     u_plan: Vec<Input>,
@@ -314,13 +325,16 @@ impl Mpc {
         rollout(&models[0], &x0, &u, &mut hz, &mut step_lin);
         let deadline = Arc::new(AtomicU64::new(u64::MAX));
         let epoch = Instant::now();
+        let mut refs = References::new(n);
+        let goal = Target {
+            x: 2.0,
+            y: 0.3,
+            theta: 0.2,
+        };
+        refs.fill(&cfg, &goal, None, &x0, models[0].config().dt);
         let data = QpData {
             lin: &hz,
-            target: Target {
-                x: 2.0,
-                y: 0.3,
-                theta: 0.2,
-            },
+            refs: &refs,
             u_prev: Input::zeros(),
             limits: limits[0],
         };
@@ -330,6 +344,7 @@ impl Mpc {
             models,
             limits,
             hz,
+            refs,
             step_lin,
             qp,
             u_plan: vec![Input::zeros(); n],
@@ -411,16 +426,20 @@ impl Mpc {
         Input::new(a, alpha)
     }
 
-    /// The cost's reference for `req`: the goal's heading unwrapped to within ±π of the
-    /// box's, then the [`ocp::carrot`].
-    fn reference(&self, req: &MpcRequest) -> Target {
-        let mut target = req.target;
-        target.theta = req.x0[ix::TO] + wrap_angle(target.theta - req.x0[ix::TO]);
-        ocp::carrot(
-            &target,
-            [req.x0[ix::XO], req.x0[ix::YO]],
-            self.cfg.lookahead,
-        )
+    /// The cost's references for `req` into `self.refs`: the goal's heading unwrapped
+    /// to within ±π of the box's, then the box's path to it ([`reference`]).
+    fn fill_references(&mut self, req: &MpcRequest) {
+        let mut goal = req.target;
+        goal.theta = req.x0[ix::TO] + wrap_angle(goal.theta - req.x0[ix::TO]);
+        let dt = self.step_s();
+        self.refs
+            .fill(&self.cfg, &goal, req.path_start, &req.x0, dt);
+        self.refs.yc = req.yc_ref;
+    }
+
+    /// The pose references of the last solve (nodes 0 … N; see [`reference`]).
+    pub fn references(&self) -> &References {
+        &self.refs
     }
 
     /// The QP an SQP iteration of `req` would solve when linearised about the inputs
@@ -433,11 +452,11 @@ impl Mpc {
             *w = *p;
             clamp_input(w, &lim);
         }
-        let target = self.reference(req);
+        self.fill_references(req);
         self.linearise_work(o, &req.x0);
         QpData {
             lin: &self.hz,
-            target,
+            refs: &self.refs,
             u_prev: req.u_prev,
             limits: lim,
         }
@@ -450,7 +469,7 @@ impl Mpc {
         let lim = self.limits[o];
         let budget = self.arm_deadline(req, t0);
         self.warm_start(req.now_ns, &lim);
-        let target = self.reference(req);
+        self.fill_references(req);
         let mut result = MpcResult::default();
         let finite = req.x0.iter().all(|v| v.is_finite());
         for i in 0..self.cfg.sqp_iterations {
@@ -473,7 +492,7 @@ impl Mpc {
                 }
                 self.replay_cut(st, i as u32);
             }
-            if !self.sqp_iteration(req, o, target, &lim, it0, &mut result) || result.out_of_time {
+            if !self.sqp_iteration(req, o, &lim, it0, &mut result) || result.out_of_time {
                 break;
             }
         }
@@ -564,7 +583,6 @@ impl Mpc {
         &mut self,
         req: &MpcRequest,
         o: usize,
-        target: Target,
         lim: &OcpLimits,
         it0: Instant,
         result: &mut MpcResult,
@@ -578,7 +596,7 @@ impl Mpc {
         }
         let data = QpData {
             lin: &self.hz,
-            target,
+            refs: &self.refs,
             u_prev: req.u_prev,
             limits: *lim,
         };

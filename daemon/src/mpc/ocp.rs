@@ -13,16 +13,20 @@
 //! # Cost (Gauss–Newton: every term is ½ w r² of a residual r)
 //!
 //! ```text
-//!  J = Σ_{k=1..N} ½ [ w_pos |p_o,k − g|² + w_yaw (θ_o,k − g_θ)² + w_yc y_c,k² + w_phi φ_k²
+//!  J = Σ_{k=1..N} ½ [ w_pos |p_o,k − r_k|² + w_yaw (θ_o,k − r_θ,k)² + w_yc (y_c,k − y_ref)² + w_phi φ_k²
 //!                    + w_v v_k² + w_omega ω_k² ]
-//!    + ½ [ w_pos_N |p_o,N − g|² + w_yaw_N (θ_o,N − g_θ)² + w_twist_N |q̇_o,N|² ]
+//!    + ½ [ w_pos_N |p_o,N − r_N|² + w_yaw_N (θ_o,N − r_θ,N)² + w_twist_N |q̇_o,N|² ]
 //!    + Σ_{k=0..N−1} ½ [ w_a a_k² + w_alpha α_k² + w_da (a_k − a_{k−1})² + w_dalpha (α_k − α_{k−1})² ]
 //!    + Σ_{k=1..N} ( rho_l1 s_k + ½ rho_l2 s_k² )
 //! ```
 //!
 //! with y_c = −sin θ_o (x_r − x_o) + cos θ_o (y_r − y_o) (the contact point on the face,
-//! linearised), φ = θ_r − θ_o, and a_{−1}, α_{−1} the inputs applied last cycle. g_θ is
-//! unwrapped to within ±π of the box's current heading.
+//! linearised), φ = θ_r − θ_o, and a_{−1}, α_{−1} the inputs applied last cycle.
+//! (r_k, r_θ,k) is node k's pose reference: the point of the box's path to the goal
+//! that a speed profile along it reaches at node k, and the path's heading there
+//! ([`super::reference`]); the goal's heading is unwrapped to within ±π of the box's.
+//! y_ref is the request's contact reference: 0 (the face's centre), or off the centre
+//! for a push that is to turn the box.
 //!
 //! # Constraints
 //!
@@ -45,9 +49,9 @@
 //! | λ_{k,j} ≥ λ_min − s_{k+1} | push force at every sub-step j of interval k (linearised) |
 //!
 //! v_min,k = v_min · clamp((d̄_k − d_stop) / d_fade, 0, 1), with d̄_k the box's distance
-//! to the position reference at node k of the linearisation trajectory, and 0 when the
-//! box has overshot: the reference is not ahead of the box and the box is level with or
-//! past it along the goal's approach line (see [`v_min_at`]; the task logic then
+//! to the goal at node k of the linearisation trajectory, and 0 when the box has
+//! overshot: the goal is not ahead of the box and the box is level with or past it
+//! along the goal's approach line (see [`v_min_at`]; the task logic then
 //! re-approaches). Far from the goal the robot
 //! must keep pushing forward (Eq. 1, v > 0), near it it may brake to rest within a_max
 //! and the box stops with it.
@@ -131,17 +135,31 @@ pub struct MpcConfig {
     /// Integrator sub-steps of the prediction model (`None`: its default).
     pub prediction_substeps: Option<usize>,
 
-    /// Look-ahead of the position reference along the goal's approach line, m (see
-    /// [`carrot`]).
-    pub lookahead: f64,
-    /// Weight on the box position error along the horizon, 1/m².
+    /// Cruise speed of the reference along the box's path to the goal, m/s (see
+    /// [`super::reference`]; at most `v_push_max`). Default 0.3, below `v_push_max`
+    /// so that the box can catch up with a reference it lags.
+    pub path_speed: f64,
+    /// Acceleration and deceleration of the reference along the path, m/s². Default
+    /// 0.25 (the base's 0.5 halved: the robot first closes the contact's slack).
+    pub path_accel: f64,
+    /// Length of the path's end tangents as a multiple of the box's distance to the
+    /// goal at the push's start. Default 1 (a straight path for a goal on the box's
+    /// line).
+    pub path_tangent: f64,
+    /// Weight on the box position error along the horizon, 1/m². Default 4.
     pub w_pos: f64,
-    /// Weight on the box heading error along the horizon, 1/rad². Default 5 (with 50
-    /// at the end): the final heading is what most often misses the 5° tolerance.
+    /// Weight on the box heading error along the horizon, 1/rad². Default 0.5, low
+    /// against `w_pos`: a box that has fallen beside its path gets back onto it only by
+    /// heading off the path's heading for a while (it cannot move sideways), and a
+    /// heading weight above the position weight made it stay beside the path and end
+    /// the push beside the goal (`basepush eval --tasks 60 --seed 1`, w_pos 2 / w_yaw
+    /// 5 / 20 / 50: median 53.6 s, 3 pushes per task; 4 / 0.5 / 40 / 30: 43.1 s, 2).
     pub w_yaw: f64,
-    /// Extra weight on the box position error at the horizon's end.
+    /// Extra weight on the box position error at the horizon's end. Default 40.
     pub w_pos_terminal: f64,
-    /// Extra weight on the box heading error at the horizon's end.
+    /// Extra weight on the box heading error at the horizon's end. Default 30: the
+    /// heading at the path's end is the goal's, and the goal's 3° tolerance is what a
+    /// push most often misses.
     pub w_yaw_terminal: f64,
     /// Weight on the box twist at the horizon's end (ask it to come to rest).
     pub w_twist_terminal: f64,
@@ -195,11 +213,13 @@ impl Default for MpcConfig {
             qp_solver: QpSolver::Clarabel,
             prediction_k: Some(15.0),
             prediction_substeps: None,
-            lookahead: 0.8,
-            w_pos: 2.0,
-            w_yaw: 5.0,
-            w_pos_terminal: 20.0,
-            w_yaw_terminal: 50.0,
+            path_speed: 0.3,
+            path_accel: 0.25,
+            path_tangent: 1.0,
+            w_pos: 4.0,
+            w_yaw: 0.5,
+            w_pos_terminal: 40.0,
+            w_yaw_terminal: 30.0,
             w_twist_terminal: 2.0,
             w_yc: 0.5,
             w_phi: 0.05,
@@ -271,25 +291,6 @@ pub struct Target {
     pub theta: f64,
 }
 
-/// The position reference of the cost: a carrot on the goal's approach line.
-///
-/// A pushed box cannot move sideways, so aiming straight at the goal over a 3 s
-/// horizon arrives with the wrong heading and often beside the goal. The reference is
-/// instead the point of the line through the goal along its heading θ_g that lies
-/// `lookahead` ahead of the box's projection on that line, never past the goal:
-/// with s = (p_o − g)·e_g (negative behind the goal), the carrot is
-/// g + min(0, s + lookahead) e_g. Close to the goal it is the goal itself.
-pub fn carrot(goal: &Target, box_xy: [f64; 2], lookahead: f64) -> Target {
-    let (sg, cg) = goal.theta.sin_cos();
-    let s = (box_xy[0] - goal.x) * cg + (box_xy[1] - goal.y) * sg;
-    let along = (s + lookahead).min(0.0);
-    Target {
-        x: goal.x + along * cg,
-        y: goal.y + along * sg,
-        theta: goal.theta,
-    }
-}
-
 /// y_c = the robot centre's y in the box frame, and its gradient over the state.
 pub fn contact_coordinate(x: &[f64]) -> (f64, [(usize, f64); 5]) {
     let (s, c) = x[ix::TO].sin_cos();
@@ -306,24 +307,21 @@ pub fn contact_coordinate(x: &[f64]) -> (f64, [(usize, f64); 5]) {
     (yc, grad)
 }
 
-/// v_min at a node with (linearisation) state `x`, `target` the cost's reference (the
-/// [`carrot`]): v_min faded by the box's distance to it, and 0 once the box has
-/// overshot (an overshoot is not pushed further away).
+/// v_min at a node with (linearisation) state `x`, `goal` the goal (heading unwrapped):
+/// v_min faded by the box's distance to it, and 0 once the box has overshot (an
+/// overshoot is not pushed further away).
 ///
-/// Overshot means both: the reference is no longer ahead of the box, and the box is
-/// level with or past it along the goal's approach line. The second condition is what
-/// tells a real overshoot from a box far off the approach line: there the carrot lies
-/// `lookahead` ahead of the box's projection, which can be beside or behind the box
-/// while the goal is still ahead of it. Releasing v_min then lets the QP, linearised
-/// about a box at rest, settle on not pushing at all (a local minimum at zero speed:
-/// every forward push first moves the box away from the carrot), and the push stalls
-/// (eval task 47 of seed 1). With the carrot at the goal (near it) the second
-/// condition is the box having passed the goal's normal line.
-pub fn v_min_at(config: &MpcConfig, x: &[f64], target: &Target) -> f64 {
-    let dx = target.x - x[ix::XO];
-    let dy = target.y - x[ix::YO];
+/// Overshot means both: the goal is no longer ahead of the box, and the box is level
+/// with or past it along the goal's approach line (the goal's normal line). A box
+/// beside the goal, heading past it, has not overshot: releasing v_min there lets the
+/// QP, linearised about a box at rest, settle on not pushing at all (a local minimum
+/// at zero speed), and the push stalls (eval task 47 of seed 1, with the carrot
+/// reference of before).
+pub fn v_min_at(config: &MpcConfig, x: &[f64], goal: &Target) -> f64 {
+    let dx = goal.x - x[ix::XO];
+    let dy = goal.y - x[ix::YO];
     let (s, c) = x[ix::TO].sin_cos();
-    let (sg, cg) = target.theta.sin_cos();
+    let (sg, cg) = goal.theta.sin_cos();
     let ahead = dx * c + dy * s > 0.0;
     let passed = dx * cg + dy * sg <= 0.0;
     if !ahead && passed {
@@ -387,45 +385,25 @@ mod tests {
     }
 
     #[test]
-    fn a_carrot_beside_the_box_is_no_overshoot() {
+    fn a_box_beside_the_goal_has_not_overshot_one_past_its_line_has() {
         let c = MpcConfig::default();
-        // eval task 47 of seed 1, re-labelled for the pushed face: the box at the
-        // origin pushed along −x, the goal 3.5 m away 60° to its right, the goal's
-        // approach line 1 m off the box
+        // the goal 1 m ahead-left of a box heading along +x, approached along +y: the
+        // box is beside the goal's line, not past it
         let goal = Target {
-            x: -1.648,
-            y: 3.125,
-            theta: -0.817 + std::f64::consts::PI,
-        };
-        let mut x = [0.0; 11];
-        x[ix::TO] = std::f64::consts::PI;
-        let t = carrot(&goal, [0.0, 0.0], c.lookahead);
-        assert!(-t.x <= 0.0, "the carrot is not ahead of the box: {t:?}");
-        assert!(-goal.x > 0.0, "the goal is");
-        assert_eq!(v_min_at(&c, &x, &t), c.v_min);
-        // a box past the goal along its approach line, heading along it: overshoot
-        let (sg, cg) = goal.theta.sin_cos();
-        let mut past = [0.0; 11];
-        past[ix::XO] = goal.x + 0.3 * cg;
-        past[ix::YO] = goal.y + 0.3 * sg;
-        past[ix::TO] = goal.theta;
-        let t = carrot(&goal, [past[ix::XO], past[ix::YO]], c.lookahead);
-        assert_eq!(v_min_at(&c, &past, &t), 0.0);
-    }
-
-    #[test]
-    fn the_carrot_runs_along_the_goal_line_and_stops_at_the_goal() {
-        let g = Target {
-            x: 2.0,
+            x: 1.0,
             y: 1.0,
             theta: std::f64::consts::FRAC_PI_2,
         };
-        // far behind the goal line: 0.8 ahead of the projection
-        let c = carrot(&g, [0.0, -2.0], 0.8);
-        assert!((c.x - 2.0).abs() < 1e-12 && (c.y - (-2.0 + 0.8)).abs() < 1e-12);
-        // near: the goal itself
-        let c = carrot(&g, [2.1, 0.5], 0.8);
-        assert!((c.x - 2.0).abs() < 1e-12 && (c.y - 1.0).abs() < 1e-12);
-        assert_eq!(c.theta, g.theta);
+        assert_eq!(v_min_at(&c, &[0.0; 11], &goal), c.v_min);
+        // heading away from a goal it has not reached along the goal's line: beside
+        let mut away = [0.0; 11];
+        away[ix::TO] = std::f64::consts::PI;
+        assert_eq!(v_min_at(&c, &away, &goal), c.v_min);
+        // past the goal along its approach line, heading along it: overshoot
+        let mut past = [0.0; 11];
+        past[ix::XO] = 1.0;
+        past[ix::YO] = 1.3;
+        past[ix::TO] = goal.theta;
+        assert_eq!(v_min_at(&c, &past, &goal), 0.0);
     }
 }

@@ -262,7 +262,7 @@ fn fill_node_cost(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k:
         let (_, g) = contact_coordinate(lin.x[k].as_slice());
         let qk = node_hessian(cfg, k == lin.n, &g);
         q.fixed_view_mut::<NX, NX>(0, 0).copy_from(&qk);
-        let gk = node_gradient(cfg, k == lin.n, &d.target, &lin.x[k]);
+        let gk = node_gradient(cfg, k == lin.n, d.refs.at(k), d.refs.yc, &lin.x[k]);
         p.qv[k].fixed_rows_mut::<NX>(0).copy_from(&gk);
     }
 }
@@ -324,7 +324,7 @@ fn fill_node_rows(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k:
     let xb = &d.lin.x[k];
     let s = |row: usize| (SX + slack_of_row(row), -1.0);
     let h = lim.half_track;
-    let vmin = v_min_at(cfg, xb.as_slice(), &d.target);
+    let vmin = v_min_at(cfg, xb.as_slice(), &d.refs.goal);
     put_row(p, i, &[(ix::V, -1.0), s(0)], &[], -vmin);
     put_row(
         p,
@@ -398,6 +398,7 @@ mod tests {
     use super::*;
     use crate::mpc::linearisation::Horizon;
     use crate::mpc::ocp::{OcpLimits, Target};
+    use crate::mpc::reference::References;
     use crate::mpc::sparse::MultipleShootingQp;
     use crate::mpc::{Mpc, MpcRequest, prediction_model, rollout};
     use basepush_dynamics::prediction::Linearisation;
@@ -406,6 +407,7 @@ mod tests {
     struct Case {
         cfg: MpcConfig,
         hz: Horizon,
+        refs: References,
         limits: OcpLimits,
     }
 
@@ -418,17 +420,25 @@ mod tests {
         let x0 = model.pushing_state([0.1, -0.2, 0.3], 0.15, 0.05, 0.0, 0.0);
         let u: Vec<Input> = (0..cfg.horizon).map(plan).collect();
         rollout(&model, &x0, &u, &mut hz, &mut Linearisation::default());
-        Case { cfg, hz, limits }
+        let mut refs = References::new(cfg.horizon);
+        let goal = Target {
+            x: 1.5,
+            y: 0.2,
+            theta: 0.6,
+        };
+        refs.fill(&cfg, &goal, None, &x0, model.config().dt);
+        Case {
+            cfg,
+            hz,
+            refs,
+            limits,
+        }
     }
 
     fn data(c: &Case) -> QpData<'_> {
         QpData {
             lin: &c.hz,
-            target: Target {
-                x: 1.5,
-                y: 0.2,
-                theta: 0.6,
-            },
+            refs: &c.refs,
             u_prev: Input::new(0.05, -0.1),
             limits: c.limits,
         }
@@ -555,6 +565,8 @@ mod tests {
             orientation: 0,
             x0: x,
             target,
+            path_start: None,
+            yc_ref: 0.0,
             u_prev: Input::zeros(),
             budget_ns: None,
             stops: None,

@@ -20,6 +20,7 @@ use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 use super::linearisation::{Horizon, Input, NU, NX, State};
 use super::ocp::{MpcConfig, OcpLimits, Target, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
+use super::reference::References;
 use super::{MpcError, QpOutcome};
 
 /// Soft rows per node besides the push-force samples.
@@ -250,8 +251,8 @@ fn assemble_a(s: &mut impl Sink, lay: &Layout, lim: &OcpLimits, lin: &Horizon) {
 pub struct QpData<'a> {
     /// The linearisation.
     pub lin: &'a Horizon,
-    /// The goal (heading already unwrapped).
-    pub target: Target,
+    /// The pose references of the nodes and the goal (headings unwrapped).
+    pub refs: &'a References,
     /// The input applied last cycle (for the rate cost of u_0).
     pub u_prev: Input,
     /// The resolved limits.
@@ -259,8 +260,15 @@ pub struct QpData<'a> {
 }
 
 /// The state part of the cost's gradient at node k (`terminal`: k = N), for the
-/// linearisation state `xb`: q_k with ½ xᵀQ_k x + q_kᵀx the node's cost up to a constant.
-pub(super) fn node_gradient(cfg: &MpcConfig, terminal: bool, target: &Target, xb: &State) -> State {
+/// linearisation state `xb`, pose reference `target` and contact reference `yc_ref`:
+/// q_k with ½ xᵀQ_k x + q_kᵀx the node's cost up to a constant.
+pub(super) fn node_gradient(
+    cfg: &MpcConfig,
+    terminal: bool,
+    target: &Target,
+    yc_ref: f64,
+    xb: &State,
+) -> State {
     let mut q = State::zeros();
     let (wp, wy) = if terminal {
         (
@@ -273,9 +281,9 @@ pub(super) fn node_gradient(cfg: &MpcConfig, terminal: bool, target: &Target, xb
     q[ix::XO] -= wp * target.x;
     q[ix::YO] -= wp * target.y;
     q[ix::TO] -= wy * target.theta;
-    // y_c ≈ ȳ_c + g·(x − x̄) = g·x + c0
+    // y_c − y_ref ≈ ȳ_c + g·(x − x̄) − y_ref = g·x + c0
     let (yc, g) = contact_coordinate(xb.as_slice());
-    let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>();
+    let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>() - yc_ref;
     for &(i, gi) in &g {
         q[i] += cfg.w_yc * c0 * gi;
     }
@@ -286,7 +294,7 @@ fn fill_q(q: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
     q.fill(0.0);
     for k in 1..=lay.n {
         let o = lay.x(k);
-        let qk = node_gradient(cfg, k == lay.n, &d.target, &d.lin.x[k]);
+        let qk = node_gradient(cfg, k == lay.n, d.refs.at(k), d.refs.yc, &d.lin.x[k]);
         q[o..o + NX].copy_from_slice(qk.as_slice());
     }
     let u0 = lay.u(0);
@@ -317,7 +325,7 @@ fn fill_b(b: &mut [f64], lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
     for k in 1..=lay.n {
         let r = lay.node_row(k);
         let xb = &lin.x[k];
-        b[r] = -v_min_at(cfg, xb.as_slice(), &d.target);
+        b[r] = -v_min_at(cfg, xb.as_slice(), &d.refs.goal);
         b[r + 1] = cfg.phi_max;
         b[r + 2] = cfg.phi_max;
         b[r + 3] = lim.omega_max;

@@ -2,7 +2,8 @@
 //!
 //! All geometry is in the re-labelled box frame B (origin at the box centroid, x along
 //! the re-labelled heading, pushed face x = −D/2). The pre-push pose is
-//! P = (−D/2 − r_r − clearance, 0) heading along +x. The robot drives straight to P if
+//! P = (−D/2 − r_r − clearance, y_off) heading along +x, y_off the push's contact
+//! offset ([`BoxView::offset`]: 0, or off the centre for a push that turns the box). The robot drives straight to P if
 //! the straight segment keeps its disk at least `touch_margin` from the box; otherwise
 //! it orbits the box on a circle of radius R = half-diagonal + r_r + `orbit_margin`
 //! towards the polar angle of P (π), then goes straight in. The segment from the
@@ -75,6 +76,9 @@ pub struct BoxView {
     pub depth: f64,
     /// Re-labelled width, m.
     pub width: f64,
+    /// Where along the pushed face the robot should touch it, m (box frame y; 0 the
+    /// face's centre): off the centre for a push that is to turn the box.
+    pub offset: f64,
 }
 
 /// Signed distance from the box-frame point `p` to the rectangle (negative inside).
@@ -172,7 +176,7 @@ fn orbit_radius(cfg: &ApproachConfig, b: &BoxView, radius: f64) -> f64 {
 
 /// The pre-push pose, world frame.
 pub fn pre_push_pose(cfg: &ApproachConfig, b: &BoxView, radius: f64) -> [f64; 3] {
-    let p = from_frame(b.pose, [-b.depth / 2.0 - radius - cfg.clearance, 0.0]);
+    let p = from_frame(b.pose, [-b.depth / 2.0 - radius - cfg.clearance, b.offset]);
     [p[0], p[1], b.pose[2]]
 }
 
@@ -249,7 +253,7 @@ pub fn align(cfg: &ApproachConfig, robot: [f64; 3], heading: f64) -> (f64, f64) 
 pub fn engage(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3]) -> (f64, f64) {
     let rb = to_frame(b.pose, [robot[0], robot[1]]);
     let e = wrap_angle(b.pose[2] - robot[2]);
-    let omega = (cfg.k_heading * e - cfg.k_lateral * rb[1]).clamp(-0.3, 0.3);
+    let omega = (cfg.k_heading * e - cfg.k_lateral * (rb[1] - b.offset)).clamp(-0.3, 0.3);
     (cfg.v_engage, omega)
 }
 
@@ -262,6 +266,7 @@ mod tests {
             pose,
             depth: 0.565,
             width: 0.755,
+            offset: 0.0,
         }
     }
 

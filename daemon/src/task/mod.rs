@@ -14,6 +14,11 @@
 //!   `touch_margin` to the box (after a push or an engage given up) first retreats
 //!   straight, turning only in place ([`approach::release`]); a touch seen here is
 //!   counted (`approach_touches`);
+//! * a push that starts within `turn_distance` of the goal with the box's heading off
+//!   by more than the goal's heading tolerance is a **turning push**: its pre-push pose
+//!   and contact lie off the face's centre ([`TaskMachine::contact_offset`]), on the
+//!   side that turns the box towards the goal's heading (a frictionless push at y_c
+//!   turns the box by −y_c F), and the MPC's contact reference is that offset;
 //! * **engage** creeps forward until contact is seen: the measured gap is at most
 //!   `contact_gap`, or the box moves faster than `moving_speed` while the gap is
 //!   within `lost_gap` (a box moving on its own, or velocity noise, is not contact);
@@ -81,6 +86,9 @@ pub struct TaskConfig {
     /// Done restarts the push once the box is outside this multiple of the goal's
     /// tolerances (> 1: sensor noise at the tolerance's edge does not restart it).
     pub knocked_out: f64,
+    /// A push chosen within this distance of the goal, m, with the heading outside the
+    /// goal's tolerance, is a turning push (module docs).
+    pub turn_distance: f64,
 }
 
 impl Default for TaskConfig {
@@ -99,6 +107,7 @@ impl Default for TaskConfig {
             progress_step: 0.02,
             max_reapproaches: 8,
             knocked_out: 1.5,
+            turn_distance: 0.15,
         }
     }
 }
@@ -119,6 +128,9 @@ pub enum Action {
     Push {
         /// The pushed face.
         face: Face,
+        /// Where along the face the contact should be, m (box frame y; the MPC's
+        /// contact reference): 0, or off the centre for a turning push.
+        contact: f64,
     },
 }
 
@@ -133,6 +145,8 @@ pub struct TaskMachine {
     state: TaskState,
     reason: SafeStopReason,
     face: Face,
+    /// The contact offset of the current approach and push (see [`Action::Push`]).
+    offset: f64,
     goal_id: Option<u64>,
     lost_count: u32,
     stall_count: u32,
@@ -172,6 +186,7 @@ impl TaskMachine {
             state: TaskState::Idle,
             reason: SafeStopReason::None,
             face: Face::PAPER,
+            offset: 0.0,
             goal_id: None,
             lost_count: 0,
             stall_count: 0,
@@ -205,6 +220,12 @@ impl TaskMachine {
     /// The face being approached or pushed.
     pub fn face(&self) -> Face {
         self.face
+    }
+
+    /// Where along that face the push touches it, m (0: the centre; see the module
+    /// docs' turning push).
+    pub fn contact_offset(&self) -> f64 {
+        self.offset
     }
 
     /// Contact as last seen.
@@ -249,6 +270,7 @@ impl TaskMachine {
             pose: [pose[0], pose[1], face.heading(pose[2])],
             depth,
             width,
+            offset: self.offset,
         }
     }
 
@@ -293,7 +315,7 @@ impl TaskMachine {
             return;
         }
         self.reapproaches += 1;
-        self.face = choose_face(seen.op, seen.gp);
+        self.choose_push(seen);
         self.enter(TaskState::Approach);
     }
 
@@ -412,6 +434,7 @@ impl TaskMachine {
             op,
             twist,
             gp: [g.pose.x, g.pose.y, g.pose.theta],
+            yaw_tol: g.yaw_tolerance,
             within: self.distance <= g.pos_tolerance && self.yaw_error.abs() <= g.yaw_tolerance,
             knocked_out: self.distance > f * g.pos_tolerance
                 || self.yaw_error.abs() > f * g.yaw_tolerance,
@@ -437,10 +460,35 @@ impl TaskMachine {
         } else if seen.within {
             self.enter(TaskState::Done);
         } else {
-            self.face = choose_face(seen.op, seen.gp);
+            self.choose_push(seen);
             self.enter(TaskState::Approach);
         }
         None
+    }
+
+    /// The face of the next push and its contact offset: for a push that starts
+    /// within `turn_distance` of the goal with the heading outside its tolerance, the
+    /// [`Self::turning_contact`] of the heading error; at the centre otherwise.
+    fn choose_push(&mut self, seen: &Seen) {
+        self.face = choose_face(seen.op, seen.gp);
+        let turning =
+            self.distance <= self.cfg.turn_distance && self.yaw_error.abs() > seen.yaw_tol;
+        self.offset = if turning {
+            self.turning_contact(self.yaw_error)
+        } else {
+            0.0
+        };
+    }
+
+    /// Where a turning push touches the face for the heading error `turn` (goal minus
+    /// box), m: on the side that turns the box towards the goal's heading (a push at
+    /// y_c turns it by −y_c F), 2 m per radian of error (0.17 m at 5°), at most 0.08 m
+    /// inside the face's ends (engage gives up 0.05 m from them). The MPC's contact
+    /// reference follows it every cycle, so that the contact moves back to the centre
+    /// as the heading comes right instead of turning the box past it.
+    fn turning_contact(&self, turn: f64) -> f64 {
+        let (_, width) = self.face.dims(self.depth, self.width);
+        -turn.signum() * (2.0 * turn.abs()).min((width / 2.0 - 0.08).max(0.0))
     }
 
     /// Retreat, go to the pre-push pose and align there; engage once aligned.
@@ -481,7 +529,10 @@ impl TaskMachine {
         let near = self.gap <= self.cfg.lost_gap;
         if self.gap <= self.cfg.contact_gap || (near && speed > self.cfg.moving_speed) {
             self.enter(TaskState::Push);
-            return Some(Action::Push { face: self.face });
+            return Some(Action::Push {
+                face: self.face,
+                contact: self.offset,
+            });
         }
         self.engage_count += 1;
         let b = self.box_view(seen.op, self.face);
@@ -524,7 +575,15 @@ impl TaskMachine {
             self.reapproach(seen);
             return None;
         }
-        Some(Action::Push { face: self.face })
+        let contact = if self.offset != 0.0 {
+            self.turning_contact(self.yaw_error)
+        } else {
+            0.0
+        };
+        Some(Action::Push {
+            face: self.face,
+            contact,
+        })
     }
 
     /// Hold still at the goal; a box knocked out of it restarts the push.
@@ -551,6 +610,8 @@ struct Seen {
     twist: Twist2,
     /// Goal pose [x, y, θ].
     gp: [f64; 3],
+    /// The goal's heading tolerance, rad.
+    yaw_tol: f64,
     /// The box is within the goal's tolerances.
     within: bool,
     /// The box is outside `knocked_out` times the goal's tolerances.

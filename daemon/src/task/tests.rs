@@ -1,6 +1,7 @@
 //! Transitions of the task state machine on hand-made inputs.
 
 use super::*;
+use basepush_dynamics::geometry::from_frame;
 use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState, Twist2};
 
 const R: f64 = 0.27;
@@ -102,7 +103,13 @@ fn approach_engage_push_done() {
     let touching = robot(-0.2825 - R + 0.001, 0.0, 0.0);
     let a = m.update(&input(touching, o, g));
     assert_eq!(m.state(), TaskState::Push);
-    assert_eq!(a, Action::Push { face: Face(3) });
+    assert_eq!(
+        a,
+        Action::Push {
+            face: Face(3),
+            contact: 0.0
+        }
+    );
     assert_eq!(m.contact(), ContactState::Closed);
     // the box arrives: done, zero velocity
     let a = m.update(&input(
@@ -214,14 +221,26 @@ fn a_rejected_sample_does_not_interrupt_a_push() {
     let o = object(0.0, 0.0, 0.0, 0.0);
     m.update(&input(pre_push(), o, g));
     let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
-    assert_eq!(m.update(&touching), Action::Push { face: m.face() });
+    assert_eq!(
+        m.update(&touching),
+        Action::Push {
+            face: m.face(),
+            contact: 0.0
+        }
+    );
     for _ in 0..5 {
         let rejected = CycleInput {
             rejected_input: true,
             ..touching
         };
         m.report_mpc(true, 0.1);
-        assert_eq!(m.update(&rejected), Action::Push { face: m.face() });
+        assert_eq!(
+            m.update(&rejected),
+            Action::Push {
+                face: m.face(),
+                contact: 0.0
+            }
+        );
         assert_eq!(m.state(), TaskState::Push);
         assert_eq!(m.safe_stop_reason(), SafeStopReason::None);
     }
@@ -365,4 +384,66 @@ fn done_restarts_the_push_when_the_box_is_knocked_out_of_tolerance() {
     assert_eq!(m.state(), TaskState::Done);
     m.update(&at_goal(0.0, 10f64.to_radians()));
     assert_ne!(m.state(), TaskState::Done);
+}
+
+#[test]
+fn near_the_goal_with_the_heading_off_the_push_touches_off_centre_on_the_turning_side() {
+    // the box 5 cm short of the goal, 8° clockwise of its heading (the goal's 0.05 rad
+    // tolerance): a push at y_c turns the box by −y_c F, so a counter-clockwise turn
+    // wants the contact on the face's −y side
+    let turn = 8f64.to_radians();
+    let g = Some(goal(0.05, 0.0, 0.0));
+    let o = object(0.0, 0.0, -turn, 0.0);
+    let mut m = machine();
+    let far = robot(-2.0, 0.0, 0.0);
+    m.update(&input(far, o, g));
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.face(), Face(3));
+    let want = -(2.0 * turn).min(0.755 / 2.0 - 0.08);
+    assert!(
+        (m.contact_offset() - want).abs() < 1e-12,
+        "{}",
+        m.contact_offset()
+    );
+    // the pre-push pose lies off the centre by that offset, in the box frame
+    let b = m.box_view([o.pose.x, o.pose.y, o.pose.theta], m.face());
+    let pp = approach::pre_push_pose(&ApproachConfig::default(), &b, R);
+    let local = to_frame(b.pose, [pp[0], pp[1]]);
+    assert!((local[1] - want).abs() < 1e-12, "{local:?}");
+    // touching there: the MPC's contact reference follows the heading error, and it
+    // moves back to the centre as the heading comes right
+    m.update(&input(robot(pp[0], pp[1], pp[2]), o, g));
+    assert_eq!(m.state(), TaskState::Engage);
+    let touch = from_frame(b.pose, [-0.2825 - R + 0.001, want]);
+    let r = robot(touch[0], touch[1], -turn);
+    m.update(&input(r, o, g));
+    assert_eq!(m.state(), TaskState::Push);
+    let Action::Push { contact, .. } = m.update(&input(r, o, g)) else {
+        panic!("pushes")
+    };
+    assert!((contact - want).abs() < 1e-12);
+    let half = object(0.0, 0.0, -turn / 2.0, 0.0);
+    let Action::Push { contact, .. } = m.update(&input(r, half, g)) else {
+        panic!("pushes")
+    };
+    assert!((contact - want / 2.0).abs() < 1e-9, "{contact}");
+}
+
+#[test]
+fn far_from_the_goal_or_with_the_heading_right_the_push_touches_the_centre() {
+    let mut m = machine();
+    m.update(&input(
+        robot(-2.0, 0.0, 0.0),
+        object(0.0, 0.0, -0.3, 0.0),
+        Some(goal(1.0, 0.0, 0.0)),
+    ));
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.contact_offset(), 0.0, "1 m away");
+    let mut m = machine();
+    m.update(&input(
+        robot(-2.0, 0.0, 0.0),
+        object(0.0, 0.0, -0.02, 0.0),
+        Some(goal(0.05, 0.0, 0.0)),
+    ));
+    assert_eq!(m.contact_offset(), 0.0, "within the heading tolerance");
 }

@@ -26,7 +26,9 @@
 use std::cell::RefCell;
 use std::time::Instant;
 
-use basepush_daemon::mpc::ocp::{self, MpcConfig, OcpLimits, Target, contact_coordinate, ix};
+use basepush_daemon::mpc::MpcRequest;
+use basepush_daemon::mpc::ocp::{self, MpcConfig, OcpLimits, contact_coordinate, ix};
+use basepush_daemon::mpc::reference::References;
 use basepush_dynamics::prediction::{Input, Linearisation, NU, NX, PredictionModel, State};
 use optimization_engine::alm::{AlmCache, AlmOptimizer, AlmProblem};
 use optimization_engine::constraints::Rectangle;
@@ -38,14 +40,15 @@ use optimization_engine::{FunctionCallResult, SolverError};
 pub const SOFT_ROWS: usize = 12;
 
 /// One OCP instance: everything that changes from solve to solve, preprocessed exactly
-/// as `Mpc::solve` does (heading unwrapped, carrot, v_min per node from the
-/// linearisation trajectory of the warm start).
+/// as `Mpc::solve` does (heading unwrapped, the path references, v_min per node from
+/// the linearisation trajectory of the warm start).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Instance {
     /// The measured state.
     pub x0: State,
-    /// The cost's position reference (carrot) with the heading unwrapped near x0's.
-    pub target: Target,
+    /// The cost's pose references of nodes 0 … N and the goal, headings unwrapped
+    /// near x0's.
+    pub refs: References,
     /// The input applied last cycle.
     pub u_prev: Input,
     /// v_min at nodes 1..=N.
@@ -55,30 +58,31 @@ pub struct Instance {
 }
 
 impl Instance {
-    /// Builds the instance for state `x0`, goal `goal`, last input `u_prev`, from the
-    /// warm start `u_guess` (length N; its rollout fixes v_min,k as our MPC's first SQP
-    /// iteration does).
+    /// Builds the instance of `req` (its state, goal, path start and last input) from
+    /// the warm start `u_guess` (length N; its rollout fixes v_min,k as our MPC's first
+    /// SQP iteration does).
     pub fn new(
         cfg: &MpcConfig,
         model: &PredictionModel,
         limits: OcpLimits,
-        x0: &State,
-        goal: &Target,
-        u_prev: &Input,
+        req: &MpcRequest,
         u_guess: &[Input],
     ) -> Self {
-        let mut t = *goal;
+        let (x0, u_prev) = (&req.x0, &req.u_prev);
+        let mut t = req.target;
         t.theta = x0[ix::TO] + basepush_dynamics::wrap_angle(t.theta - x0[ix::TO]);
-        let target = ocp::carrot(&t, [x0[ix::XO], x0[ix::YO]], cfg.lookahead);
+        let mut refs = References::new(u_guess.len());
+        refs.fill(cfg, &t, req.path_start, x0, model.config().dt);
+        refs.yc = req.yc_ref;
         let mut x = *x0;
         let mut v_min = Vec::with_capacity(u_guess.len());
         for u in u_guess {
             x = model.step(&x, u);
-            v_min.push(ocp::v_min_at(cfg, x.as_slice(), &target));
+            v_min.push(ocp::v_min_at(cfg, x.as_slice(), &refs.goal));
         }
         Self {
             x0: *x0,
-            target,
+            refs,
             u_prev: *u_prev,
             v_min,
             limits,
@@ -89,9 +93,9 @@ impl Instance {
 /// The OCP's cost at the states x_1..x_N, inputs and slacks (what every peer minimises).
 pub fn cost(cfg: &MpcConfig, inst: &Instance, xs: &[State], us: &[Input], s: &[f64]) -> f64 {
     let n = us.len();
-    let t = &inst.target;
     let mut j = 0.0;
     for (k, x) in xs.iter().enumerate() {
+        let t = inst.refs.at(k + 1);
         let terminal = k + 1 == n;
         let (wp, wy) = weights(cfg, terminal);
         let (yc, _) = contact_coordinate(x.as_slice());
@@ -99,7 +103,7 @@ pub fn cost(cfg: &MpcConfig, inst: &Instance, xs: &[State], us: &[Input], s: &[f
         j += 0.5
             * (wp * ((x[ix::XO] - t.x).powi(2) + (x[ix::YO] - t.y).powi(2))
                 + wy * (x[ix::TO] - t.theta).powi(2)
-                + cfg.w_yc * yc * yc
+                + cfg.w_yc * (yc - inst.refs.yc).powi(2)
                 + cfg.w_phi * phi * phi
                 + cfg.w_v * x[ix::V] * x[ix::V]
                 + cfg.w_omega * x[ix::W] * x[ix::W]);
@@ -290,9 +294,9 @@ impl Oracle<'_> {
         let c = self.cache.borrow();
         let (us, s) = self.split(z);
         let cfg = self.cfg;
-        let t = &self.inst.target;
         let mut gx = vec![State::zeros(); self.n];
         for (k, x) in c.xs.iter().enumerate() {
+            let t = self.inst.refs.at(k + 1);
             let terminal = k + 1 == self.n;
             let (wp, wy) = weights(cfg, terminal);
             let g = &mut gx[k];
@@ -301,7 +305,7 @@ impl Oracle<'_> {
             g[ix::TO] += wy * (x[ix::TO] - t.theta);
             let (yc, gyc) = contact_coordinate(x.as_slice());
             for (i, gi) in gyc {
-                g[i] += cfg.w_yc * yc * gi;
+                g[i] += cfg.w_yc * (yc - self.inst.refs.yc) * gi;
             }
             let phi = x[ix::TR] - x[ix::TO];
             g[ix::TR] += cfg.w_phi * phi;

@@ -1,4 +1,5 @@
 use super::*;
+use basepush_daemon::mpc::ocp::Target;
 use basepush_daemon::mpc::prediction_model;
 use basepush_dynamics::{BoxParams, RobotParams};
 
@@ -27,7 +28,19 @@ fn instance(cfg: &MpcConfig, model: &PredictionModel, lim: OcpLimits) -> (Instan
         y: 0.5,
         theta: 0.6,
     };
-    let inst = Instance::new(cfg, model, lim, &x0, &goal, &Input::new(0.05, -0.02), &warm);
+    let req = MpcRequest {
+        orientation: 0,
+        x0,
+        target: goal,
+        // a path that started behind the box: the references follow it
+        path_start: Some([-0.2, -0.3, 0.25]),
+        yc_ref: 0.0,
+        u_prev: Input::new(0.05, -0.02),
+        budget_ns: None,
+        stops: None,
+        now_ns: 0,
+    };
+    let inst = Instance::new(cfg, model, lim, &req, &warm);
     (inst, warm)
 }
 

@@ -499,6 +499,8 @@ mod tests {
                     y: x[ix::YO] + 0.5,
                     theta: x[ix::TO] + 0.3,
                 },
+                path_start: None,
+                yc_ref: 0.0,
                 u_prev: Input::zeros(),
                 budget_ns: None,
                 stops: None,

@@ -24,7 +24,7 @@ fn spec(controller: ControllerConfig) -> EpisodeSpec {
     EpisodeSpec {
         scenario: Scenario::load(std::path::Path::new(path)).expect("scenario"),
         randomize: false,
-        time_limit_s: 60.0,
+        time_limit_s: 90.0,
         controller,
     }
 }
@@ -173,7 +173,7 @@ fn riccati_and_clarabel_agree_on_eval_and_random_qps() {
             prev_u = req.u_prev;
             let plan = mpc.plan_inputs().to_vec();
             let d = mpc.linearise(&req, &plan);
-            let dist = (d.target.x - req.x0[5]).hypot(d.target.y - req.x0[6]);
+            let dist = (d.refs.goal.x - req.x0[5]).hypot(d.refs.goal.y - req.x0[6]);
             cmp.run(
                 &d,
                 &format!("episode {episode} cycle {j} (plan)"),

@@ -7,7 +7,8 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, ChildStdin, ChildStdout, Command, Stdio};
 
 use anyhow::{Context, Result, bail};
-use basepush_daemon::mpc::ocp::{MpcConfig, OcpLimits, Target};
+use basepush_daemon::mpc::MpcRequest;
+use basepush_daemon::mpc::ocp::{MpcConfig, OcpLimits};
 use basepush_dynamics::FrictionLaw;
 use basepush_dynamics::friction::FrictionPoints;
 use basepush_dynamics::prediction::{Input, PredictionModel, Scheme, State};
@@ -115,13 +116,12 @@ impl PyPeer {
     /// `Instance::new`.
     pub(super) fn solve(
         &mut self,
-        x0: &State,
-        goal: &Target,
-        u_prev: &Input,
+        req: &MpcRequest,
         warm: &[Input],
         shift: bool,
     ) -> Result<PeerSolve> {
-        let inst = Instance::new(&self.cfg, &self.model, self.limits, x0, goal, u_prev, warm);
+        let (x0, u_prev) = (&req.x0, &req.u_prev);
+        let inst = Instance::new(&self.cfg, &self.model, self.limits, req, warm);
         let mut xs = vec![*x0];
         for u in warm {
             let x = self.model.step(&xs[xs.len() - 1], u);
@@ -131,8 +131,9 @@ impl PyPeer {
         let req = json!({
             "op": "solve",
             "x0": x0.as_slice(),
-            "target": [inst.target.x, inst.target.y, inst.target.theta],
+            "refs": inst.refs.nodes[1..].iter().map(|t| [t.x, t.y, t.theta]).collect::<Vec<_>>(),
             "u_prev": u_prev.as_slice(),
+            "yc_ref": inst.refs.yc,
             "v_min": inst.v_min,
             "limits": [l.a_max, l.alpha_max, l.omega_max, l.wheel_speed, l.half_track, l.yc_max],
             "warm_u": warm.iter().map(|u| vec![u[0], u[1]]).collect::<Vec<_>>(),

@@ -248,15 +248,7 @@ impl Peer {
         match self.kind {
             Kind::Open => {
                 let p = &self.problem;
-                let inst = Instance::new(
-                    &p.cfg,
-                    &p.models[o],
-                    p.limits[o],
-                    &req.x0,
-                    &req.target,
-                    &req.u_prev,
-                    warm,
-                );
+                let inst = Instance::new(&p.cfg, &p.models[o], p.limits[o], req, warm);
                 let r = self.open(o)?.solve(&inst, warm)?;
                 Ok(PeerSolve {
                     inputs: r.inputs,
@@ -272,7 +264,7 @@ impl Peer {
             }
             Kind::Ipopt | Kind::Sqp => {
                 let p = self.py(o)?;
-                let r = p.solve(&req.x0, &req.target, &req.u_prev, warm, own_shift);
+                let r = p.solve(req, warm, own_shift);
                 if r.is_err() && p.exited() {
                     // restart it on the next solve
                     if let Instances::Py { peers, .. } = &mut self.instances {

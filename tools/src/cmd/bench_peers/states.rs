@@ -28,6 +28,12 @@ pub(super) struct Sample {
     pub(super) x0: [f64; 11],
     /// The goal in the same frame (x, y, θ).
     pub(super) goal: [f64; 3],
+    /// Where the push's path started (the request's `path_start`).
+    #[serde(default)]
+    pub(super) path_start: Option<[f64; 3]>,
+    /// The contact reference (the request's `yc_ref`).
+    #[serde(default)]
+    pub(super) yc_ref: f64,
     /// The input applied the cycle before.
     pub(super) u_prev: [f64; 2],
     /// Our shifted plan at this state when it starts a timing segment (else empty).
@@ -47,6 +53,8 @@ impl Sample {
             orientation: r.orientation,
             x0,
             goal: [r.target.x, r.target.y, r.target.theta],
+            path_start: r.path_start,
+            yc_ref: r.yc_ref,
             u_prev: [r.u_prev[0], r.u_prev[1]],
             warm: Vec::new(),
         }
@@ -62,6 +70,8 @@ impl Sample {
                 y: self.goal[1],
                 theta: self.goal[2],
             },
+            path_start: self.path_start,
+            yc_ref: self.yc_ref,
             u_prev: Input::new(self.u_prev[0], self.u_prev[1]),
             budget_ns: None,
             stops: None,
@@ -223,6 +233,8 @@ mod tests {
             orientation,
             x0: [0.0; 11],
             goal: [0.0; 3],
+            path_start: None,
+            yc_ref: 0.0,
             u_prev: [0.0; 2],
             warm: Vec::new(),
         }

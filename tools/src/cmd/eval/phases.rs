@@ -104,6 +104,7 @@ pub fn lower_bound(spec: &EpisodeSpec, task: &Task) -> f64 {
         ],
         depth,
         width,
+        offset: 0.0,
     };
     let pp = pre_push_pose(&c.task.approach, &view, spec.scenario.robot.radius);
     let approach = (pp[0] - task.robot[0]).hypot(pp[1] - task.robot[1]);
