@@ -8,8 +8,7 @@
 //! with 4π added; both must reach the goal without losing contact.
 
 use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
-use basepush_dynamics::world::{World, WorldConfig};
-use basepush_dynamics::{FrictionModel, FrictionParams};
+use basepush_dynamics::world::World;
 use basepush_ipc_types::{Pose2, PushGoal, TaskState};
 
 mod support;
@@ -23,11 +22,7 @@ struct Run {
 }
 
 fn push(heading_offset: f64) -> Run {
-    let mut wc = WorldConfig::paper_default();
-    wc.friction = FrictionParams {
-        model: FrictionModel::Corners,
-        ..wc.friction
-    };
+    let wc = support::world_input::corner_world_config();
     let robot0 = [-0.9, 0.0, 0.0];
     let mut world = World::new(wc, robot0, [0.0; 3]).expect("world");
     let mut ctrl = Controller::new(ControllerConfig::default()).expect("controller");

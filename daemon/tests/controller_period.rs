@@ -5,8 +5,7 @@
 //! prediction step, not the control period.
 
 use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
-use basepush_dynamics::world::{World, WorldConfig};
-use basepush_dynamics::{FrictionModel, FrictionParams};
+use basepush_dynamics::world::World;
 use basepush_ipc_types::{Pose2, PushGoal, TaskState};
 
 mod support;
@@ -22,11 +21,7 @@ struct Run {
 /// The push at `period_ms`; the task rules that count cycles are scaled so that they
 /// mean the same times as at 100 ms.
 fn push(period_ms: u64) -> Run {
-    let mut wc = WorldConfig::paper_default();
-    wc.friction = FrictionParams {
-        model: FrictionModel::Corners,
-        ..wc.friction
-    };
+    let wc = support::world_input::corner_world_config();
     let mut world = World::new(wc, [-0.9, 0.0, 0.0], [0.0; 3]).expect("world");
     let mut cfg = ControllerConfig {
         dt: period_ms as f64 * 1e-3,

@@ -18,8 +18,7 @@
 
 use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
 use basepush_daemon::task::Face;
-use basepush_dynamics::world::{World, WorldConfig};
-use basepush_dynamics::{FrictionModel, FrictionParams};
+use basepush_dynamics::world::World;
 use basepush_ipc_types::{Pose2, PushGoal, TaskState};
 
 mod support;
@@ -27,11 +26,7 @@ use support::world_input::cycle_input;
 
 #[test]
 fn a_box_far_off_the_approach_line_is_pushed_towards_the_goal() {
-    let mut wc = WorldConfig::paper_default();
-    wc.friction = FrictionParams {
-        model: FrictionModel::Corners,
-        ..wc.friction
-    };
+    let wc = support::world_input::corner_world_config();
     let cfg = ControllerConfig::default();
     let clearance = cfg.task.approach.clearance;
     let x_pre = cfg.body.depth / 2.0 + cfg.robot.radius + clearance;

@@ -17,8 +17,7 @@ use std::sync::{Arc, Mutex};
 use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
 use basepush_daemon::mpc::push_solver::PushSolver;
 use basepush_daemon::mpc::{CommandSource, Input, Mpc, MpcRequest, MpcResult, State};
-use basepush_dynamics::world::{World, WorldConfig};
-use basepush_dynamics::{FrictionModel, FrictionParams};
+use basepush_dynamics::world::World;
 use basepush_ipc_types::{Pose2, PushGoal, TaskState};
 
 mod support;
@@ -76,11 +75,7 @@ fn cfg() -> ControllerConfig {
 
 /// Every cycle's output of a straight push from 0.9 m behind the box.
 fn run(mut ctrl: Controller, cycles: u64) -> Vec<CycleOutput> {
-    let mut wc = WorldConfig::paper_default();
-    wc.friction = FrictionParams {
-        model: FrictionModel::Corners,
-        ..wc.friction
-    };
+    let wc = support::world_input::corner_world_config();
     let mut world = World::new(wc, [-0.9, 0.0, 0.0], [0.0; 3]).expect("world");
     let goal = PushGoal {
         stamp_ns: 0,

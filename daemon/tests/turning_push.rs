@@ -6,8 +6,8 @@
 //! friction, 1 ms steps), the same start with turning pushes on and off.
 
 use basepush_daemon::controller::{Controller, ControllerConfig, CycleOutput};
-use basepush_dynamics::world::{World, WorldConfig};
-use basepush_dynamics::{FrictionModel, FrictionParams, wrap_angle};
+use basepush_dynamics::world::World;
+use basepush_dynamics::wrap_angle;
 use basepush_ipc_types::{Pose2, PushGoal, TaskState};
 
 mod support;
@@ -20,11 +20,7 @@ struct Run {
 }
 
 fn run(turn_distance: f64) -> Run {
-    let mut wc = WorldConfig::paper_default();
-    wc.friction = FrictionParams {
-        model: FrictionModel::Corners,
-        ..wc.friction
-    };
+    let wc = support::world_input::corner_world_config();
     let mut world = World::new(wc, [-0.9, 0.0, 0.0], [0.0; 3]).expect("world");
     let mut cfg = ControllerConfig::default();
     cfg.task.turn_distance = turn_distance;

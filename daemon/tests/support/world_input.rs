@@ -2,7 +2,8 @@
 //! the dynamics' World).
 
 use basepush_daemon::controller::CycleInput;
-use basepush_dynamics::world::WorldState;
+use basepush_dynamics::world::{WorldConfig, WorldState};
+use basepush_dynamics::{FrictionModel, FrictionParams};
 use basepush_ipc_types::{ObjectState, Pose2, PushGoal, RobotState, Twist2};
 
 /// What the daemon would see at `now_ns` of cycle `cycle` with perfect state
@@ -42,5 +43,18 @@ pub fn cycle_input(
         }),
         goal: Some(goal),
         ..CycleInput::default()
+    }
+}
+
+/// The paper's world with corner friction (four points instead of the 16 × 16
+/// patch): the closed-loop tests' world, fast enough for debug builds.
+pub fn corner_world_config() -> WorldConfig {
+    let wc = WorldConfig::paper_default();
+    WorldConfig {
+        friction: FrictionParams {
+            model: FrictionModel::Corners,
+            ..wc.friction
+        },
+        ..wc
     }
 }
