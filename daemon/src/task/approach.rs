@@ -27,7 +27,8 @@ pub struct ApproachConfig {
     pub touch_margin: f64,
     /// Angular step of the orbit's carrot point, rad.
     pub orbit_step: f64,
-    /// Cruise speed, m/s.
+    /// Cruise speed, m/s. Default 0.6 (0.4 before: `basepush eval --tasks 200 --seed 1`
+    /// median 43.7 s, with 0.6, ω 1.0 and k_distance 1.5: 38.7 s, no approach touch).
     pub v_cruise: f64,
     /// Yaw-rate cap, rad/s.
     pub omega_cruise: f64,
@@ -54,10 +55,10 @@ impl Default for ApproachConfig {
             orbit_margin: 0.15,
             touch_margin: 0.06,
             orbit_step: 0.5,
-            v_cruise: 0.4,
-            omega_cruise: 0.8,
+            v_cruise: 0.6,
+            omega_cruise: 1.0,
             k_heading: 2.0,
-            k_distance: 1.0,
+            k_distance: 1.5,
             turn_in_place: 0.6,
             pos_tol: 0.03,
             yaw_tol: 0.04,
@@ -111,8 +112,9 @@ fn rect_normal(b: &BoxView, p: [f64; 2]) -> [f64; 2] {
 /// cannot: driving at up to `turn_in_place` off the bearing to a carrot beside the box
 /// moves the disk into it. So while too close it only turns in place (the disk's
 /// footprint does not change) or moves straight along its heading in the sense that
-/// opens the gap, at half the cruise speed (0.2 m/s by default, the base's reverse
-/// limit): forwards or backwards when the heading is
+/// opens the gap, at half the cruise speed (0.3 m/s by default; the HAL's limiter holds
+/// a reverse retreat within the base's reverse limit, 0.2 m/s on the PMB2): forwards or
+/// backwards when the heading is
 /// within `turn_in_place` of the outward normal or of its opposite, else it first turns
 /// to the nearer of the two.
 ///
