@@ -6,7 +6,12 @@ cd "$(dirname "$0")/.."
 
 log() { printf '\n== %s\n' "$*"; }
 
+# Incremental caches are 4 GB of a cold build and a one-shot run never reuses them;
+# every cargo below (and the ones the integration tests start) inherits this.
+export CARGO_INCREMENTAL="${CARGO_INCREMENTAL:-0}"
+
 log "toolchain"
+df -h . | tail -n 1
 command -v cargo >/dev/null || { echo "cargo not found: install Rust (rustup) first" >&2; exit 1; }
 rustup component add rustfmt clippy >/dev/null 2>&1 || true
 cargo --version
@@ -41,3 +46,7 @@ log "unit and integration tests"
 # /dev/shm and run one at a time (each also uses its own service-name prefix).
 cargo test --workspace --locked --exclude basepush-tests --lib --bins --tests
 cargo test -p basepush-tests --locked --lib --bins --tests -- --test-threads=1
+
+log "disk used by the build"
+# CI's disk is finite: a build that grows past it fails as a link error, so say its size.
+du -sh target 2>/dev/null || true
