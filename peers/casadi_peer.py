@@ -231,12 +231,16 @@ def build_nlp(spec, model):
         eqs += [xk[i] - xs[i] for i in range(NX)]
         # cost residuals (Gauss-Newton: J = 1/2 |r|^2 + rho_l1 sum s)
         term = k == n - 1
-        wp = w8["w_pos"] + (w8["w_pos_terminal"] if term else 0.0)
+        # position error along (lag) and across (contour) the reference's heading
+        wt = w8["w_pos_terminal"] if term else 0.0
+        wl, wc = w8["w_lag"] + wt, w8["w_pos"] + wt
         wy = w8["w_yaw"] + (w8["w_yaw_terminal"] if term else 0.0)
+        sr, cr = ca.sin(tgt[2, k]), ca.cos(tgt[2, k])
+        ex, ey = xk[5] - tgt[0, k], xk[6] - tgt[1, k]
         sth, cth = ca.sin(xk[7]), ca.cos(xk[7])
         yc = -sth * (xk[0] - xk[5]) + cth * (xk[1] - xk[6])
         phi = xk[2] - xk[7]
-        res += [math.sqrt(wp) * (xk[5] - tgt[0, k]), math.sqrt(wp) * (xk[6] - tgt[1, k]),
+        res += [math.sqrt(wl) * (cr * ex + sr * ey), math.sqrt(wc) * (-sr * ex + cr * ey),
                 math.sqrt(wy) * (xk[7] - tgt[2, k]), math.sqrt(w8["w_yc"]) * (yc - ycref),
                 math.sqrt(w8["w_phi"]) * phi, math.sqrt(w8["w_v"]) * xk[3],
                 math.sqrt(w8["w_omega"]) * xk[4]]

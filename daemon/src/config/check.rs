@@ -379,6 +379,7 @@ fn check_mpc(m: &MpcConfig) -> Result<(), ConfigError> {
     )?;
     let weights = [
         ("mpc.w_pos", m.w_pos),
+        ("mpc.w_lag", m.w_lag),
         ("mpc.w_yaw", m.w_yaw),
         ("mpc.w_pos_terminal", m.w_pos_terminal),
         ("mpc.w_yaw_terminal", m.w_yaw_terminal),

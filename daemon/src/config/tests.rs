@@ -320,6 +320,7 @@ fn every_approach_key_is_range_checked() {
 fn every_mpc_key_is_range_checked() {
     let weights = [
         "w_pos",
+        "w_lag",
         "w_yaw",
         "w_pos_terminal",
         "w_yaw_terminal",

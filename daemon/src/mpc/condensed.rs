@@ -30,7 +30,7 @@ use clarabel::solver::DefaultSettings;
 
 use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 use super::linearisation::{Input, NU, NX};
-use super::ocp::{MpcConfig, contact_coordinate, ix, v_min_at};
+use super::ocp::{MpcConfig, NodeWeights, Target, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
 use super::riccati_qp::RiccatiQp;
 use super::sparse::{MultipleShootingQp, QpData, node_gradient, node_hessian};
@@ -123,21 +123,17 @@ type Residual = (f64, [(usize, f64); 5], usize);
 fn residuals(
     cfg: &MpcConfig,
     terminal: bool,
+    target: &Target,
     g: &[(usize, f64); 5],
 ) -> ([Residual; MAX_RESIDUALS], usize) {
-    let (wp, wy) = if terminal {
-        (
-            cfg.w_pos + cfg.w_pos_terminal,
-            cfg.w_yaw + cfg.w_yaw_terminal,
-        )
-    } else {
-        (cfg.w_pos, cfg.w_yaw)
-    };
+    let w = NodeWeights::new(cfg, terminal, target);
+    let [c, s] = w.t;
     let one = |i: usize| [(i, 1.0), (0, 0.0), (0, 0.0), (0, 0.0), (0, 0.0)];
+    let two = |a: f64, b: f64| [(ix::XO, a), (ix::YO, b), (0, 0.0), (0, 0.0), (0, 0.0)];
     let mut r = [(0.0, one(0), 0); MAX_RESIDUALS];
-    r[0] = (wp, one(ix::XO), 1);
-    r[1] = (wp, one(ix::YO), 1);
-    r[2] = (wy, one(ix::TO), 1);
+    r[0] = (w.lag, two(c, s), 2);
+    r[1] = (w.contour, two(-s, c), 2);
+    r[2] = (w.yaw, one(ix::TO), 1);
     r[3] = (cfg.w_v, one(ix::V), 1);
     r[4] = (cfg.w_omega, one(ix::W), 1);
     let mut phi = one(ix::TR);
@@ -164,7 +160,7 @@ fn condense_cost(w: &mut Work, lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
         let terminal = k == lay.n;
         let xb = &d.lin.x[k];
         let (_, gyc) = contact_coordinate(xb.as_slice());
-        let q = node_hessian(cfg, terminal, &gyc);
+        let q = node_hessian(cfg, terminal, d.refs.at(k), &gyc);
         let qv = node_gradient(cfg, terminal, d.refs.at(k), d.refs.yc, xb);
         let dk = &w.sens.d[k];
         let r = q * dk + qv;
@@ -176,7 +172,7 @@ fn condense_cost(w: &mut Work, lay: &Layout, cfg: &MpcConfig, d: &QpData<'_>) {
         for (gi, p) in w.g.iter_mut().zip(&w.pv[..width]) {
             *gi += p;
         }
-        let (res, nr) = residuals(cfg, terminal, &gyc);
+        let (res, nr) = residuals(cfg, terminal, d.refs.at(k), &gyc);
         for (ri, (_, phi, len)) in res.iter().take(nr).enumerate() {
             w.sens
                 .project(k, &phi[..*len], &mut w.m[ri * nu..ri * nu + width]);

@@ -13,14 +13,17 @@
 //! # Cost (Gauss–Newton: every term is ½ w r² of a residual r)
 //!
 //! ```text
-//!  J = Σ_{k=1..N} ½ [ w_pos |p_o,k − r_k|² + w_yaw (θ_o,k − r_θ,k)² + w_yc (y_c,k − y_ref)² + w_phi φ_k²
+//!  J = Σ_{k=1..N} ½ [ w_pos e_c,k² + w_lag e_l,k² + w_yaw (θ_o,k − r_θ,k)² + w_yc (y_c,k − y_ref)² + w_phi φ_k²
 //!                    + w_v v_k² + w_omega ω_k² ]
 //!    + ½ [ w_pos_N |p_o,N − r_N|² + w_yaw_N (θ_o,N − r_θ,N)² + w_twist_N |q̇_o,N|² ]
 //!    + Σ_{k=0..N−1} ½ [ w_a a_k² + w_alpha α_k² + w_da (a_k − a_{k−1})² + w_dalpha (α_k − α_{k−1})² ]
 //!    + Σ_{k=1..N} ( rho_l1 s_k + ½ rho_l2 s_k² )
 //! ```
 //!
-//! with y_c = −sin θ_o (x_r − x_o) + cos θ_o (y_r − y_o) (the contact point on the face,
+//! with e_l,k + i e_c,k = e^{−i r_θ,k} (p_o,k − r_k) the position error along and
+//! across the reference's heading (lag and contour error, as in contouring control: a
+//! box that lags its reference in a curve may stay behind it, not cut the curve's
+//! inside to get nearer to it), y_c = −sin θ_o (x_r − x_o) + cos θ_o (y_r − y_o) (the contact point on the face,
 //! linearised), φ = θ_r − θ_o, and a_{−1}, α_{−1} the inputs applied last cycle.
 //! (r_k, r_θ,k) is node k's pose reference: the point of the box's path to the goal
 //! that a speed profile along it reaches at node k, and the path's heading there
@@ -146,8 +149,16 @@ pub struct MpcConfig {
     /// goal at the push's start. Default 1 (a straight path for a goal on the box's
     /// line).
     pub path_tangent: f64,
-    /// Weight on the box position error along the horizon, 1/m². Default 4.
+    /// Weight on the box position error across the path (its contour error: the
+    /// component normal to the reference's heading) along the horizon, 1/m². Default 4.
     pub w_pos: f64,
+    /// Weight on the box position error along the path (its lag behind the node's
+    /// reference point, the component along the reference's heading), 1/m². Default 1,
+    /// below `w_pos`: a box that falls behind its speed profile in a curve then stays
+    /// behind on the path instead of cutting the curve's inside towards the reference
+    /// point (`basepush eval --tasks 40 --seed 1`: median 45.7 s and 2.38 pushes per
+    /// task with w_lag = w_pos = 4, 39.9 s and 2.30 with w_lag 1).
+    pub w_lag: f64,
     /// Weight on the box heading error along the horizon, 1/rad². Default 0.5, low
     /// against `w_pos`: a box that has fallen beside its path gets back onto it only by
     /// heading off the path's heading for a while (it cannot move sideways), and a
@@ -217,6 +228,7 @@ impl Default for MpcConfig {
             path_accel: 0.25,
             path_tangent: 1.0,
             w_pos: 4.0,
+            w_lag: 1.0,
             w_yaw: 0.5,
             w_pos_terminal: 40.0,
             w_yaw_terminal: 30.0,
@@ -240,6 +252,50 @@ impl Default for MpcConfig {
             yc_margin: 0.05,
             lambda_min: 0.0,
         }
+    }
+}
+
+/// A node's pose weights: the position weight as lag and contour weights about the
+/// reference's heading, W = w_lag t tᵀ + w_pos n nᵀ (t = (cos r_θ, sin r_θ),
+/// n = (−sin r_θ, cos r_θ)), so that ½ (p − r)ᵀ W (p − r) = ½ (w_lag e_l² + w_pos e_c²),
+/// and the heading weight. At the terminal node `w_pos_terminal` adds to both
+/// (t tᵀ + n nᵀ = I: an isotropic extra weight) and `w_yaw_terminal` to the heading's.
+pub struct NodeWeights {
+    /// Weight along the reference's heading.
+    pub lag: f64,
+    /// Weight across it.
+    pub contour: f64,
+    /// cos r_θ, sin r_θ.
+    pub t: [f64; 2],
+    /// Heading weight.
+    pub yaw: f64,
+}
+
+impl NodeWeights {
+    /// The weights of node k (`terminal`: k = N) with pose reference `target`.
+    pub fn new(cfg: &MpcConfig, terminal: bool, target: &Target) -> Self {
+        let (wt, wy) = if terminal {
+            (cfg.w_pos_terminal, cfg.w_yaw + cfg.w_yaw_terminal)
+        } else {
+            (0.0, cfg.w_yaw)
+        };
+        let (s, c) = target.theta.sin_cos();
+        Self {
+            lag: cfg.w_lag + wt,
+            contour: cfg.w_pos + wt,
+            t: [c, s],
+            yaw: wy,
+        }
+    }
+
+    /// The 2×2 position block W (row-major: xx, xy, yy).
+    pub fn position(&self) -> [f64; 3] {
+        let [c, s] = self.t;
+        [
+            self.lag * c * c + self.contour * s * s,
+            (self.lag - self.contour) * c * s,
+            self.lag * s * s + self.contour * c * c,
+        ]
     }
 }
 
@@ -364,6 +420,55 @@ mod tests {
         ];
         assert!(contact_coordinate(&x2).0.abs() < 1e-12);
         assert!(y0.is_finite());
+    }
+
+    /// ½ (p − r)ᵀ W (p − r) for the weights of `w`.
+    fn quadratic(w: &NodeWeights, e: [f64; 2]) -> f64 {
+        let [xx, xy, yy] = w.position();
+        0.5 * (xx * e[0] * e[0] + 2.0 * xy * e[0] * e[1] + yy * e[1] * e[1])
+    }
+
+    #[test]
+    fn the_position_weight_splits_into_lag_along_and_contour_across_the_heading() {
+        let c = MpcConfig {
+            w_pos: 4.0,
+            w_lag: 1.0,
+            ..MpcConfig::default()
+        };
+        for theta in [0.0, 0.4, -2.0, 3.0] {
+            let t = Target {
+                x: 0.5,
+                y: -0.2,
+                theta,
+            };
+            let w = NodeWeights::new(&c, false, &t);
+            let (s, co) = theta.sin_cos();
+            // 0.1 m behind the reference along its heading, 0.03 m to its left
+            let e = [-0.1 * co - 0.03 * s, -0.1 * s + 0.03 * co];
+            let want = 0.5 * (1.0 * 0.1 * 0.1 + 4.0 * 0.03 * 0.03);
+            assert!((quadratic(&w, e) - want).abs() < 1e-15, "θ = {theta}");
+            // the terminal weight adds isotropically
+            let wn = NodeWeights::new(&c, true, &t);
+            let iso = 0.5 * c.w_pos_terminal * (e[0] * e[0] + e[1] * e[1]);
+            assert!(
+                (quadratic(&wn, e) - want - iso).abs() < 1e-13,
+                "θ = {theta}"
+            );
+            assert_eq!(wn.yaw, c.w_yaw + c.w_yaw_terminal);
+        }
+        // equal weights: the isotropic w_pos |p − r|² whatever the heading
+        let iso = MpcConfig { w_lag: 4.0, ..c };
+        let w = NodeWeights::new(
+            &iso,
+            false,
+            &Target {
+                x: 0.0,
+                y: 0.0,
+                theta: 1.1,
+            },
+        );
+        let [xx, xy, yy] = w.position();
+        assert!((xx - 4.0).abs() < 1e-14 && xy.abs() < 1e-14 && (yy - 4.0).abs() < 1e-14);
     }
 
     #[test]

@@ -260,7 +260,7 @@ fn fill_node_cost(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k:
     p.qv[k].fill(0.0);
     if k >= 1 {
         let (_, g) = contact_coordinate(lin.x[k].as_slice());
-        let qk = node_hessian(cfg, k == lin.n, &g);
+        let qk = node_hessian(cfg, k == lin.n, d.refs.at(k), &g);
         q.fixed_view_mut::<NX, NX>(0, 0).copy_from(&qk);
         let gk = node_gradient(cfg, k == lin.n, d.refs.at(k), d.refs.yc, &lin.x[k]);
         p.qv[k].fixed_rows_mut::<NX>(0).copy_from(&gk);
@@ -460,6 +460,11 @@ mod tests {
         for defects in [false, true] {
             let mut c = case(|k| Input::new(0.1 * (k as f64 * 0.4).sin(), 0.2));
             if defects {
+                // With the default lag weight below w_pos and these defects, Clarabel's
+                // reference takes 106 iterations and stops 1.3e-7 above the Riccati
+                // optimum, 1e-4 away in the inputs (open numerics of issue 13); the
+                // structure is what this test checks, so it uses isotropic weights.
+                c.cfg.w_lag = c.cfg.w_pos;
                 for k in 1..=c.cfg.horizon {
                     c.hz.x[k] += crate::mpc::State::from_fn(|i, _| 1e-3 * ((i + 3 * k) % 5) as f64);
                 }

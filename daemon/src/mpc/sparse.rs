@@ -18,7 +18,7 @@ use nalgebra::SMatrix;
 use super::clarabel_qp::{ClarabelQp, QpTiming, settings};
 
 use super::linearisation::{Horizon, Input, NU, NX, State};
-use super::ocp::{MpcConfig, OcpLimits, Target, contact_coordinate, ix, v_min_at};
+use super::ocp::{MpcConfig, NodeWeights, OcpLimits, Target, contact_coordinate, ix, v_min_at};
 use super::pattern::{Filler, Recorder, Sink};
 use super::reference::References;
 use super::{MpcError, QpOutcome};
@@ -73,20 +73,17 @@ const YC_BLOCK: [usize; 5] = [ix::XR, ix::YR, ix::XO, ix::YO, ix::TO];
 pub(super) fn node_hessian(
     cfg: &MpcConfig,
     terminal: bool,
+    target: &Target,
     g: &[(usize, f64); 5],
 ) -> SMatrix<f64, NX, NX> {
     let mut q = SMatrix::<f64, NX, NX>::zeros();
-    let (wp, wy) = if terminal {
-        (
-            cfg.w_pos + cfg.w_pos_terminal,
-            cfg.w_yaw + cfg.w_yaw_terminal,
-        )
-    } else {
-        (cfg.w_pos, cfg.w_yaw)
-    };
-    q[(ix::XO, ix::XO)] += wp;
-    q[(ix::YO, ix::YO)] += wp;
-    q[(ix::TO, ix::TO)] += wy;
+    let w = NodeWeights::new(cfg, terminal, target);
+    let [wxx, wxy, wyy] = w.position();
+    q[(ix::XO, ix::XO)] += wxx;
+    q[(ix::XO, ix::YO)] += wxy;
+    q[(ix::YO, ix::XO)] += wxy;
+    q[(ix::YO, ix::YO)] += wyy;
+    q[(ix::TO, ix::TO)] += w.yaw;
     q[(ix::V, ix::V)] += cfg.w_v;
     q[(ix::W, ix::W)] += cfg.w_omega;
     if terminal {
@@ -107,10 +104,10 @@ pub(super) fn node_hessian(
 }
 
 /// Emits the upper triangle of P in its fixed order.
-fn assemble_p(s: &mut impl Sink, lay: &Layout, cfg: &MpcConfig, lin: &Horizon) {
+fn assemble_p(s: &mut impl Sink, lay: &Layout, cfg: &MpcConfig, lin: &Horizon, refs: &References) {
     for k in 1..=lay.n {
         let (_, g) = contact_coordinate(lin.x[k].as_slice());
-        let q = node_hessian(cfg, k == lay.n, &g);
+        let q = node_hessian(cfg, k == lay.n, refs.at(k), &g);
         let o = lay.x(k);
         for i in 0..NX {
             s.put(o + i, o + i, q[(i, i)]);
@@ -270,17 +267,11 @@ pub(super) fn node_gradient(
     xb: &State,
 ) -> State {
     let mut q = State::zeros();
-    let (wp, wy) = if terminal {
-        (
-            cfg.w_pos + cfg.w_pos_terminal,
-            cfg.w_yaw + cfg.w_yaw_terminal,
-        )
-    } else {
-        (cfg.w_pos, cfg.w_yaw)
-    };
-    q[ix::XO] -= wp * target.x;
-    q[ix::YO] -= wp * target.y;
-    q[ix::TO] -= wy * target.theta;
+    let w = NodeWeights::new(cfg, terminal, target);
+    let [wxx, wxy, wyy] = w.position();
+    q[ix::XO] -= wxx * target.x + wxy * target.y;
+    q[ix::YO] -= wxy * target.x + wyy * target.y;
+    q[ix::TO] -= w.yaw * target.theta;
     // y_c − y_ref ≈ ȳ_c + g·(x − x̄) − y_ref = g·x + c0
     let (yc, g) = contact_coordinate(xb.as_slice());
     let c0 = yc - g.iter().map(|&(i, gi)| gi * xb[i]).sum::<f64>() - yc_ref;
@@ -424,7 +415,7 @@ impl MultipleShootingQp {
             n_lambda: d.lin.n_lambda,
         };
         let mut rp = Recorder::new(true);
-        assemble_p(&mut rp, &lay, cfg, d.lin);
+        assemble_p(&mut rp, &lay, cfg, d.lin, d.refs);
         let p = rp.finish(lay.vars(), lay.vars());
         let mut ra = Recorder::new(false);
         assemble_a(&mut ra, &lay, &d.limits, d.lin);
@@ -462,7 +453,7 @@ impl MultipleShootingQp {
         let lay = self.lay;
         let qp = &mut self.qp;
         let mut fp = Filler::new(&qp.p_slots, &mut qp.p_vals);
-        assemble_p(&mut fp, &lay, &self.cfg, d.lin);
+        assemble_p(&mut fp, &lay, &self.cfg, d.lin, d.refs);
         debug_assert_eq!(fp.count(), qp.p_slots.len());
         let mut fa = Filler::new(&qp.a_slots, &mut qp.a_vals);
         assemble_a(&mut fa, &lay, &d.limits, d.lin);

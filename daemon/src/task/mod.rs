@@ -147,6 +147,8 @@ pub struct TaskMachine {
     face: Face,
     /// The contact offset of the current approach and push (see [`Action::Push`]).
     offset: f64,
+    /// The current push is a turning push (module docs).
+    turning: bool,
     goal_id: Option<u64>,
     lost_count: u32,
     stall_count: u32,
@@ -187,6 +189,7 @@ impl TaskMachine {
             reason: SafeStopReason::None,
             face: Face::PAPER,
             offset: 0.0,
+            turning: false,
             goal_id: None,
             lost_count: 0,
             stall_count: 0,
@@ -473,6 +476,7 @@ impl TaskMachine {
         self.face = choose_face(seen.op, seen.gp);
         let turning =
             self.distance <= self.cfg.turn_distance && self.yaw_error.abs() > seen.yaw_tol;
+        self.turning = turning;
         self.offset = if turning {
             self.turning_contact(self.yaw_error)
         } else {
@@ -575,7 +579,7 @@ impl TaskMachine {
             self.reapproach(seen);
             return None;
         }
-        let contact = if self.offset != 0.0 {
+        let contact = if self.turning {
             self.turning_contact(self.yaw_error)
         } else {
             0.0

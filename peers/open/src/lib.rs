@@ -27,7 +27,7 @@ use std::cell::RefCell;
 use std::time::Instant;
 
 use basepush_daemon::mpc::MpcRequest;
-use basepush_daemon::mpc::ocp::{self, MpcConfig, OcpLimits, contact_coordinate, ix};
+use basepush_daemon::mpc::ocp::{self, MpcConfig, NodeWeights, OcpLimits, contact_coordinate, ix};
 use basepush_daemon::mpc::reference::References;
 use basepush_dynamics::prediction::{Input, Linearisation, NU, NX, PredictionModel, State};
 use optimization_engine::alm::{AlmCache, AlmOptimizer, AlmProblem};
@@ -97,12 +97,12 @@ pub fn cost(cfg: &MpcConfig, inst: &Instance, xs: &[State], us: &[Input], s: &[f
     for (k, x) in xs.iter().enumerate() {
         let t = inst.refs.at(k + 1);
         let terminal = k + 1 == n;
-        let (wp, wy) = weights(cfg, terminal);
+        let w = NodeWeights::new(cfg, terminal, t);
         let (yc, _) = contact_coordinate(x.as_slice());
         let phi = x[ix::TR] - x[ix::TO];
+        j += position_cost(&w, t, [x[ix::XO], x[ix::YO]]).0;
         j += 0.5
-            * (wp * ((x[ix::XO] - t.x).powi(2) + (x[ix::YO] - t.y).powi(2))
-                + wy * (x[ix::TO] - t.theta).powi(2)
+            * (w.yaw * (x[ix::TO] - t.theta).powi(2)
                 + cfg.w_yc * (yc - inst.refs.yc).powi(2)
                 + cfg.w_phi * phi * phi
                 + cfg.w_v * x[ix::V] * x[ix::V]
@@ -128,15 +128,13 @@ pub fn cost(cfg: &MpcConfig, inst: &Instance, xs: &[State], us: &[Input], s: &[f
     j
 }
 
-fn weights(cfg: &MpcConfig, terminal: bool) -> (f64, f64) {
-    if terminal {
-        (
-            cfg.w_pos + cfg.w_pos_terminal,
-            cfg.w_yaw + cfg.w_yaw_terminal,
-        )
-    } else {
-        (cfg.w_pos, cfg.w_yaw)
-    }
+/// ½ (p − r)ᵀ W (p − r) of the box position `p` at reference `t` (the OCP's lag and
+/// contour terms) and its gradient W (p − r).
+fn position_cost(w: &NodeWeights, t: &ocp::Target, p: [f64; 2]) -> (f64, [f64; 2]) {
+    let [wxx, wxy, wyy] = w.position();
+    let (ex, ey) = (p[0] - t.x, p[1] - t.y);
+    let g = [wxx * ex + wxy * ey, wxy * ex + wyy * ey];
+    (0.5 * (ex * g[0] + ey * g[1]), g)
 }
 
 /// The soft rows of node k (state x_k, slack s_k, push forces λ of interval k − 1),
@@ -298,11 +296,12 @@ impl Oracle<'_> {
         for (k, x) in c.xs.iter().enumerate() {
             let t = self.inst.refs.at(k + 1);
             let terminal = k + 1 == self.n;
-            let (wp, wy) = weights(cfg, terminal);
+            let w = NodeWeights::new(cfg, terminal, t);
             let g = &mut gx[k];
-            g[ix::XO] += wp * (x[ix::XO] - t.x);
-            g[ix::YO] += wp * (x[ix::YO] - t.y);
-            g[ix::TO] += wy * (x[ix::TO] - t.theta);
+            let (_, gp) = position_cost(&w, t, [x[ix::XO], x[ix::YO]]);
+            g[ix::XO] += gp[0];
+            g[ix::YO] += gp[1];
+            g[ix::TO] += w.yaw * (x[ix::TO] - t.theta);
             let (yc, gyc) = contact_coordinate(x.as_slice());
             for (i, gi) in gyc {
                 g[i] += cfg.w_yc * (yc - self.inst.refs.yc) * gi;

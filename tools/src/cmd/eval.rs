@@ -466,9 +466,10 @@ impl Summary {
         let (release_violations, touches, misses) =
             (self.release_violations, self.touches, self.misses);
         format!(
-            "eval: {successes}/{n} succeeded ({:.1}%), median time to goal {:.1} s, contact losses {contact_losses}, violations {violations} (+{release_violations} while releasing), approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
+            "eval: {successes}/{n} succeeded ({:.1}%), time to goal p50/p95 {:.1}/{:.1} s, contact losses {contact_losses}, violations {violations} (+{release_violations} while releasing), approach touches {touches}, solve p50/p99/max {:.0}/{:.0}/{:.0} us, deadline misses {misses} -> {}",
             100.0 * self.success_rate,
             percentile(&self.times, 50.0),
+            percentile(&self.times, 95.0),
             percentile(&self.solve_us, 50.0),
             percentile(&self.solve_us, 99.0),
             self.solve_max(),
@@ -487,6 +488,11 @@ fn report_json(args: &Args, s: &Summary, eps: &[EpisodeResult]) -> serde_json::V
         "success_definition": "true box within 0.05 m and 5 deg of the goal at the end of the episode (controller done or given up and box at rest, or the time limit), no Eq. 1 violation in contact, no approach touch",
         "success_rate": s.success_rate,
         "median_time_to_goal_s": num(percentile(&s.times, 50.0)),
+        "time_to_goal_s": {
+            "p50": num(percentile(&s.times, 50.0)),
+            "p95": num(percentile(&s.times, 95.0)),
+            "max": num(s.times.last().copied().unwrap_or(f64::NAN)),
+        },
         "contact_losses": s.contact_losses,
         "constraint_violations": s.violations,
         "release_violations": s.release_violations,

@@ -219,7 +219,7 @@ pub(super) fn spec(
             "scheme": scheme,
         },
         "weights": {
-            "w_pos": c.w_pos, "w_yaw": c.w_yaw, "w_pos_terminal": c.w_pos_terminal,
+            "w_pos": c.w_pos, "w_lag": c.w_lag, "w_yaw": c.w_yaw, "w_pos_terminal": c.w_pos_terminal,
             "w_yaw_terminal": c.w_yaw_terminal, "w_twist_terminal": c.w_twist_terminal,
             "w_yc": c.w_yc, "w_phi": c.w_phi, "w_v": c.w_v, "w_omega": c.w_omega,
             "w_a": c.w_a, "w_alpha": c.w_alpha, "w_da": c.w_da, "w_dalpha": c.w_dalpha,
