@@ -34,6 +34,7 @@ fn push(period_ms: u64) -> Run {
     t.stall_cycles *= scale;
     t.solver_failures *= scale;
     t.progress_cycles *= scale;
+    t.rest_cycles *= scale;
     let mut ctrl = Controller::new(cfg).expect("controller");
     let goal = PushGoal {
         stamp_ns: 0,

@@ -10,11 +10,16 @@ use basepush_daemon::mpc::{
 use basepush_dynamics::{BoxParams, RobotParams};
 
 fn mpc(formulation: Formulation, sqp_iterations: usize) -> Mpc {
+    mpc_with_lag(formulation, sqp_iterations, MpcConfig::default().w_lag)
+}
+
+fn mpc_with_lag(formulation: Formulation, sqp_iterations: usize, w_lag: f64) -> Mpc {
     Mpc::new(
         MpcConfig {
             formulation,
             sqp_iterations,
             qp_max_iter: 50,
+            w_lag,
             ..MpcConfig::default()
         },
         BoxParams::paper(),
@@ -60,10 +65,17 @@ fn condensed_and_multiple_shooting_qps_agree_on_the_same_linearisation() {
     };
     let reqs = requests(target, 40);
     let (mut du_max, mut dcost_max) = (0.0f64, 0.0f64);
+    // every third request with the default (isotropic) position weight, the others
+    // with a lag weight below it (the position block's off-diagonal terms)
     for (i, req) in reqs.iter().enumerate().step_by(3) {
+        let w_lag = if i % 2 == 0 {
+            MpcConfig::default().w_lag
+        } else {
+            1.0
+        };
         // one SQP iteration from a fresh plan: both linearise around the same rollout
-        let mut ms = mpc(Formulation::MultipleShooting, 1);
-        let mut cd = mpc(Formulation::Condensed, 1);
+        let mut ms = mpc_with_lag(Formulation::MultipleShooting, 1, w_lag);
+        let mut cd = mpc_with_lag(Formulation::Condensed, 1, w_lag);
         let a = ms.solve(req);
         let b = cd.solve(req);
         assert_eq!(a.source, CommandSource::Solved, "request {i}");
@@ -79,7 +91,10 @@ fn condensed_and_multiple_shooting_qps_agree_on_the_same_linearisation() {
         // cost's curvature pins them: to a few 1e-3 m/s², rad/s² with a heading weight
         // above the position weight, to 1.5e-2 with the path-following weights (w_yaw
         // 0.5: a flatter optimum), while the objectives agree to 2e-5
-        assert!(du < 2.5e-2, "request {i}: inputs differ by {du:e}");
+        assert!(
+            du < 2.5e-2,
+            "request {i} (w_lag {w_lag}): inputs differ by {du:e}"
+        );
         assert!(
             dc < 2e-5,
             "request {i}: objectives {} vs {}",

@@ -237,6 +237,27 @@ fn check_task(t: &TaskConfig) -> Result<(), ConfigError> {
         "0 ≤ m ≤ 1",
     )?;
     count(
+        "controller.rest_cycles",
+        t.rest_cycles,
+        0,
+        100_000,
+        "0..=100000 cycles",
+    )?;
+    range(
+        "controller.rest_distance",
+        t.rest_distance,
+        0.0,
+        1.0,
+        "0 ≤ m ≤ 1",
+    )?;
+    range(
+        "controller.rest_angle",
+        t.rest_angle,
+        0.0,
+        std::f64::consts::PI,
+        "0 ≤ rad ≤ π",
+    )?;
+    count(
         "controller.max_reapproaches",
         t.max_reapproaches,
         0,

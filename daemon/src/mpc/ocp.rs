@@ -153,11 +153,13 @@ pub struct MpcConfig {
     /// component normal to the reference's heading) along the horizon, 1/m². Default 4.
     pub w_pos: f64,
     /// Weight on the box position error along the path (its lag behind the node's
-    /// reference point, the component along the reference's heading), 1/m². Default 1,
-    /// below `w_pos`: a box that falls behind its speed profile in a curve then stays
-    /// behind on the path instead of cutting the curve's inside towards the reference
-    /// point (`basepush eval --tasks 40 --seed 1`: median 45.7 s and 2.38 pushes per
-    /// task with w_lag = w_pos = 4, 39.9 s and 2.30 with w_lag 1).
+    /// reference point, the component along the reference's heading), 1/m². Default 4,
+    /// as `w_pos` (an isotropic position weight). A lower lag weight lets a box that
+    /// falls behind its speed profile in a curve stay behind on the path instead of
+    /// cutting the curve's inside; measured on `basepush eval --tasks 200 --seed 1`
+    /// (`--randomize`), w_lag 1 gave median 37.8 s (38.8 s) against 38.7 s (39.5 s), but
+    /// 197/200 randomized successes against 200/200: the slower turning pushes that
+    /// follow ran into the time limit.
     pub w_lag: f64,
     /// Weight on the box heading error along the horizon, 1/rad². Default 0.5, low
     /// against `w_pos`: a box that has fallen beside its path gets back onto it only by
@@ -228,7 +230,7 @@ impl Default for MpcConfig {
             path_accel: 0.25,
             path_tangent: 1.0,
             w_pos: 4.0,
-            w_lag: 1.0,
+            w_lag: 4.0,
             w_yaw: 0.5,
             w_pos_terminal: 40.0,
             w_yaw_terminal: 30.0,

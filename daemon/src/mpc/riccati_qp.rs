@@ -459,12 +459,13 @@ mod tests {
     fn stage_form_has_the_multiple_shooting_optimum() {
         for defects in [false, true] {
             let mut c = case(|k| Input::new(0.1 * (k as f64 * 0.4).sin(), 0.2));
+            if !defects {
+                // a lag weight below w_pos: the position block's off-diagonal terms
+                // (with the defects as well, Clarabel's reference stops 1e-4 away in the
+                // inputs after 106 iterations: issue 13's numerics)
+                c.cfg.w_lag = 1.0;
+            }
             if defects {
-                // With the default lag weight below w_pos and these defects, Clarabel's
-                // reference takes 106 iterations and stops 1.3e-7 above the Riccati
-                // optimum, 1e-4 away in the inputs (open numerics of issue 13); the
-                // structure is what this test checks, so it uses isotropic weights.
-                c.cfg.w_lag = c.cfg.w_pos;
                 for k in 1..=c.cfg.horizon {
                     c.hz.x[k] += crate::mpc::State::from_fn(|i, _| 1e-3 * ((i + 3 * k) % 5) as f64);
                 }

@@ -24,9 +24,10 @@
 //!   within `lost_gap` (a box moving on its own, or velocity noise, is not contact);
 //! * **push** hands the cycle to the MPC; contact is lost when the gap exceeds
 //!   `lost_gap` for `lost_cycles` cycles in a row (counted, back to approach); a push
-//!   whose commanded speed stays below `stall_speed` for `stall_cycles`, or whose
-//!   progress towards the goal stalls for `progress_cycles`, goes back to approach
-//!   (re-choosing the face);
+//!   whose commanded speed stays below `stall_speed` for `stall_cycles`, whose
+//!   progress towards the goal stalls for `progress_cycles`, or (a centred push) whose
+//!   box stays put (within `rest_distance` and `rest_angle`) for `rest_cycles`, goes
+//!   back to approach (re-choosing the face);
 //! * **done** holds zero velocity while the box stays within the goal's tolerances
 //!   widened by `knocked_out` (a box pushed out of those restarts the push; a new
 //!   goal id restarts the task);
@@ -80,6 +81,15 @@ pub struct TaskConfig {
     pub progress_cycles: u32,
     /// Improvement that counts as progress, m.
     pub progress_step: f64,
+    /// A centred push whose box has moved less than `rest_distance` and turned less
+    /// than `rest_angle` for this many cycles re-approaches: pushed to the end of its
+    /// path beside the goal, or wedged, the box stays where it is and the MPC holds it
+    /// there, so waiting for `progress_cycles` only loses time. 0: never.
+    pub rest_cycles: u32,
+    /// Box displacement that ends a rest, m.
+    pub rest_distance: f64,
+    /// Box rotation that ends a rest, rad.
+    pub rest_angle: f64,
     /// Re-approaches (engage, push or done back to approach) allowed per goal; the
     /// next one gives the goal up (state failed, reason `GaveUp`).
     pub max_reapproaches: u32,
@@ -105,6 +115,9 @@ impl Default for TaskConfig {
             solver_failures: 5,
             progress_cycles: 80,
             progress_step: 0.02,
+            rest_cycles: 20,
+            rest_distance: 0.01,
+            rest_angle: 0.01,
             max_reapproaches: 8,
             knocked_out: 1.5,
             turn_distance: 0.15,
@@ -158,6 +171,9 @@ pub struct TaskMachine {
     solver_failures: u32,
     best_progress: f64,
     progress_count: u32,
+    /// Where the box came to rest in this push and for how many cycles it has stayed
+    /// within `rest_distance` / `rest_angle` of it.
+    rest: Option<([f64; 3], u32)>,
     touching: bool,
     contact: ContactState,
     gap: f64,
@@ -198,6 +214,7 @@ impl TaskMachine {
             solver_failures: 0,
             best_progress: f64::INFINITY,
             progress_count: 0,
+            rest: None,
             touching: false,
             contact: ContactState::Unknown,
             gap: f64::NAN,
@@ -301,6 +318,7 @@ impl TaskMachine {
             self.solver_failures = 0;
             self.best_progress = f64::INFINITY;
             self.progress_count = 0;
+            self.rest = None;
         }
         self.state = s;
         if !matches!(s, TaskState::SafeStop | TaskState::Failed) {
@@ -573,8 +591,10 @@ impl TaskMachine {
         } else {
             self.progress_count += 1;
         }
+        let resting = !self.turning && self.box_rests(seen.op);
         if self.stall_count >= self.cfg.stall_cycles
             || self.progress_count >= self.cfg.progress_cycles
+            || resting
         {
             self.reapproach(seen);
             return None;
@@ -588,6 +608,22 @@ impl TaskMachine {
             face: self.face,
             contact,
         })
+    }
+
+    /// Counts the cycles the box at `op` has stayed where it came to rest; true once
+    /// that reaches `rest_cycles` (never with `rest_cycles` 0).
+    fn box_rests(&mut self, op: [f64; 3]) -> bool {
+        let (anchor, count) = match self.rest {
+            Some((a, n))
+                if (op[0] - a[0]).hypot(op[1] - a[1]) < self.cfg.rest_distance
+                    && wrap_angle(op[2] - a[2]).abs() < self.cfg.rest_angle =>
+            {
+                (a, n + 1)
+            }
+            _ => (op, 0),
+        };
+        self.rest = Some((anchor, count));
+        self.cfg.rest_cycles > 0 && count >= self.cfg.rest_cycles
     }
 
     /// Hold still at the goal; a box knocked out of it restarts the push.

@@ -292,7 +292,12 @@ fn repeated_solver_failures_while_pushing_safe_stop() {
 
 #[test]
 fn a_push_without_progress_re_approaches() {
-    let mut m = machine();
+    // the box stays put here, which the rest rule would catch first
+    let cfg = TaskConfig {
+        rest_cycles: 0,
+        ..TaskConfig::default()
+    };
+    let mut m = TaskMachine::new(cfg, 0.565, 0.755, R).unwrap();
     let g = Some(goal(2.0, 0.0, 0.0));
     let o = object(0.0, 0.0, 0.0, 0.0);
     m.update(&input(pre_push(), o, g));
@@ -308,6 +313,57 @@ fn a_push_without_progress_re_approaches() {
     m.update(&touching);
     assert_eq!(m.state(), TaskState::Approach);
     assert_eq!(m.contact_losses(), 0, "not a contact loss");
+}
+
+/// A push from the pre-push pose with the box at the origin; then `cycles` cycles with
+/// the box at `x(k)` (and the robot touching it); returns the state after each.
+fn push_box_along(m: &mut TaskMachine, cycles: u32, x: impl Fn(u32) -> f64) -> Vec<TaskState> {
+    let g = Some(goal(2.0, 0.0, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
+    assert_eq!(m.state(), TaskState::Push);
+    (0..cycles)
+        .map(|k| {
+            let xo = x(k);
+            m.report_mpc(true, 0.1);
+            m.update(&input(
+                robot(xo - 0.5525, 0.0, 0.0),
+                object(xo, 0.0, 0.0, 0.0),
+                g,
+            ));
+            m.state()
+        })
+        .collect()
+}
+
+#[test]
+fn a_push_whose_box_stays_put_re_approaches_after_rest_cycles() {
+    let rest = TaskConfig::default().rest_cycles as usize;
+    // within rest_distance of where it stopped (sensor noise of a few mm)
+    let mut m = machine();
+    let states = push_box_along(&mut m, rest as u32 + 1, |k| 0.004 * (k % 2) as f64);
+    assert!(states[..rest - 1].iter().all(|&s| s == TaskState::Push));
+    assert_eq!(states[rest], TaskState::Approach);
+    assert_eq!(m.reapproaches(), 1);
+    // a box that keeps creeping forward (1.5 cm per rest period) is not at rest
+    let mut m = machine();
+    let creep = 0.015 / rest as f64;
+    let states = push_box_along(&mut m, 3 * rest as u32, |k| creep * k as f64);
+    assert!(states.iter().all(|&s| s == TaskState::Push), "{states:?}");
+    // rest_cycles 0 turns the rule off
+    let mut m = TaskMachine::new(
+        TaskConfig {
+            rest_cycles: 0,
+            ..TaskConfig::default()
+        },
+        0.565,
+        0.755,
+        R,
+    )
+    .unwrap();
+    let states = push_box_along(&mut m, 2 * rest as u32, |_| 0.0);
+    assert!(states.iter().all(|&s| s == TaskState::Push));
 }
 
 /// One contact loss from the pre-push pose: engage, push, the gap opens for
@@ -427,6 +483,13 @@ fn near_the_goal_with_the_heading_off_the_push_touches_off_centre_on_the_turning
         panic!("pushes")
     };
     assert!((contact - want / 2.0).abs() < 1e-9, "{contact}");
+    // a turning push may hold the box in place while the contact slides along the
+    // face: the rest rule leaves it alone
+    for _ in 0..TaskConfig::default().rest_cycles + 5 {
+        m.report_mpc(true, 0.1);
+        m.update(&input(r, half, g));
+        assert_eq!(m.state(), TaskState::Push);
+    }
 }
 
 #[test]
