@@ -82,6 +82,13 @@
 //! 11-direction evaluation per implicit stage (the robot's position needs no direction
 //! of its own: the model depends on it only through p_r − p_o).
 //!
+//! The implicit schemes no longer run the box model on dual numbers: `jacobian.rs` has
+//! ∂(q̈, λ)/∂(q, q̇, robot motion) in closed form on f64 (values in the generic code's
+//! operation order, so the same bits; derivatives checked against the dual-number
+//! evaluation to 1e-12), used by Newton and the sensitivity pass alike; only the robot's
+//! flow still takes a 5-direction dual pass. That halved `linearise` (MPC bench:
+//! rollout + linearisation p50 ≈ 370 → 170 µs per step); the table below predates it.
+//!
 //! Instructions per call, load-independent (`valgrind --tool=callgrind basepush bench
 //! prediction --configs sdirk:1 --count jac --calls 6000`, minus a `--calls 0` run,
 //! divided by the calls; mean over the benchmark's six states), and wall time from
@@ -101,6 +108,7 @@
 mod explicit;
 mod ground;
 mod implicit;
+mod jacobian;
 mod manifold;
 mod model;
 

@@ -12,17 +12,17 @@
 //! (x, u), and ∂q⁺/∂p = ∂q/∂p + h ∂w/∂p.
 
 use nalgebra::{Matrix3, SMatrix, Vector3};
-use num_dual::DualSVec64;
 
 use crate::contact::RobotMotion;
 
-use super::model::{Core, grad, konst, robot_flow, seed};
-use super::{Input, Linearisation, NP, NU, NX, Scheme, State, to_arr};
+use super::jacobian::{
+    StagePartials, Z_Q, Z_QD, Z_VEL, box_accel_jac, stage_partials, start_lambda_partials,
+};
+use super::model::{Core, robot_flow};
+use super::{Input, Linearisation, NU, NX, Scheme, State, to_arr};
 
-type D3 = DualSVec64<3>;
 /// Directions of the sensitivity pass, see [`direction`].
-const NS: usize = 11;
-type Ds = DualSVec64<NS>;
+pub(super) const NS: usize = 11;
 
 /// Newton iteration cap per sub-step. With the line search the solve converges in
 /// 3–8 iterations over the whole state range the tests sweep; the cap only bounds the
@@ -53,19 +53,22 @@ fn eval3(
     core: &Core,
     w: [f64; 3],
     x: &[f64; NX],
-    robot: &RobotMotion<D3>,
+    robot: &RobotMotion<f64>,
     eta: f64,
 ) -> ([f64; 3], Matrix3<f64>) {
     let h = eta;
-    let wd: [D3; 3] = [seed(w[0], 0), seed(w[1], 1), seed(w[2], 2)];
-    let q: [D3; 3] = [wd[0] * h + x[5], wd[1] * h + x[6], wd[2] * h + x[7]];
-    let (acc, _) = core.box_accel(robot, q, wd);
+    let q = [w[0] * h + x[5], w[1] * h + x[6], w[2] * h + x[7]];
+    let aj = box_accel_jac(core, robot, q, w, Z_VEL);
     let mut g = [0.0; 3];
     let mut jac = Matrix3::zeros();
     for i in 0..3 {
-        let gi = wd[i] - acc[i] * h - x[8 + i];
-        g[i] = gi.re;
-        jac.set_row(i, &grad(&gi).transpose());
+        g[i] = w[i] - aj.acc[i] * h - x[8 + i];
+        let d = &aj.d_acc[i];
+        for j in 0..3 {
+            // q = c_q + h w: ∂A/∂w = h ∂A/∂q + ∂A/∂q̇
+            let da = d[Z_Q + j] * h + d[Z_QD + j];
+            jac[(i, j)] = if i == j { 1.0 } else { 0.0 } - da * h;
+        }
     }
     (g, jac)
 }
@@ -83,14 +86,7 @@ pub(super) fn solve(
 ) -> Solve {
     let h = eta;
     let robot = robot_flow([x[0], x[1], x[2], x[3], x[4]], *u, tau);
-    let motion = RobotMotion::unicycle(
-        konst::<3>(robot[0]),
-        konst(robot[1]),
-        konst(robot[2]),
-        konst(robot[3]),
-        konst(robot[4]),
-        konst(u[0]),
-    );
+    let motion = RobotMotion::unicycle(robot[0], robot[1], robot[2], robot[3], robot[4], u[0]);
     let mut w = guess;
     let (mut g, mut jac) = eval3(core, w, x, &motion, h);
     let mut iterations = 0;
@@ -217,10 +213,10 @@ fn assemble(x: &[f64; NX], s: &Solve, h: f64) -> [f64; NX] {
 /// G only as −q̇, handled in closed form. The robot's position needs no direction of its
 /// own: the model depends on it only through p_r − p_o (translation invariance), so its
 /// derivatives are minus those of the box position (11 directions instead of 13).
-const W0: usize = 0;
-const Q0: usize = 3;
-const R0: usize = 6;
-const U0: usize = 9;
+pub(super) const W0: usize = 0;
+pub(super) const Q0: usize = 3;
+pub(super) const R0: usize = 6;
+pub(super) const U0: usize = 9;
 
 /// The dual direction carrying the direct dependence on state entry `j`, and its sign.
 fn direction(j: usize) -> Option<(usize, f64)> {
@@ -254,29 +250,12 @@ fn linearise_stage(
 ) -> SubstepLinearisation {
     let s = solve(core, x, u, tau, eta, guess);
     let h = eta;
-    let w = s.twist;
-    let wd: [Ds; 3] = [seed(w[0], W0), seed(w[1], W0 + 1), seed(w[2], W0 + 2)];
-    let r: [Ds; 5] = [
-        konst(x[0]),
-        konst(x[1]),
-        seed(x[2], R0),
-        seed(x[3], R0 + 1),
-        seed(x[4], R0 + 2),
-    ];
-    let ud: [Ds; 2] = [seed(u[0], U0), seed(u[1], U0 + 1)];
-    let rn = robot_flow(r, ud, tau);
-    let motion = RobotMotion::unicycle(rn[0], rn[1], rn[2], rn[3], rn[4], ud[0]);
-    let q: [Ds; 3] = [
-        wd[0] * h + seed::<NS>(x[5], Q0),
-        wd[1] * h + seed::<NS>(x[6], Q0 + 1),
-        wd[2] * h + seed::<NS>(x[7], Q0 + 2),
-    ];
-    let (acc, lam) = core.box_accel(&motion, q, wd);
-    let mut gmat = SMatrix::<f64, 3, NS>::zeros();
-    for i in 0..3 {
-        let gi = wd[i] - acc[i] * h - x[8 + i];
-        gmat.set_row(i, &grad(&gi).transpose());
-    }
+    let StagePartials {
+        rn_grad,
+        gmat,
+        lambda: lam,
+        lg,
+    } = stage_partials(core, x, u, tau, eta, s.twist);
     let gw: Matrix3<f64> = gmat.fixed_view::<3, 3>(0, W0).into_owned();
     let (gw_inv, ok) = match gw.try_inverse() {
         Some(m) => (m, true),
@@ -298,17 +277,16 @@ fn linearise_stage(
     }
     let mut jx = SMatrix::<f64, NX, NX>::zeros();
     let mut ju = SMatrix::<f64, NX, NU>::zeros();
-    for (i, ri) in rn.iter().enumerate() {
-        let gr = grad(ri);
+    for (i, gr) in rn_grad.iter().enumerate() {
         // the position only shifts: ∂(x, y)⁺/∂(x, y) = I
         if i < 2 {
             jx[(i, i)] = 1.0;
         }
         for j in 2..5 {
-            jx[(i, j)] = gr[R0 + j - 2];
+            jx[(i, j)] = gr[j - 2];
         }
         for k in 0..NU {
-            ju[(i, k)] = gr[U0 + k];
+            ju[(i, k)] = gr[3 + k];
         }
     }
     for i in 0..3 {
@@ -322,7 +300,6 @@ fn linearise_stage(
             ju[(5 + i, k)] = h * dw_du[(i, k)];
         }
     }
-    let lg = grad(&lam);
     let lw = SMatrix::<f64, 1, 3>::new(lg[W0], lg[W0 + 1], lg[W0 + 2]);
     let mut lambda_x = lw * dw_dx;
     for j in 0..NX {
@@ -340,7 +317,7 @@ fn linearise_stage(
         x_next: assemble(x, &solve, h),
         jx,
         ju,
-        lambda: lam.re,
+        lambda: lam,
         lambda_x,
         lambda_u,
         solve,
@@ -349,13 +326,8 @@ fn linearise_stage(
 
 /// λ and its gradient at the start of the period, from the continuous model.
 pub(super) fn start_lambda(core: &Core, x: &[f64; NX], u: &[f64; NU]) -> (f64, super::Gradient) {
-    let mut xd = [konst::<NP>(0.0); NX];
-    for (j, slot) in xd.iter_mut().enumerate() {
-        *slot = seed(x[j], j);
-    }
-    let ud = [seed::<NP>(u[0], NX), seed(u[1], NX + 1)];
-    let (_, lam) = core.derivative(&xd, &ud);
-    (lam.re, grad(&lam))
+    let (lam, g) = start_lambda_partials(core, x, u);
+    (lam, super::Gradient::from(g))
 }
 
 /// The sub-step grid of a control period.
