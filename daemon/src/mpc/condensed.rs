@@ -520,6 +520,14 @@ impl Qp {
         }
     }
 
+    /// Forgets what the next solve would start from (the Riccati backend's warm start;
+    /// Clarabel keeps nothing between solves).
+    pub fn reset(&mut self) {
+        if let Self::Riccati(q) = self {
+            q.reset();
+        }
+    }
+
     /// Refills the QP for `d` and solves it; the inputs land in `u_out`.
     pub fn solve(&mut self, d: &QpData<'_>, u_out: &mut [Input]) -> Result<QpOutcome, MpcError> {
         match self {

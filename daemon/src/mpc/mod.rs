@@ -383,10 +383,11 @@ impl Mpc {
         self.qp.timing()
     }
 
-    /// Forgets the plan: the next call starts from zero inputs.
+    /// Forgets the plan: the next call starts from zero inputs, and its QP solver cold.
     pub fn reset(&mut self) {
         self.have_plan = false;
         self.plan_age = 0;
+        self.qp.reset();
     }
 
     /// The states of the last linearisation (x̄_0 … x̄_N): after a successful call, the

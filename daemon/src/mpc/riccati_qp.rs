@@ -66,21 +66,35 @@ pub struct RiccatiQp {
     cfg: MpcConfig,
     n: usize,
     n_lambda: usize,
-    p: Problem<NXA, NUA>,
-    solver: Solver<NXA, NUA>,
+    p: Problem<NXA, NUA, NX>,
+    solver: Solver<NXA, NUA, NX>,
     u_init: Vec<SVector<f64, NUA>>,
     deadline: Arc<AtomicU64>,
     epoch: Instant,
     timing: QpTiming,
 }
 
-/// The interior-point settings for the MPC's QPs: the Clarabel backend's tolerances.
+/// The interior-point settings for the MPC's QPs: the Clarabel backend's tolerances,
+/// multipliers that start at 0.3 ρ₁, and warm starts from the last QP.
+///
+/// Why that start: the multipliers of active soft rows and of the slacks' σ ≥ 0 bounds
+/// are of the order of the exact penalty ρ₁ at the optimum (stationarity in σ reads
+/// ρ₁ + ρ₂ σ = λ_σ + Σ λ_rows). Started at 1 they have three orders of magnitude to
+/// climb, and the first half of the iterations took steps of a few percent:
+/// `basepush bench mpc --qp riccati --episodes 1` measured 16.5 iterations per QP at
+/// p50 with λ₀ = 1, 8 at λ₀ = 100, 7 at 300 (0.3 ρ₁) and 1000, 9 at 3000.
+///
+/// The warm start (see [`super::riccati`]) took that to 3 iterations per QP at p50 and
+/// 8.5 at p99 (`--episodes 3`, floor 3e-3; floors of 1e-4 … 1e-3 gave 2.5–3 at p50
+/// and 10–12.5 at p99).
 pub fn settings(cfg: &MpcConfig) -> Settings {
     Settings {
         max_iter: cfg.qp_max_iter,
         tol_feas: 1e-5,
         tol_gap_abs: 1e-4,
         tol_gap_rel: 1e-4,
+        lambda0: (0.3 * cfg.rho_l1).max(1.0),
+        warm_start: true,
         ..Settings::default()
     }
 }
@@ -139,14 +153,21 @@ impl RiccatiQp {
     }
 
     /// The stage-form problem of the last refill.
-    pub fn problem(&self) -> &Problem<NXA, NUA> {
+    pub fn problem(&self) -> &Problem<NXA, NUA, NX> {
         &self.p
+    }
+
+    /// The next solve starts cold (no warm start from the last one).
+    pub fn reset(&mut self) {
+        self.solver.forget_warm_start();
     }
 
     /// Refills the QP for `d` and solves it; the inputs land in `u_out`.
     pub fn solve(&mut self, d: &QpData<'_>, u_out: &mut [Input]) -> Result<QpOutcome, MpcError> {
         let t0 = Instant::now();
         fill(&mut self.p, &self.cfg, d, self.n_lambda);
+        // unit rows: see `Problem::scale_rows`
+        self.p.scale_rows();
         for (k, w) in self.u_init.iter_mut().enumerate() {
             let u = d.lin.u[k];
             *w = SVector::from_fn(|i, _| if i < NU { u[i] } else { 0.0 });
@@ -170,6 +191,7 @@ impl RiccatiQp {
             Status::Solved => SolverStatus::Solved,
             Status::MaxIterations => SolverStatus::MaxIterations,
             Status::Stopped => SolverStatus::CallbackTerminated,
+            Status::AlmostSolved => SolverStatus::AlmostSolved,
         };
         let mut slack = 0.0f64;
         if finite {
@@ -210,7 +232,13 @@ fn failed(e: SolveError) -> QpOutcome {
 }
 
 /// Writes row `i` of `p`: state coefficients `cx` (on x̃), input `cu` (on ũ), bound `d`.
-fn put_row(p: &mut Problem<NXA, NUA>, i: usize, cx: &[(usize, f64)], cu: &[(usize, f64)], d: f64) {
+fn put_row(
+    p: &mut Problem<NXA, NUA, NX>,
+    i: usize,
+    cx: &[(usize, f64)],
+    cu: &[(usize, f64)],
+    d: f64,
+) {
     let mut x = SVector::<f64, NXA>::zeros();
     for &(j, v) in cx {
         x[j] += v;
@@ -225,7 +253,7 @@ fn put_row(p: &mut Problem<NXA, NUA>, i: usize, cx: &[(usize, f64)], cu: &[(usiz
 }
 
 /// Fills the stage-form data of `d` (see the module documentation).
-pub fn fill(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda: usize) {
+pub fn fill(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda: usize) {
     let lin = d.lin;
     let n = lin.n;
     p.x0 = SVector::zeros();
@@ -253,7 +281,7 @@ pub fn fill(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda
 }
 
 /// The state cost of node `k` (none at the fixed initial node).
-fn fill_node_cost(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
+fn fill_node_cost(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
     let lin = d.lin;
     let q = &mut p.q[k];
     q.fill(0.0);
@@ -269,7 +297,7 @@ fn fill_node_cost(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k:
 
 /// Interval `k`: the input cost (rates through u_{k−1} in the state, slack
 /// penalties), the linearised dynamics and the input bounds.
-fn fill_interval(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
+fn fill_interval(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
     let lin = d.lin;
     let lim = &d.limits;
     // ½ w_d (u_k − u_{k−1})², u_{k−1} in the state
@@ -290,9 +318,8 @@ fn fill_interval(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: 
         p.rv[k][SU + g] = cfg.rho_l1;
     }
     // dynamics
-    let a = &mut p.a[k];
-    a.fill(0.0);
-    a.fixed_view_mut::<NX, NX>(0, 0).copy_from(&lin.a[k]);
+    // x_{k+1} depends on x_k only (not on u_{k−1} or s_k): A's leading block
+    p.a[k] = lin.a[k];
     let b = &mut p.b[k];
     b.fill(0.0);
     b.fixed_view_mut::<NX, NU>(0, 0).copy_from(&lin.b[k]);
@@ -319,7 +346,13 @@ fn fill_interval(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: 
 
 /// The state constraints of node `k` (v ≥ v_min, |φ|, |ω|, the wheel speeds, |y_c|,
 /// v ≤ v_push_max), from row `i` on.
-fn fill_node_rows(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k: usize, i: usize) {
+fn fill_node_rows(
+    p: &mut Problem<NXA, NUA, NX>,
+    cfg: &MpcConfig,
+    d: &QpData<'_>,
+    k: usize,
+    i: usize,
+) {
     let lim = &d.limits;
     let xb = &d.lin.x[k];
     let s = |row: usize| (SX + slack_of_row(row), -1.0);
@@ -363,7 +396,7 @@ fn fill_node_rows(p: &mut Problem<NXA, NUA>, cfg: &MpcConfig, d: &QpData<'_>, k:
 
 /// λ_j ≥ λ_min − s_{k+1}, linearised about (x̄_k, ū_k) of interval `k`, from row `i`.
 fn fill_lambda_rows(
-    p: &mut Problem<NXA, NUA>,
+    p: &mut Problem<NXA, NUA, NX>,
     cfg: &MpcConfig,
     d: &QpData<'_>,
     k: usize,
@@ -492,7 +525,12 @@ mod tests {
                 .unwrap()
                 .solve(&d, &mut ub)
                 .unwrap();
-            assert_eq!(a.status, SolverStatus::Solved, "defects {defects}: {a:?}");
+            // at these tolerances rounding may end the solve at the reduced ones (see
+            // `riccati`); the optimum must agree all the same
+            assert!(
+                matches!(a.status, SolverStatus::Solved | SolverStatus::AlmostSolved),
+                "defects {defects}: {a:?}"
+            );
             assert_eq!(b.status, SolverStatus::Solved);
             let rel = (a.cost - b.cost).abs() / b.cost.abs().max(1.0);
             assert!(rel < 1e-7, "defects {defects}: {} vs {}", a.cost, b.cost);

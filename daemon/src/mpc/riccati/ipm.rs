@@ -3,7 +3,7 @@
 
 use nalgebra::{SMatrix, SVector};
 
-use super::lq::{Lq, LqData};
+use super::lq::{Lq, LqData, a_mul, a_tr_mul};
 use super::{Info, Problem, Settings, SolveError, Status};
 
 /// The largest α ∈ (0, 1] with v + α Δv ≥ 0 (1 if no component decreases).
@@ -11,9 +11,124 @@ fn max_step(alpha: f64, v: f64, dv: f64) -> f64 {
     if dv < 0.0 { alpha.min(-v / dv) } else { alpha }
 }
 
+/// The non-zero entries of one general row (indices into its `cx` and `cu`), found at
+/// the start of every solve: the MPC's node rows touch two or three of 14 states, and
+/// their Σ (λ/t) c cᵀ terms cost a few multiply–adds instead of 250.
+#[derive(Debug, Clone, Copy)]
+struct RowPattern<const NX: usize, const NU: usize> {
+    x: [u8; NX],
+    nx: u8,
+    u: [u8; NU],
+    nu: u8,
+}
+
+impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
+    const EMPTY: Self = Self {
+        x: [0; NX],
+        nx: 0,
+        u: [0; NU],
+        nu: 0,
+    };
+
+    fn of(cx: &SVector<f64, NX>, cu: &SVector<f64, NU>, with_u: bool) -> Self {
+        let mut p = Self::EMPTY;
+        for (j, &v) in cx.iter().enumerate() {
+            if v != 0.0 {
+                p.x[p.nx as usize] = j as u8;
+                p.nx += 1;
+            }
+        }
+        if with_u {
+            for (j, &v) in cu.iter().enumerate() {
+                if v != 0.0 {
+                    p.u[p.nu as usize] = j as u8;
+                    p.nu += 1;
+                }
+            }
+        }
+        p
+    }
+
+    fn xs(&self) -> &[u8] {
+        &self.x[..self.nx as usize]
+    }
+
+    fn us(&self) -> &[u8] {
+        &self.u[..self.nu as usize]
+    }
+
+    /// cx · x and cu · u over the non-zeros (no cu at the last stage).
+    #[inline(always)]
+    fn dot(
+        &self,
+        cx: &SVector<f64, NX>,
+        x: &SVector<f64, NX>,
+        cu: &SVector<f64, NU>,
+        u: &SVector<f64, NU>,
+    ) -> f64 {
+        let mut g = 0.0;
+        for &j in self.xs() {
+            g += cx[j as usize] * x[j as usize];
+        }
+        for &j in self.us() {
+            g += cu[j as usize] * u[j as usize];
+        }
+        g
+    }
+
+    /// ox += w cx over the non-zeros.
+    #[inline(always)]
+    fn axpy_x(&self, w: f64, cx: &SVector<f64, NX>, ox: &mut SVector<f64, NX>) {
+        for &j in self.xs() {
+            ox[j as usize] += cx[j as usize] * w;
+        }
+    }
+
+    /// ou += w cu over the non-zeros.
+    #[inline(always)]
+    fn axpy_u(&self, w: f64, cu: &SVector<f64, NU>, ou: &mut SVector<f64, NU>) {
+        for &j in self.us() {
+            ou[j as usize] += cu[j as usize] * w;
+        }
+    }
+}
+
+/// Which build of the solver's iteration runs. The builds compile the same code, and
+/// Rust never contracts a·b + c into an FMA nor reorders sums, so they give the same
+/// bits (a test checks it); the wider one is faster.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kernel {
+    /// Portable (SSE2 on x86-64).
+    Baseline,
+    /// Compiled for AVX2.
+    Avx2,
+}
+
+impl Kernel {
+    /// The widest build this CPU runs.
+    pub fn detect() -> Self {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx2") {
+                return Self::Avx2;
+            }
+        }
+        Self::Baseline
+    }
+
+    /// Every build this CPU runs.
+    pub fn available() -> Vec<Self> {
+        let mut all = vec![Self::Baseline];
+        if Self::detect() == Self::Avx2 {
+            all.push(Self::Avx2);
+        }
+        all
+    }
+}
+
 /// The solver's iterate and workspace for one horizon and row layout.
 #[derive(Debug, Clone)]
-pub struct Solver<const NX: usize, const NU: usize> {
+pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX> {
     settings: Settings,
     n: usize,
     x: Vec<SVector<f64, NX>>,
@@ -42,7 +157,6 @@ pub struct Solver<const NX: usize, const NU: usize> {
     /// Directions (π: the Newton system's multipliers, i.e. the new π).
     dx: Vec<SVector<f64, NX>>,
     du: Vec<SVector<f64, NU>>,
-    pnew: Vec<SVector<f64, NX>>,
     dt: Vec<f64>,
     dlam: Vec<f64>,
     dtl: Vec<SVector<f64, NU>>,
@@ -53,13 +167,19 @@ pub struct Solver<const NX: usize, const NU: usize> {
     aff: Vec<f64>,
     affl: Vec<SVector<f64, NU>>,
     affu: Vec<SVector<f64, NU>>,
+    /// The rows' non-zero patterns of the current solve.
+    pattern: Vec<RowPattern<NX, NU>>,
     kkt: LqData<NX, NU>,
-    lq: Lq<NX, NU>,
+    lq: Lq<NX, NU, NA>,
+    kernel: Kernel,
+    /// Whether the last solve left an iterate to warm-start from.
+    warm_ok: bool,
 }
 
-impl<const NX: usize, const NU: usize> Solver<NX, NU> {
+impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
     /// A solver for problems shaped like `p` (horizon and rows per stage).
-    pub fn new(p: &Problem<NX, NU>, settings: Settings) -> Self {
+    pub fn new(p: &Problem<NX, NU, NA>, settings: Settings) -> Self {
+        const { assert!(NX <= 256 && NU <= 256, "row patterns index with u8") };
         let n = p.horizon();
         let m = p.d.len();
         let vx = || vec![SVector::<f64, NX>::zeros(); n + 1];
@@ -88,7 +208,6 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             hu: vu(),
             dx: vx(),
             du: vu(),
-            pnew: vx(),
             dt: vec![0.0; m],
             dlam: vec![0.0; m],
             dtl: vu(),
@@ -98,8 +217,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             aff: vec![0.0; m],
             affl: vu(),
             affu: vu(),
+            pattern: vec![RowPattern::EMPTY; m],
             kkt: LqData::new(n),
             lq: Lq::new(n),
+            kernel: Kernel::detect(),
+            warm_ok: false,
         }
     }
 
@@ -128,7 +250,57 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     /// the solver was built for.
     pub fn solve(
         &mut self,
-        p: &Problem<NX, NU>,
+        p: &Problem<NX, NU, NA>,
+        u_init: &[SVector<f64, NU>],
+        stop: impl FnMut(u32) -> bool,
+    ) -> Result<Info, SolveError> {
+        let r = match self.kernel {
+            Kernel::Baseline => self.solve_inline(p, u_init, stop),
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `Kernel::Avx2` is only set when the CPU has AVX2
+            Kernel::Avx2 => unsafe { self.solve_avx2(p, u_init, stop) },
+        };
+        self.warm_ok =
+            matches!(&r, Ok(i) if matches!(i.status, Status::Solved | Status::AlmostSolved));
+        r
+    }
+
+    /// The next solve starts cold, from λ₀, even with `warm_start` set.
+    pub fn forget_warm_start(&mut self) {
+        self.warm_ok = false;
+    }
+
+    /// The build of the iteration that runs (chosen from the CPU at construction).
+    pub fn kernel(&self) -> Kernel {
+        self.kernel
+    }
+
+    /// Runs `kernel`'s build from now on, if this CPU has it (returns whether it does).
+    /// The builds give the same bits; this is for the tests and benches that show it.
+    pub fn set_kernel(&mut self, kernel: Kernel) -> bool {
+        let ok = Kernel::available().contains(&kernel);
+        if ok {
+            self.kernel = kernel;
+        }
+        ok
+    }
+
+    /// [`Self::solve_inline`] compiled for AVX2 (everything it calls is inlined into it).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    fn solve_avx2(
+        &mut self,
+        p: &Problem<NX, NU, NA>,
+        u_init: &[SVector<f64, NU>],
+        stop: impl FnMut(u32) -> bool,
+    ) -> Result<Info, SolveError> {
+        self.solve_inline(p, u_init, stop)
+    }
+
+    #[inline(always)]
+    fn solve_inline(
+        &mut self,
+        p: &Problem<NX, NU, NA>,
         u_init: &[SVector<f64, NU>],
         mut stop: impl FnMut(u32) -> bool,
     ) -> Result<Info, SolveError> {
@@ -140,7 +312,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         let mut iter = 0u32;
         loop {
             let (rp, rd, gap, m) = self.residuals(p);
-            let obj = p.objective(&self.x, &self.u);
+            let obj = self.objective(p);
             if !(rp.is_finite() && rd.is_finite() && gap.is_finite() && obj.is_finite()) {
                 return Err(SolveError::Breakdown { iteration: iter });
             }
@@ -168,7 +340,23 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 });
             }
             let mu = if m > 0 { gap / m as f64 } else { 0.0 };
-            self.factor(p).map_err(SolveError::Singular)?;
+            // the iterate as the answer if numerical trouble ends the solve here
+            let almost = |s: &Settings| {
+                (rp <= s.reduced_tol_feas * dscale
+                    && rd <= s.reduced_tol_feas * gscale
+                    && gap <= s.reduced_tol_gap_abs.max(s.reduced_tol_gap_rel * obj.abs()))
+                .then_some(Info {
+                    status: Status::AlmostSolved,
+                    iterations: iter,
+                    objective: obj,
+                    primal_residual: rp,
+                    dual_residual: rd,
+                    gap,
+                })
+            };
+            if let Err(e) = self.factor(p) {
+                return almost(&self.settings).ok_or(SolveError::Singular(e));
+            }
             // predictor
             self.rhs(p, None);
             self.direction(p, None);
@@ -188,26 +376,40 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             let alpha =
                 (self.settings.tau * self.step_to_boundary(1.0 / self.settings.tau)).min(1.0);
             if !alpha.is_finite() || alpha <= 0.0 {
-                return Err(SolveError::Breakdown { iteration: iter });
+                return almost(&self.settings).ok_or(SolveError::Breakdown { iteration: iter });
             }
             self.take_step(alpha);
             iter += 1;
         }
     }
 
-    fn init(&mut self, p: &Problem<NX, NU>, u_init: &[SVector<f64, NU>]) {
+    #[inline(always)]
+    fn init(&mut self, p: &Problem<NX, NU, NA>, u_init: &[SVector<f64, NU>]) {
         let tmin = self.settings.t_min;
         let l0 = self.settings.lambda0;
+        let warm = (self.settings.warm_start && self.warm_ok).then_some(self.settings.warm_floor);
         self.x[0] = p.x0;
+        for k in 0..=self.n {
+            for i in p.rows(k) {
+                self.pattern[i] = RowPattern::of(&p.cx[i], &p.cu[i], k < self.n);
+            }
+        }
         for k in 0..self.n {
             self.u[k] = u_init.get(k).copied().unwrap_or_else(SVector::zeros);
-            self.x[k + 1] = p.a[k] * self.x[k] + p.b[k] * self.u[k] + p.c[k];
+            self.x[k + 1] = a_mul(&p.a[k], &self.x[k]) + p.b[k] * self.u[k] + p.c[k];
             for j in 0..NU {
                 let (lb, ub, u) = (p.lb[k][j], p.ub[k][j], self.u[k][j]);
                 let fl = lb.is_finite();
                 let fu = ub.is_finite();
                 self.ml[k][j] = if fl { 1.0 } else { 0.0 };
                 self.mu[k][j] = if fu { 1.0 } else { 0.0 };
+                if let Some(w) = warm {
+                    self.tl[k][j] = if fl { (u - lb).max(w) } else { 1.0 };
+                    self.tu[k][j] = if fu { (ub - u).max(w) } else { 1.0 };
+                    self.ll[k][j] = if fl { self.ll[k][j].max(w * l0) } else { 0.0 };
+                    self.lu[k][j] = if fu { self.lu[k][j].max(w * l0) } else { 0.0 };
+                    continue;
+                }
                 self.tl[k][j] = if fl { (u - lb).max(tmin) } else { 1.0 };
                 self.tu[k][j] = if fu { (ub - u).max(tmin) } else { 1.0 };
                 self.ll[k][j] = if fl { l0 } else { 0.0 };
@@ -220,6 +422,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 if k < self.n {
                     g += p.cu[i].dot(&self.u[k]);
                 }
+                if let Some(w) = warm {
+                    self.t[i] = (-g).max(w);
+                    self.lam[i] = self.lam[i].max(w * l0);
+                    continue;
+                }
                 self.t[i] = (-g).max(tmin);
                 self.lam[i] = l0;
             }
@@ -230,7 +437,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// Residuals at the iterate: (primal ∞-norm, dual ∞-norm, tᵀλ, constraint count).
-    fn residuals(&mut self, p: &Problem<NX, NU>) -> (f64, f64, f64, usize) {
+    #[inline(always)]
+    fn residuals(&mut self, p: &Problem<NX, NU, NA>) -> (f64, f64, f64, usize) {
         let n = self.n;
         let mut rpn = 0.0f64;
         let mut rdn = 0.0f64;
@@ -243,16 +451,18 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 let u = &self.u[k];
                 gx += p.s[k].tr_mul(u);
                 self.gu[k] = p.s[k] * x + p.r[k] * u + p.rv[k];
-                self.e[k] = p.a[k] * x + p.b[k] * u + p.c[k] - self.x[k + 1];
+                self.e[k] = a_mul(&p.a[k], x) + p.b[k] * u + p.c[k] - self.x[k + 1];
                 rpn = rpn.max(self.e[k].amax());
             }
             self.gx[k] = gx;
         }
-        for k in 0..=n {
-            let mut rx = self.gx[k] - self.pi[k];
+        // backward, so that π_{k+1} is set before stage k reads it (see the module
+        // documentation: π_k solves stage k's state stationarity exactly)
+        for k in (0..=n).rev() {
+            let mut rx = self.gx[k];
             let mut ru = SVector::<f64, NU>::zeros();
             if k < n {
-                rx += p.a[k].tr_mul(&self.pi[k + 1]);
+                rx += a_tr_mul(&p.a[k], &self.pi[k + 1]);
                 ru = self.gu[k] + p.b[k].tr_mul(&self.pi[k + 1]) - self.ll[k] + self.lu[k];
                 for j in 0..NU {
                     let u = self.u[k][j];
@@ -273,20 +483,20 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
                 }
                 m += self.ml[k].sum() as usize + self.mu[k].sum() as usize;
             }
+            let uk = if k < n { self.u[k] } else { SVector::zeros() };
             for i in p.rows(k) {
-                let mut g = p.cx[i].dot(&self.x[k]) - p.d[i];
-                rx += p.cx[i] * self.lam[i];
-                if k < n {
-                    g += p.cu[i].dot(&self.u[k]);
-                    ru += p.cu[i] * self.lam[i];
-                }
+                let pat = &self.pattern[i];
+                let g = pat.dot(&p.cx[i], &self.x[k], &p.cu[i], &uk) - p.d[i];
+                pat.axpy_x(self.lam[i], &p.cx[i], &mut rx);
+                pat.axpy_u(self.lam[i], &p.cu[i], &mut ru);
                 self.rp[i] = g + self.t[i];
                 rpn = rpn.max(self.rp[i].abs());
                 gap += self.t[i] * self.lam[i];
                 m += 1;
             }
             if k >= 1 {
-                rdn = rdn.max(rx.amax());
+                // stationarity in x_k: rx − π_k = 0
+                self.pi[k] = rx;
             }
             if k < n {
                 rdn = rdn.max(ru.amax());
@@ -295,19 +505,46 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         (rpn, rdn, gap, m)
     }
 
+    /// The objective at the iterate, from the gradients [`Self::residuals`] left:
+    /// f = Σ ½ (x·∇ₓf + qᵀx + u·∇ᵤf + rᵀu), without the Hessian products again.
+    #[inline(always)]
+    fn objective(&self, p: &Problem<NX, NU, NA>) -> f64 {
+        let mut f = 0.0;
+        for k in 0..=self.n {
+            f += 0.5 * (self.x[k].dot(&self.gx[k]) + p.qv[k].dot(&self.x[k]));
+            if k < self.n {
+                f += 0.5 * (self.u[k].dot(&self.gu[k]) + p.rv[k].dot(&self.u[k]));
+            }
+        }
+        f
+    }
+
     /// The Newton system's stage blocks: the Hessian plus Σ (λ/t) c cᵀ.
-    fn factor(&mut self, p: &Problem<NX, NU>) -> Result<(), super::Singular> {
+    #[inline(always)]
+    fn factor(&mut self, p: &Problem<NX, NU, NA>) -> Result<(), super::Singular> {
         let n = self.n;
         for k in 0..=n {
             let mut q = p.q[k];
             let mut s = if k < n { p.s[k] } else { SMatrix::zeros() };
             let mut r = if k < n { p.r[k] } else { SMatrix::zeros() };
             for i in p.rows(k) {
+                // q += w cx cxᵀ, s += w cu cxᵀ, r += w cu cuᵀ on the non-zeros only
                 let w = self.lam[i] / self.t[i];
-                q.ger(w, &p.cx[i], &p.cx[i], 1.0);
-                if k < n {
-                    s.ger(w, &p.cu[i], &p.cx[i], 1.0);
-                    r.ger(w, &p.cu[i], &p.cu[i], 1.0);
+                let (cx, cu, pat) = (&p.cx[i], &p.cu[i], &self.pattern[i]);
+                for &a in pat.xs() {
+                    let wa = w * cx[a as usize];
+                    for &b in pat.xs() {
+                        q[(a as usize, b as usize)] += wa * cx[b as usize];
+                    }
+                }
+                for &a in pat.us() {
+                    let wa = w * cu[a as usize];
+                    for &b in pat.xs() {
+                        s[(a as usize, b as usize)] += wa * cx[b as usize];
+                    }
+                    for &b in pat.us() {
+                        r[(a as usize, b as usize)] += wa * cu[b as usize];
+                    }
                 }
             }
             self.kkt.q[k] = q;
@@ -324,7 +561,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// r_c of a constraint: t λ (predictor, `target` None) or t λ + Δt_a Δλ_a − σμ.
-    #[inline]
+    #[inline(always)]
     fn rc(t: f64, l: f64, aff: f64, target: Option<f64>) -> f64 {
         match target {
             None => t * l,
@@ -333,7 +570,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// The Newton system's linear terms ĝ for the predictor or corrector.
-    fn rhs(&mut self, p: &Problem<NX, NU>, target: Option<f64>) {
+    #[inline(always)]
+    fn rhs(&mut self, p: &Problem<NX, NU, NA>, target: Option<f64>) {
         let n = self.n;
         for k in 0..=n {
             let mut hx = self.gx[k];
@@ -341,10 +579,9 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             for i in p.rows(k) {
                 let (t, l) = (self.t[i], self.lam[i]);
                 let nu = l + (l * self.rp[i] - Self::rc(t, l, self.aff[i], target)) / t;
-                hx += p.cx[i] * nu;
-                if k < n {
-                    hu += p.cu[i] * nu;
-                }
+                let pat = &self.pattern[i];
+                pat.axpy_x(nu, &p.cx[i], &mut hx);
+                pat.axpy_u(nu, &p.cu[i], &mut hu);
             }
             if k < n {
                 for j in 0..NU {
@@ -366,7 +603,8 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// Solves the factored Newton system and recovers Δt, Δλ.
-    fn direction(&mut self, p: &Problem<NX, NU>, target: Option<f64>) {
+    #[inline(always)]
+    fn direction(&mut self, p: &Problem<NX, NU, NA>, target: Option<f64>) {
         let n = self.n;
         self.lq.solve(
             &p.a,
@@ -376,14 +614,12 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
             &self.e,
             &mut self.dx,
             &mut self.du,
-            &mut self.pnew,
+            None,
         );
         for k in 0..=n {
+            let duk = if k < n { self.du[k] } else { SVector::zeros() };
             for i in p.rows(k) {
-                let mut cdz = p.cx[i].dot(&self.dx[k]);
-                if k < n {
-                    cdz += p.cu[i].dot(&self.du[k]);
-                }
+                let cdz = self.pattern[i].dot(&p.cx[i], &self.dx[k], &p.cu[i], &duk);
                 let (t, l) = (self.t[i], self.lam[i]);
                 let dt = -self.rp[i] - cdz;
                 self.dt[i] = dt;
@@ -408,6 +644,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// Calls `f(t, Δt, λ, Δλ)` for every constraint (masked bounds contribute zeros).
+    #[inline(always)]
     fn for_each_pair(&self, mut f: impl FnMut(f64, f64, f64, f64)) {
         for i in 0..self.t.len() {
             f(self.t[i], self.dt[i], self.lam[i], self.dlam[i]);
@@ -425,6 +662,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
     }
 
     /// The largest step ≤ `cap` keeping every slack and multiplier non-negative.
+    #[inline(always)]
     fn step_to_boundary(&self, cap: f64) -> f64 {
         let mut a = cap;
         self.for_each_pair(|t, dt, l, dl| {
@@ -433,6 +671,7 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         a
     }
 
+    #[inline(always)]
     fn store_affine_products(&mut self) {
         for i in 0..self.t.len() {
             self.aff[i] = self.dt[i] * self.dlam[i];
@@ -443,13 +682,11 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
         }
     }
 
+    #[inline(always)]
     fn take_step(&mut self, alpha: f64) {
+        // (π is recomputed from the new iterate by the next `residuals`)
         for k in 0..=self.n {
             self.x[k] += self.dx[k] * alpha;
-            if k >= 1 {
-                let step = (self.pnew[k] - self.pi[k]) * alpha;
-                self.pi[k] += step;
-            }
         }
         for k in 0..self.n {
             self.u[k] += self.du[k] * alpha;
@@ -466,7 +703,10 @@ impl<const NX: usize, const NU: usize> Solver<NX, NU> {
 }
 
 /// 1 + the largest constraint bound, 1 + the largest linear cost term.
-fn scales<const NX: usize, const NU: usize>(p: &Problem<NX, NU>) -> (f64, f64) {
+#[inline(always)]
+fn scales<const NX: usize, const NU: usize, const NA: usize>(
+    p: &Problem<NX, NU, NA>,
+) -> (f64, f64) {
     let mut d = p.d.iter().fold(0.0f64, |m, v| m.max(v.abs()));
     for k in 0..p.horizon() {
         for j in 0..NU {

@@ -24,7 +24,11 @@
 //! positive and finite makes the stage block singular. P_0 and p_0 are never needed
 //! (x_0 is fixed) and not formed.
 
+use std::ops::AddAssign;
+
 use nalgebra::{SMatrix, SVector};
+
+use super::kernels::{mul, mul_add_to};
 
 /// A stage block whose reduced Hessian R̄ = R̃ + Bᵀ P B is not positive definite.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -35,6 +39,7 @@ pub struct Singular {
 
 /// The lower Cholesky factor of a symmetric positive definite `m`, or `None` if a
 /// pivot is not positive and finite.
+#[inline(always)]
 pub(crate) fn cholesky<const M: usize>(m: &SMatrix<f64, M, M>) -> Option<SMatrix<f64, M, M>> {
     let mut l = SMatrix::<f64, M, M>::zeros();
     for j in 0..M {
@@ -59,6 +64,7 @@ pub(crate) fn cholesky<const M: usize>(m: &SMatrix<f64, M, M>) -> Option<SMatrix
 }
 
 /// Solves L Lᵀ X = Y in place (`y` becomes X), L from [`cholesky`].
+#[inline(always)]
 pub(crate) fn chol_solve<const M: usize, const C: usize>(
     l: &SMatrix<f64, M, M>,
     y: &mut SMatrix<f64, M, C>,
@@ -103,16 +109,42 @@ impl<const NX: usize, const NU: usize> LqData<NX, NU> {
     }
 }
 
+/// [A; 0] x for the leading block `a` of A (see the module documentation).
+#[inline(always)]
+pub(crate) fn a_mul<const NX: usize, const NA: usize>(
+    a: &SMatrix<f64, NA, NA>,
+    x: &SVector<f64, NX>,
+) -> SVector<f64, NX> {
+    let mut y = SVector::<f64, NX>::zeros();
+    y.fixed_rows_mut::<NA>(0)
+        .copy_from(&(a * x.fixed_rows::<NA>(0)));
+    y
+}
+
+/// Aᵀ y for the leading block `a` of A.
+#[inline(always)]
+pub(crate) fn a_tr_mul<const NX: usize, const NA: usize>(
+    a: &SMatrix<f64, NA, NA>,
+    y: &SVector<f64, NX>,
+) -> SVector<f64, NX> {
+    let mut x = SVector::<f64, NX>::zeros();
+    x.fixed_rows_mut::<NA>(0)
+        .copy_from(&a.tr_mul(&y.fixed_rows::<NA>(0)));
+    x
+}
+
 /// The Riccati factorisation of one Newton system, pre-sized for a horizon.
 #[derive(Debug, Clone)]
-pub struct Lq<const NX: usize, const NU: usize> {
+pub struct Lq<const NX: usize, const NU: usize, const NA: usize = NX> {
     n: usize,
     /// P_k, k = 1 … N (index 0 unused).
     p: Vec<SMatrix<f64, NX, NX>>,
     /// Cholesky factor of R̄_k.
     l: Vec<SMatrix<f64, NU, NU>>,
-    /// S̄_k.
-    sbar: Vec<SMatrix<f64, NU, NX>>,
+    /// S̄_kᵀ.
+    sbar_t: Vec<SMatrix<f64, NX, NU>>,
+    /// A_kᵀ (leading block).
+    at: Vec<SMatrix<f64, NA, NA>>,
     /// K_k.
     k: Vec<SMatrix<f64, NU, NX>>,
     /// p_k of the last solve.
@@ -121,41 +153,57 @@ pub struct Lq<const NX: usize, const NU: usize> {
     kv: Vec<SVector<f64, NU>>,
 }
 
-impl<const NX: usize, const NU: usize> Lq<NX, NU> {
+impl<const NX: usize, const NU: usize, const NA: usize> Lq<NX, NU, NA> {
     /// Workspace for horizon `n`.
     pub fn new(n: usize) -> Self {
+        const { assert!(NA <= NX, "the propagated states are a part of the state") };
         Self {
             n,
             p: vec![SMatrix::zeros(); n + 1],
             l: vec![SMatrix::zeros(); n],
-            sbar: vec![SMatrix::zeros(); n],
+            sbar_t: vec![SMatrix::zeros(); n],
+            at: vec![SMatrix::zeros(); n],
             k: vec![SMatrix::zeros(); n],
             pv: vec![SVector::zeros(); n + 1],
             kv: vec![SVector::zeros(); n],
         }
     }
 
-    /// The backward matrix recursion for the dynamics `a`, `b` and stage blocks `d`.
+    /// The backward matrix recursion for the dynamics (leading blocks `a`, inputs `b`)
+    /// and stage blocks `d`.
+    #[inline(always)]
     pub fn factor(
         &mut self,
-        a: &[SMatrix<f64, NX, NX>],
+        a: &[SMatrix<f64, NA, NA>],
         b: &[SMatrix<f64, NX, NU>],
         d: &LqData<NX, NU>,
     ) -> Result<(), Singular> {
         let n = self.n;
         self.p[n] = d.q[n];
+        // Products run on `kernels::mul` (axpys over contiguous columns), the
+        // transposed factors formed first.
         for k in (0..n).rev() {
             let p = &self.p[k + 1];
-            let pb = p * b[k];
-            let pa = p * a[k];
-            let rbar = d.r[k] + b[k].tr_mul(&pb);
-            let sbar = d.s[k] + b[k].tr_mul(&pa);
+            let pb = mul(p, &b[k]);
+            let bp = pb.transpose(); // Bᵀ P
+            let mut rbar = d.r[k];
+            mul_add_to(&mut rbar, &bp, &b[k]);
+            // S̄ = S̃ + Bᵀ P Ã, Ã's non-zero columns only
+            let mut sbar = d.s[k];
+            let bpa = mul(&bp.fixed_view::<NU, NA>(0, 0).into_owned(), &a[k]);
+            sbar.fixed_view_mut::<NU, NA>(0, 0).add_assign(&bpa);
             let l = cholesky(&rbar).ok_or(Singular { stage: k })?;
             let mut gain = sbar;
             chol_solve(&l, &mut gain);
             let gain = -gain;
+            let sbar_t = sbar.transpose();
+            let at = a[k].transpose();
             if k > 0 {
-                let mut pk = d.q[k] + a[k].tr_mul(&pa) + sbar.tr_mul(&gain);
+                let mut pk = d.q[k];
+                mul_add_to(&mut pk, &sbar_t, &gain);
+                // Ãᵀ P Ã = Aᵀ (P[..NA, ..NA] A)
+                let m = mul(&p.fixed_view::<NA, NA>(0, 0).into_owned(), &a[k]);
+                pk.fixed_view_mut::<NA, NA>(0, 0).add_assign(&mul(&at, &m));
                 // keep P symmetric: rounding of the two products would drift it apart
                 for i in 0..NX {
                     for j in i + 1..NX {
@@ -167,44 +215,55 @@ impl<const NX: usize, const NU: usize> Lq<NX, NU> {
                 self.p[k] = pk;
             }
             self.l[k] = l;
-            self.sbar[k] = sbar;
+            self.sbar_t[k] = sbar_t;
+            self.at[k] = at;
             self.k[k] = gain;
         }
         Ok(())
     }
 
     /// The backward vector recursion and forward sweep for linear terms `qv`, `rv` and
-    /// dynamics offsets `e`: writes Δx (Δx_0 = 0), Δu and the multipliers π_k
-    /// (k = 1 … N; π_0 is left alone).
+    /// dynamics offsets `e`: writes Δx (Δx_0 = 0), Δu and, if asked, the multipliers
+    /// π_k = P_k Δx_k + p_k (k = 1 … N; π_0 is left alone).
     #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
     pub fn solve(
         &mut self,
-        a: &[SMatrix<f64, NX, NX>],
+        a: &[SMatrix<f64, NA, NA>],
         b: &[SMatrix<f64, NX, NU>],
         qv: &[SVector<f64, NX>],
         rv: &[SVector<f64, NU>],
         e: &[SVector<f64, NX>],
         dx: &mut [SVector<f64, NX>],
         du: &mut [SVector<f64, NU>],
-        pi: &mut [SVector<f64, NX>],
+        mut pi: Option<&mut [SVector<f64, NX>]>,
     ) {
         let n = self.n;
         self.pv[n] = qv[n];
         for k in (0..n).rev() {
-            let pbar = self.p[k + 1] * e[k] + self.pv[k + 1];
+            let mut pbar = self.pv[k + 1];
+            mul_add_to(&mut pbar, &self.p[k + 1], &e[k]);
             let mut kk = rv[k] + b[k].tr_mul(&pbar);
             chol_solve(&self.l[k], &mut kk);
             let kk = -kk;
             if k > 0 {
-                self.pv[k] = qv[k] + a[k].tr_mul(&pbar) + self.sbar[k].tr_mul(&kk);
+                let mut v = qv[k];
+                mul_add_to(&mut v, &self.sbar_t[k], &kk);
+                let apbar = mul(&self.at[k], &pbar.fixed_rows::<NA>(0).into_owned());
+                v.fixed_rows_mut::<NA>(0).add_assign(&apbar);
+                self.pv[k] = v;
             }
             self.kv[k] = kk;
         }
         dx[0] = SVector::zeros();
         for k in 0..n {
             du[k] = self.k[k] * dx[k] + self.kv[k];
-            dx[k + 1] = a[k] * dx[k] + b[k] * du[k] + e[k];
-            pi[k + 1] = self.p[k + 1] * dx[k + 1] + self.pv[k + 1];
+            dx[k + 1] = a_mul(&a[k], &dx[k]) + b[k] * du[k] + e[k];
+            if let Some(pi) = pi.as_deref_mut() {
+                let mut pik = self.pv[k + 1];
+                mul_add_to(&mut pik, &self.p[k + 1], &dx[k + 1]);
+                pi[k + 1] = pik;
+            }
         }
     }
 }
@@ -257,7 +316,7 @@ mod tests {
         let mut dx = vec![SVector::zeros(); n + 1];
         let mut du = vec![SVector::zeros(); n];
         let mut pi = vec![SVector::zeros(); n + 1];
-        lq.solve(&a, &b, &qv, &rv, &e, &mut dx, &mut du, &mut pi);
+        lq.solve(&a, &b, &qv, &rv, &e, &mut dx, &mut du, Some(&mut pi));
 
         // dense KKT in w = [x_1..x_N, u_0..u_{N-1}], multipliers of the N dynamics rows
         let nv = n * (NX + NU);

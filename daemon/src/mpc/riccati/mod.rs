@@ -35,13 +35,32 @@
 //!
 //! The iterate starts from the caller's inputs with the states simulated through the
 //! linear dynamics (so it is dynamically feasible and stays so up to rounding),
-//! t = max(d − cᵀz, t_min), λ = λ₀. It stops when the primal residual ‖r_p, e‖∞ ≤
+//! t = max(d − cᵀz, t_min), λ = λ₀; with `warm_start`, after a solve that ended
+//! `Solved` or `AlmostSolved`, t = max(d − cᵀz, φ) and λ = max(λ_last, φ λ₀) instead
+//! (φ = `warm_floor`): the MPC's successive QPs (the second SQP iteration, the next
+//! cycle) have nearly the same active rows, and their multipliers start close to the
+//! answer. The row and bound layout must not change between the solves.
+//!
+//! The dynamics' multipliers π are not stepped: every iteration sets them from the
+//! states' stationarity, backward, π_k = ∇_{x_k} f + A_kᵀ π_{k+1} + Σᵢ λᵢ cₓ,ᵢ (rows of
+//! stage k), so the states' dual residual is zero and the inputs' shows the error.
+//! Why: π_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1} from the Newton step carries rounding of
+//! ε ‖P‖ ‖Δx‖, and ‖P‖ reaches 10¹² near the optimum, where the barrier weights of the
+//! active rows dominate; the dual residual then grew instead of converging. It stops when the primal residual ‖r_p, e‖∞ ≤
 //! `tol_feas` (1 + ‖d‖∞), the dual residual ‖∇f + Eᵀπ + Cᵀλ‖∞ ≤ `tol_feas` (1 + ‖g‖∞)
 //! and the duality measure m μ ≤ max(`tol_gap_abs`, `tol_gap_rel` |f|); at the
 //! iteration cap; or when the `stop` callback, asked at the top of each iteration with
 //! the iterations done, says so (the deadline, or a recorded iteration count on
 //! replay).
+//!
+//! Near the optimum the barrier weights λᵢ/tᵢ of active rows reach 10¹² and more, and
+//! the Riccati recursion loses definiteness in rounding before very tight tolerances
+//! are met (the Cholesky of R̄ fails, or the step collapses). Then, as Clarabel does,
+//! the solve ends with [`Status::AlmostSolved`] at the current iterate if it meets the
+//! reduced tolerances (`reduced_tol_feas`, `reduced_tol_gap_abs`/`_rel`, in the same
+//! forms as above); otherwise with the error.
 
+mod kernels;
 pub mod lq;
 
 use nalgebra::{SMatrix, SVector};
@@ -92,6 +111,9 @@ pub enum Status {
     MaxIterations,
     /// The `stop` callback ended it.
     Stopped,
+    /// Numerical trouble (a singular Newton system or a collapsed step) ended it at an
+    /// iterate that meets the reduced tolerances.
+    AlmostSolved,
 }
 
 /// What a solve gave.
@@ -128,6 +150,20 @@ pub struct Settings {
     pub lambda0: f64,
     /// Fraction of the step to the boundary. Default 0.995.
     pub tau: f64,
+    /// Feasibility tolerance an iterate must meet to count as
+    /// [`Status::AlmostSolved`] when numerical trouble ends a solve. Default 1e-4
+    /// (Clarabel's `reduced_tol_feas`).
+    pub reduced_tol_feas: f64,
+    /// Absolute duality-gap tolerance of [`Status::AlmostSolved`]. Default 5e-5.
+    pub reduced_tol_gap_abs: f64,
+    /// Relative duality-gap tolerance of [`Status::AlmostSolved`]. Default 5e-5.
+    pub reduced_tol_gap_rel: f64,
+    /// Start from the multipliers of the last solve (if it ended `Solved` or
+    /// `AlmostSolved`) instead of λ₀. Default false.
+    pub warm_start: bool,
+    /// A warm start's smallest slack, and smallest multiplier as a multiple of λ₀.
+    /// Default 3e-3.
+    pub warm_floor: f64,
 }
 
 impl Default for Settings {
@@ -140,13 +176,22 @@ impl Default for Settings {
             t_min: 1.0,
             lambda0: 1.0,
             tau: 0.995,
+            reduced_tol_feas: 1e-4,
+            reduced_tol_gap_abs: 5e-5,
+            reduced_tol_gap_rel: 5e-5,
+            warm_start: false,
+            warm_floor: 3e-3,
         }
     }
 }
 
 /// The data of one QP, pre-sized at construction and refilled in place.
+///
+/// `NA` ≤ `NX` states are propagated by the dynamics: A_k is zero outside its leading
+/// `NA` × `NA` block, which alone is stored (see [`lq`]); the trailing states are set
+/// by B_k u_k + c_k. The default `NA = NX` is the general problem.
 #[derive(Debug, Clone)]
-pub struct Problem<const NX: usize, const NU: usize> {
+pub struct Problem<const NX: usize, const NU: usize, const NA: usize = NX> {
     n: usize,
     /// x̂ = x_0.
     pub x0: SVector<f64, NX>,
@@ -160,8 +205,8 @@ pub struct Problem<const NX: usize, const NU: usize> {
     pub qv: Vec<SVector<f64, NX>>,
     /// r_k, k < N.
     pub rv: Vec<SVector<f64, NU>>,
-    /// A_k, k < N.
-    pub a: Vec<SMatrix<f64, NX, NX>>,
+    /// The leading `NA` × `NA` block of A_k, k < N.
+    pub a: Vec<SMatrix<f64, NA, NA>>,
     /// B_k, k < N.
     pub b: Vec<SMatrix<f64, NX, NU>>,
     /// c_k, k < N.
@@ -179,10 +224,11 @@ pub struct Problem<const NX: usize, const NU: usize> {
     pub d: Vec<f64>,
 }
 
-impl<const NX: usize, const NU: usize> Problem<NX, NU> {
+impl<const NX: usize, const NU: usize, const NA: usize> Problem<NX, NU, NA> {
     /// Zeroed data for horizon `n` with `rows[k]` general rows at stage k
     /// (`rows.len() == n + 1`), no bounds.
     pub fn new(rows: &[usize]) -> Self {
+        const { assert!(NA <= NX, "the propagated states are a part of the state") };
         let n = rows.len().saturating_sub(1);
         let mut row_start = Vec::with_capacity(n + 2);
         row_start.push(0);
@@ -235,6 +281,31 @@ impl<const NX: usize, const NU: usize> Problem<NX, NU> {
         f
     }
 
+    /// Scales every general row to unit ∞-norm: (cᵢ, dᵢ) ← (cᵢ, dᵢ) / ‖cᵢ‖∞ (rows of
+    /// zeros stay). The feasible set and the primal solution are unchanged; the row
+    /// multipliers come out multiplied by the norms. Why: linearisations about a plan
+    /// far from the solution give rows with coefficients of 10⁹ and more (the contact
+    /// force's sensitivity); the dual residual Σ cᵢ λᵢ of such rows cannot get below
+    /// ‖c‖ ‖λ‖ ε in double precision (about 10⁻⁴ there), so the tolerances would be
+    /// out of reach, and their barrier terms λ/t · c cᵀ would dwarf the rest of the
+    /// Newton system. (Clarabel equilibrates its data for the same reasons.)
+    pub fn scale_rows(&mut self) {
+        for k in 0..=self.n {
+            for i in self.rows(k) {
+                let mut norm = self.cx[i].amax();
+                if k < self.n {
+                    norm = norm.max(self.cu[i].amax());
+                }
+                if norm > 0.0 && norm.is_finite() {
+                    let inv = 1.0 / norm;
+                    self.cx[i] *= inv;
+                    self.cu[i] *= inv;
+                    self.d[i] *= inv;
+                }
+            }
+        }
+    }
+
     /// Checks the data: finite (bounds may be infinite) and lb ≤ ub.
     pub fn check(&self) -> Result<(), SolveError> {
         let fin = |ok: bool, what, stage| {
@@ -285,7 +356,7 @@ impl<const NX: usize, const NU: usize> Problem<NX, NU> {
 }
 
 mod ipm;
-pub use ipm::Solver;
+pub use ipm::{Kernel, Solver};
 
 #[cfg(test)]
 mod tests;

@@ -25,9 +25,10 @@ impl Rng {
 
 /// A random well-posed problem: PSD state weights (one state unweighted), PD input
 /// weights, box bounds (one side infinite on one input), 2 rows per stage.
-fn random_problem(seed: u64, n: usize) -> Problem<NX, NU> {
+/// `NA` < `NX`: only the leading states are propagated (A zero elsewhere).
+fn random_problem<const NA: usize>(seed: u64, n: usize) -> Problem<NX, NU, NA> {
     let mut g = Rng(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15) | 1);
-    let mut p = Problem::<NX, NU>::new(&vec![2; n + 1]);
+    let mut p = Problem::<NX, NU, NA>::new(&vec![2; n + 1]);
     p.x0 = SVector::from_fn(|_, _| g.next());
     for k in 0..=n {
         let m = SMatrix::<f64, NX, NX>::from_fn(|_, _| g.next());
@@ -68,7 +69,7 @@ fn random_problem(seed: u64, n: usize) -> Problem<NX, NU> {
             p.d[i] += p.cx[i].dot(&x);
         }
         if k < n {
-            x = p.a[k] * x + p.c[k];
+            x = super::lq::a_mul(&p.a[k], &x) + p.c[k];
         }
     }
     p
@@ -79,7 +80,9 @@ fn random_problem(seed: u64, n: usize) -> Problem<NX, NU> {
 ///
 /// Long: the reference, assembled densely in one piece and written apart from the
 /// code it checks, so that a mistake shared by both is unlikely.
-fn clarabel_solve(p: &Problem<NX, NU>) -> Option<(f64, Vec<SVector<f64, NU>>)> {
+fn clarabel_solve<const NA: usize>(
+    p: &Problem<NX, NU, NA>,
+) -> Option<(f64, Vec<SVector<f64, NU>>)> {
     let n = p.horizon();
     let nv = n * (NX + NU);
     let xi = |k: usize| (k - 1) * NX;
@@ -119,11 +122,17 @@ fn clarabel_solve(p: &Problem<NX, NU>) -> Option<(f64, Vec<SVector<f64, NU>>)> {
         for i in 0..NX {
             let mut r = vec![(xi(k + 1) + i, 1.0)];
             let mut rhs = p.c[k][i];
+            // A is zero outside its leading NA × NA block
             for j in 0..NX {
-                if k >= 1 {
-                    r.push((xi(k) + j, -p.a[k][(i, j)]));
+                let a = if i < NA && j < NA {
+                    p.a[k][(i, j)]
                 } else {
-                    rhs += p.a[k][(i, j)] * p.x0[j];
+                    0.0
+                };
+                if k >= 1 {
+                    r.push((xi(k) + j, -a));
+                } else {
+                    rhs += a * p.x0[j];
                 }
             }
             for j in 0..NU {
@@ -213,17 +222,24 @@ fn tight() -> Settings {
     }
 }
 
-#[test]
-fn random_structured_qps_have_clarabels_optimum() {
+/// Solves random problems with `NA` propagated states and compares with Clarabel.
+fn agrees_with_clarabel<const NA: usize>() {
     let mut compared = 0;
+    let mut almost = 0;
     for seed in 0..40 {
         let n = 3 + (seed as usize % 9);
-        let p = random_problem(seed, n);
+        let p = random_problem::<NA>(seed, n);
         let mut solver = Solver::new(&p, tight());
         let info = solver
             .solve(&p, &vec![SVector::zeros(); n], |_| false)
-            .unwrap();
-        assert_eq!(info.status, Status::Solved, "seed {seed}: {info:?}");
+            .unwrap_or_else(|e| panic!("seed {seed}: {e:?}"));
+        // rounding may end a solve at the reduced tolerances near the optimum (see the
+        // module documentation); its answer must agree all the same
+        assert!(
+            matches!(info.status, Status::Solved | Status::AlmostSolved),
+            "seed {seed}: {info:?}"
+        );
+        almost += usize::from(info.status == Status::AlmostSolved);
         let Some((obj, u)) = clarabel_solve(&p) else {
             continue;
         };
@@ -241,17 +257,33 @@ fn random_structured_qps_have_clarabels_optimum() {
         );
     }
     assert!(compared >= 30, "Clarabel solved only {compared} of 40");
+    assert!(
+        almost <= 2,
+        "{almost} of 40 solves ended at the reduced tolerances"
+    );
+}
+
+#[test]
+fn random_structured_qps_have_clarabels_optimum() {
+    agrees_with_clarabel::<NX>();
+}
+
+#[test]
+fn random_qps_with_input_set_states_have_clarabels_optimum() {
+    // state 2 is set by the inputs alone, as the MPC's previous input and slacks are
+    agrees_with_clarabel::<2>();
 }
 
 #[test]
 fn solves_are_bit_identical() {
-    let p = random_problem(7, 10);
+    let p = random_problem::<NX>(7, 10);
     let mut a = Solver::new(&p, Settings::default());
     let mut b = Solver::new(&p, Settings::default());
     let u0 = vec![SVector::from_element(0.1); 10];
     let ia = a.solve(&p, &u0, |_| false).unwrap();
     // b solves something else first: no state may leak into the next solve
-    b.solve(&random_problem(8, 10), &u0, |_| false).unwrap();
+    b.solve(&random_problem::<NX>(8, 10), &u0, |_| false)
+        .unwrap();
     let ib = b.solve(&p, &u0, |_| false).unwrap();
     assert_eq!(ia.objective.to_bits(), ib.objective.to_bits());
     assert_eq!(ia.iterations, ib.iterations);
@@ -262,9 +294,73 @@ fn solves_are_bit_identical() {
     }
 }
 
+/// Every build of the iteration this CPU runs gives the same bits (see [`Kernel`]).
+#[test]
+fn the_kernels_give_the_same_bits() {
+    let kernels = Kernel::available();
+    eprintln!("kernels here: {kernels:?}");
+    for seed in 0..6 {
+        let p = random_problem::<2>(seed, 12);
+        let u0 = vec![SVector::from_element(0.05); 12];
+        let mut first: Option<(Info, Vec<SVector<f64, NU>>)> = None;
+        for &kernel in &kernels {
+            let mut s = Solver::new(&p, Settings::default());
+            assert!(s.set_kernel(kernel));
+            let info = s.solve(&p, &u0, |_| false).unwrap();
+            match &first {
+                None => first = Some((info, s.u().to_vec())),
+                Some((i0, u)) => {
+                    assert_eq!(info.iterations, i0.iterations, "{kernel:?}");
+                    assert_eq!(
+                        info.objective.to_bits(),
+                        i0.objective.to_bits(),
+                        "{kernel:?}"
+                    );
+                    for (a, b) in s.u().iter().zip(u) {
+                        for j in 0..NU {
+                            assert_eq!(a[j].to_bits(), b[j].to_bits(), "{kernel:?}");
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// A warm start from the last solve reaches the same optimum as a cold one, in fewer
+/// iterations on a slightly changed problem; `forget_warm_start` makes it cold again.
+#[test]
+fn a_warm_start_reaches_the_cold_optimum() {
+    let p = random_problem::<NX>(5, 10);
+    let mut q = p.clone();
+    for k in 0..10 {
+        q.rv[k] *= 1.01;
+    }
+    let warm = Settings {
+        warm_start: true,
+        ..tight()
+    };
+    let u0 = vec![SVector::zeros(); 10];
+    let mut w = Solver::new(&p, warm);
+    w.solve(&p, &u0, |_| false).unwrap();
+    let iw = w.solve(&q, &u0, |_| false).unwrap();
+    let mut c = Solver::new(&q, tight());
+    let ic = c.solve(&q, &u0, |_| false).unwrap();
+    assert_eq!((iw.status, ic.status), (Status::Solved, Status::Solved));
+    assert!(iw.iterations < ic.iterations, "{iw:?} vs {ic:?}");
+    assert!((iw.objective - ic.objective).abs() < 1e-9 * ic.objective.abs().max(1.0));
+    for (a, b) in w.u().iter().zip(c.u()) {
+        assert!((a - b).amax() < 1e-6);
+    }
+    w.forget_warm_start();
+    let again = w.solve(&q, &u0, |_| false).unwrap();
+    assert_eq!(again.iterations, ic.iterations);
+    assert_eq!(again.objective.to_bits(), ic.objective.to_bits());
+}
+
 #[test]
 fn the_stop_callback_and_the_cap_end_the_solve_where_asked() {
-    let p = random_problem(3, 8);
+    let p = random_problem::<NX>(3, 8);
     let u0 = vec![SVector::zeros(); 8];
     let mut s = Solver::new(&p, Settings::default());
     let full = s.solve(&p, &u0, |_| false).unwrap();
@@ -287,7 +383,7 @@ fn the_stop_callback_and_the_cap_end_the_solve_where_asked() {
 #[test]
 fn bad_data_is_a_typed_error() {
     let n = 5;
-    let base = random_problem(11, n);
+    let base = random_problem::<NX>(11, n);
     let u0 = vec![SVector::zeros(); n];
     let mut s = Solver::new(&base, Settings::default());
 
