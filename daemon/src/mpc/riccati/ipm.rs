@@ -20,6 +20,9 @@ struct RowPattern<const NX: usize, const NU: usize> {
     nx: u8,
     u: [u8; NU],
     nu: u8,
+    /// More than half the entries are non-zero: the dense (vectorised) loops are
+    /// faster than the indexed ones (the push-force rows).
+    dense: bool,
 }
 
 impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
@@ -28,6 +31,7 @@ impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
         nx: 0,
         u: [0; NU],
         nu: 0,
+        dense: false,
     };
 
     fn of(cx: &SVector<f64, NX>, cu: &SVector<f64, NU>, with_u: bool) -> Self {
@@ -46,6 +50,7 @@ impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
                 }
             }
         }
+        p.dense = 2 * (p.nx as usize + p.nu as usize) > NX + NU;
         p
     }
 
@@ -66,6 +71,9 @@ impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
         cu: &SVector<f64, NU>,
         u: &SVector<f64, NU>,
     ) -> f64 {
+        if self.dense {
+            return cx.dot(x) + cu.dot(u);
+        }
         let mut g = 0.0;
         for &j in self.xs() {
             g += cx[j as usize] * x[j as usize];
@@ -79,6 +87,10 @@ impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
     /// ox += w cx over the non-zeros.
     #[inline(always)]
     fn axpy_x(&self, w: f64, cx: &SVector<f64, NX>, ox: &mut SVector<f64, NX>) {
+        if self.dense {
+            ox.axpy(w, cx, 1.0);
+            return;
+        }
         for &j in self.xs() {
             ox[j as usize] += cx[j as usize] * w;
         }
@@ -87,6 +99,10 @@ impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
     /// ou += w cu over the non-zeros.
     #[inline(always)]
     fn axpy_u(&self, w: f64, cu: &SVector<f64, NU>, ou: &mut SVector<f64, NU>) {
+        if self.dense {
+            ou.axpy(w, cu, 1.0);
+            return;
+        }
         for &j in self.us() {
             ou[j as usize] += cu[j as usize] * w;
         }
@@ -531,6 +547,12 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                 // q += w cx cxᵀ, s += w cu cxᵀ, r += w cu cuᵀ on the non-zeros only
                 let w = self.lam[i] / self.t[i];
                 let (cx, cu, pat) = (&p.cx[i], &p.cu[i], &self.pattern[i]);
+                if pat.dense {
+                    q.ger(w, cx, cx, 1.0);
+                    s.ger(w, cu, cx, 1.0);
+                    r.ger(w, cu, cu, 1.0);
+                    continue;
+                }
                 for &a in pat.xs() {
                     let wa = w * cx[a as usize];
                     for &b in pat.xs() {
