@@ -137,13 +137,19 @@ impl Compare {
 /// reach the same optimum (relative objective ≤ 1e-6, inputs and largest slack within
 /// 1e-5 in the ∞-norm; the states follow from the inputs through the same dynamics).
 ///
-/// Ignored for now: it passes the recorded QPs of cycles 0–6 of episode 0 and then
-/// fails on a random one (cycle 6: at the tight tolerances the Riccati recursion loses
-/// definiteness at iteration 24, reported as `NumericalError` at iteration 0, while
-/// Clarabel solves it; the analysis and what was tried are in wip/README.md,
-/// `riccati-numerics/`); run with `--ignored`.
+/// Ignored for now. At the tolerances below (1e-10 for both) it fails at episode 0,
+/// cycle 4: the inputs differ by 1.2e-5 although the objectives agree to 1e-11. That
+/// QP is degenerate (many rows and bounds weakly active), and Clarabel's answer at
+/// 1e-10 is the one that is off: with both at 1e-12 (Clarabel with iterative
+/// refinement to 1e-15, 30 steps) the two agree there to 8e-8. At 1e-11 and 1e-12 the
+/// test got further with the dual-number linearisation before ff210d6 (to cycles 19
+/// and 123 of episode 0); on today's linearisation the Riccati solver ends a random QP
+/// of cycle 6 at its reduced tolerances (1e-4), 3.5e-4 away, and Clarabel stalls at
+/// AlmostSolved on some QPs at 1e-12. The
+/// analysis and what was tried are in wip/README.md, `riccati-numerics/`, and in the
+/// closing notes of issue 13; run with `--ignored`.
 #[test]
-#[ignore = "a random QP of episode 0 cycle 6 fails at tight tolerances (the Riccati recursion loses definiteness near the optimum); see wip/README.md"]
+#[ignore = "at 1e-10 Clarabel's own answer is 1.2e-5 off on a degenerate QP (episode 0 cycle 4); tighter, a random QP of cycle 6 ends at the reduced tolerances; see the doc comment"]
 fn riccati_and_clarabel_agree_on_eval_and_random_qps() {
     let cfg = ControllerConfig::default();
     let spec = spec(cfg.clone());
