@@ -54,6 +54,9 @@ const UP: usize = NX;
 const SX: usize = NX + NU;
 const SU: usize = NU;
 
+/// The stage-form QP's data: x̃ of which the first NX states are propagated.
+pub type StageProblem = Problem<NXA, NUA, NX>;
+
 /// Which slack a soft row of a node uses (rows 0..12: the node rows in the order of
 /// [`fill`]; 12..: the push-force rows).
 pub const fn slack_of_row(_row: usize) -> usize {
@@ -66,7 +69,7 @@ pub struct RiccatiQp {
     cfg: MpcConfig,
     n: usize,
     n_lambda: usize,
-    p: Problem<NXA, NUA, NX>,
+    p: StageProblem,
     solver: Solver<NXA, NUA, NX>,
     u_init: Vec<SVector<f64, NUA>>,
     deadline: Arc<AtomicU64>,
@@ -153,7 +156,7 @@ impl RiccatiQp {
     }
 
     /// The stage-form problem of the last refill.
-    pub fn problem(&self) -> &Problem<NXA, NUA, NX> {
+    pub fn problem(&self) -> &StageProblem {
         &self.p
     }
 
@@ -232,13 +235,7 @@ fn failed(e: SolveError) -> QpOutcome {
 }
 
 /// Writes row `i` of `p`: state coefficients `cx` (on x̃), input `cu` (on ũ), bound `d`.
-fn put_row(
-    p: &mut Problem<NXA, NUA, NX>,
-    i: usize,
-    cx: &[(usize, f64)],
-    cu: &[(usize, f64)],
-    d: f64,
-) {
+fn put_row(p: &mut StageProblem, i: usize, cx: &[(usize, f64)], cu: &[(usize, f64)], d: f64) {
     let mut x = SVector::<f64, NXA>::zeros();
     for &(j, v) in cx {
         x[j] += v;
@@ -253,7 +250,7 @@ fn put_row(
 }
 
 /// Fills the stage-form data of `d` (see the module documentation).
-pub fn fill(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, n_lambda: usize) {
+pub fn fill(p: &mut StageProblem, cfg: &MpcConfig, d: &QpData<'_>, n_lambda: usize) {
     let lin = d.lin;
     let n = lin.n;
     p.x0 = SVector::zeros();
@@ -281,7 +278,7 @@ pub fn fill(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, n_la
 }
 
 /// The state cost of node `k` (none at the fixed initial node).
-fn fill_node_cost(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
+fn fill_node_cost(p: &mut StageProblem, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
     let lin = d.lin;
     let q = &mut p.q[k];
     q.fill(0.0);
@@ -297,7 +294,7 @@ fn fill_node_cost(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>
 
 /// Interval `k`: the input cost (rates through u_{k−1} in the state, slack
 /// penalties), the linearised dynamics and the input bounds.
-fn fill_interval(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
+fn fill_interval(p: &mut StageProblem, cfg: &MpcConfig, d: &QpData<'_>, k: usize) {
     let lin = d.lin;
     let lim = &d.limits;
     // ½ w_d (u_k − u_{k−1})², u_{k−1} in the state
@@ -346,13 +343,7 @@ fn fill_interval(p: &mut Problem<NXA, NUA, NX>, cfg: &MpcConfig, d: &QpData<'_>,
 
 /// The state constraints of node `k` (v ≥ v_min, |φ|, |ω|, the wheel speeds, |y_c|,
 /// v ≤ v_push_max), from row `i` on.
-fn fill_node_rows(
-    p: &mut Problem<NXA, NUA, NX>,
-    cfg: &MpcConfig,
-    d: &QpData<'_>,
-    k: usize,
-    i: usize,
-) {
+fn fill_node_rows(p: &mut StageProblem, cfg: &MpcConfig, d: &QpData<'_>, k: usize, i: usize) {
     let lim = &d.limits;
     let xb = &d.lin.x[k];
     let s = |row: usize| (SX + slack_of_row(row), -1.0);
@@ -396,7 +387,7 @@ fn fill_node_rows(
 
 /// λ_j ≥ λ_min − s_{k+1}, linearised about (x̄_k, ū_k) of interval `k`, from row `i`.
 fn fill_lambda_rows(
-    p: &mut Problem<NXA, NUA, NX>,
+    p: &mut StageProblem,
     cfg: &MpcConfig,
     d: &QpData<'_>,
     k: usize,
