@@ -3,143 +3,14 @@
 
 use nalgebra::{SMatrix, SVector};
 
+use super::dispatch::Kernel;
 use super::lq::{Lq, LqData, a_mul, a_tr_mul};
+use super::row_pattern::RowPattern;
 use super::{Info, Problem, Settings, SolveError, Status};
 
 /// The largest α ∈ (0, 1] with v + α Δv ≥ 0 (1 if no component decreases).
 fn max_step(alpha: f64, v: f64, dv: f64) -> f64 {
     if dv < 0.0 { alpha.min(-v / dv) } else { alpha }
-}
-
-/// The non-zero entries of one general row (indices into its `cx` and `cu`), found at
-/// the start of every solve: the MPC's node rows touch two or three of 14 states, and
-/// their Σ (λ/t) c cᵀ terms cost a few multiply–adds instead of 250.
-#[derive(Debug, Clone, Copy)]
-struct RowPattern<const NX: usize, const NU: usize> {
-    x: [u8; NX],
-    nx: u8,
-    u: [u8; NU],
-    nu: u8,
-    /// More than half the entries are non-zero: the dense (vectorised) loops are
-    /// faster than the indexed ones (the push-force rows).
-    dense: bool,
-}
-
-impl<const NX: usize, const NU: usize> RowPattern<NX, NU> {
-    const EMPTY: Self = Self {
-        x: [0; NX],
-        nx: 0,
-        u: [0; NU],
-        nu: 0,
-        dense: false,
-    };
-
-    fn of(cx: &SVector<f64, NX>, cu: &SVector<f64, NU>, with_u: bool) -> Self {
-        let mut p = Self::EMPTY;
-        for (j, &v) in cx.iter().enumerate() {
-            if v != 0.0 {
-                p.x[p.nx as usize] = j as u8;
-                p.nx += 1;
-            }
-        }
-        if with_u {
-            for (j, &v) in cu.iter().enumerate() {
-                if v != 0.0 {
-                    p.u[p.nu as usize] = j as u8;
-                    p.nu += 1;
-                }
-            }
-        }
-        p.dense = 2 * (p.nx as usize + p.nu as usize) > NX + NU;
-        p
-    }
-
-    fn xs(&self) -> &[u8] {
-        &self.x[..self.nx as usize]
-    }
-
-    fn us(&self) -> &[u8] {
-        &self.u[..self.nu as usize]
-    }
-
-    /// cx · x and cu · u over the non-zeros (no cu at the last stage).
-    #[inline(always)]
-    fn dot(
-        &self,
-        cx: &SVector<f64, NX>,
-        x: &SVector<f64, NX>,
-        cu: &SVector<f64, NU>,
-        u: &SVector<f64, NU>,
-    ) -> f64 {
-        if self.dense {
-            return cx.dot(x) + cu.dot(u);
-        }
-        let mut g = 0.0;
-        for &j in self.xs() {
-            g += cx[j as usize] * x[j as usize];
-        }
-        for &j in self.us() {
-            g += cu[j as usize] * u[j as usize];
-        }
-        g
-    }
-
-    /// ox += w cx over the non-zeros.
-    #[inline(always)]
-    fn axpy_x(&self, w: f64, cx: &SVector<f64, NX>, ox: &mut SVector<f64, NX>) {
-        if self.dense {
-            ox.axpy(w, cx, 1.0);
-            return;
-        }
-        for &j in self.xs() {
-            ox[j as usize] += cx[j as usize] * w;
-        }
-    }
-
-    /// ou += w cu over the non-zeros.
-    #[inline(always)]
-    fn axpy_u(&self, w: f64, cu: &SVector<f64, NU>, ou: &mut SVector<f64, NU>) {
-        if self.dense {
-            ou.axpy(w, cu, 1.0);
-            return;
-        }
-        for &j in self.us() {
-            ou[j as usize] += cu[j as usize] * w;
-        }
-    }
-}
-
-/// Which build of the solver's iteration runs. The builds compile the same code, and
-/// Rust never contracts a·b + c into an FMA nor reorders sums, so they give the same
-/// bits (a test checks it); the wider one is faster.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Kernel {
-    /// Portable (SSE2 on x86-64).
-    Baseline,
-    /// Compiled for AVX2.
-    Avx2,
-}
-
-impl Kernel {
-    /// The widest build this CPU runs.
-    pub fn detect() -> Self {
-        #[cfg(target_arch = "x86_64")]
-        {
-            if std::arch::is_x86_feature_detected!("avx2") {
-                return Self::Avx2;
-            }
-        }
-        Self::Baseline
-    }
-
-    /// Every build this CPU runs.
-    pub fn available() -> Vec<Self> {
-        let mut all = vec![Self::Baseline];
-        if Self::detect() == Self::Avx2 {
-            all.push(Self::Avx2);
-        }
-        all
-    }
 }
 
 /// The solver's iterate and workspace for one horizon and row layout.
@@ -544,30 +415,8 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
             let mut s = if k < n { p.s[k] } else { SMatrix::zeros() };
             let mut r = if k < n { p.r[k] } else { SMatrix::zeros() };
             for i in p.rows(k) {
-                // q += w cx cxᵀ, s += w cu cxᵀ, r += w cu cuᵀ on the non-zeros only
                 let w = self.lam[i] / self.t[i];
-                let (cx, cu, pat) = (&p.cx[i], &p.cu[i], &self.pattern[i]);
-                if pat.dense {
-                    q.ger(w, cx, cx, 1.0);
-                    s.ger(w, cu, cx, 1.0);
-                    r.ger(w, cu, cu, 1.0);
-                    continue;
-                }
-                for &a in pat.xs() {
-                    let wa = w * cx[a as usize];
-                    for &b in pat.xs() {
-                        q[(a as usize, b as usize)] += wa * cx[b as usize];
-                    }
-                }
-                for &a in pat.us() {
-                    let wa = w * cu[a as usize];
-                    for &b in pat.xs() {
-                        s[(a as usize, b as usize)] += wa * cx[b as usize];
-                    }
-                    for &b in pat.us() {
-                        r[(a as usize, b as usize)] += wa * cu[b as usize];
-                    }
-                }
+                self.pattern[i].rank_one(w, &p.cx[i], &p.cu[i], &mut q, &mut s, &mut r);
             }
             self.kkt.q[k] = q;
             if k < n {

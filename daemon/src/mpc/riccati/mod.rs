@@ -355,8 +355,11 @@ impl<const NX: usize, const NU: usize, const NA: usize> Problem<NX, NU, NA> {
     }
 }
 
+mod dispatch;
 mod ipm;
-pub use ipm::{Kernel, Solver};
+mod row_pattern;
+pub use dispatch::Kernel;
+pub use ipm::Solver;
 
 #[cfg(test)]
 mod tests;
