@@ -16,13 +16,29 @@
 //! ```
 //!
 //! then forward from Δx_0 = 0: Δu_k = K_k Δx_k + k_k,
-//! Δx_{k+1} = A_k Δx_k + B_k Δu_k + e_k, and the dynamics' multipliers π_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1}.
+//! Δx_{k+1} = A_k Δx_k + B_k Δu_k + e_k, and, if asked, the dynamics' multipliers
+//! π_{k+1} = P_{k+1} Δx_{k+1} + p_{k+1} (the interior-point iteration does not ask: it
+//! recomputes π from the states' stationarity, see [`super`]).
 //! [`Lq::factor`] does the matrix part (depends on Q̃, S̃, R̃ only) once per
 //! interior-point iteration; [`Lq::solve`] the vector part, once per right-hand side
 //! (predictor and corrector). R̄ is factored by a Cholesky decomposition of its own
 //! (fixed size, no pivoting, so the same data give the same bits); a pivot that is not
 //! positive and finite makes the stage block singular. P_0 and p_0 are never needed
 //! (x_0 is fixed) and not formed.
+//!
+//! # Propagated and input-set states
+//!
+//! A_k is zero outside its leading `NA` × `NA` block: the first `NA` states are
+//! propagated, the trailing NX − NA are set by B_k u_k + c_k alone (the MPC carries the
+//! previous input and the slacks there). Only that block, call it A, is stored and
+//! multiplied: with Ã = [A 0; 0 0],
+//!
+//! ```text
+//!   S̄ = S̃ + [(Bᵀ P)[:, ..NA] A, 0],   Q̄ = Q̃ + [Aᵀ (P[..NA, ..NA] A), 0; 0, 0]
+//! ```
+//!
+//! NA = NX is the general case. The products run on the `kernels` module, with the
+//! transposed factors formed first.
 
 use std::ops::AddAssign;
 
