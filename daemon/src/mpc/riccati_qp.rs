@@ -88,8 +88,14 @@ pub struct RiccatiQp {
 /// p50 with λ₀ = 1, 8 at λ₀ = 100, 7 at 300 (0.3 ρ₁) and 1000, 9 at 3000.
 ///
 /// The warm start (see [`super::riccati`]) took that to 3 iterations per QP at p50 and
-/// 8.5 at p99 (`--episodes 3`, floor 3e-3; floors of 1e-4 … 1e-3 gave 2.5–3 at p50
-/// and 10–12.5 at p99).
+/// 8.5 at p99 (`--episodes 3`, all floors 3e-3 and multipliers ≥ 3e-3 λ₀). Those
+/// multiplier floors lifted the gap of every inactive row; floors of the product
+/// instead (`warm_mu` 1e-4, bound slacks ≥ `warm_bound_floor` 1e-5), with the restart
+/// from the cautious floors when the first step is short (`warm_restart_step` 0.2),
+/// took it to 1.5 per QP at p50 and 9.5 at p99 (iterations per step: 3 and 19, from 6
+/// and 17; in total over the 551 steps 2,129 from 3,660). Without the restart the p99
+/// was 15 per QP; the p99 comes from stretches where v ≤ v_push_max holds at 25 of
+/// the 30 nodes, which take 8–11 iterations per QP from any start, cold included.
 pub fn settings(cfg: &MpcConfig) -> Settings {
     Settings {
         max_iter: cfg.qp_max_iter,
@@ -615,11 +621,12 @@ mod tests {
         let full = m.solve(&req);
         assert_eq!(full.source, crate::mpc::CommandSource::Solved);
         assert_eq!(full.sqp_accepted, 2);
-        // a solve cut after 3 interior-point iterations of its second QP, replayed
+        // a solve cut after 1 interior-point iteration of its second QP (warm-started
+        // from the first, it needs more), replayed
         req.stops = Some(crate::mpc::SolveStops {
             qps: 2,
             cut: true,
-            cut_at: 3,
+            cut_at: 1,
         });
         m.reset();
         let a = m.solve(&req);

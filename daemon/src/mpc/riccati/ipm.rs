@@ -8,10 +8,7 @@ use super::lq::{Lq, LqData, a_mul, a_tr_mul};
 use super::row_pattern::RowPattern;
 use super::{Info, Problem, Settings, SolveError, Status};
 
-/// The largest α ∈ (0, 1] with v + α Δv ≥ 0 (1 if no component decreases).
-fn max_step(alpha: f64, v: f64, dv: f64) -> f64 {
-    if dv < 0.0 { alpha.min(-v / dv) } else { alpha }
-}
+mod pairs;
 
 /// The solver's iterate and workspace for one horizon and row layout.
 #[derive(Debug, Clone)]
@@ -152,6 +149,11 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
         r
     }
 
+    /// Whether the next solve starts warm.
+    fn warm_now(&self) -> bool {
+        self.settings.warm_start && self.warm_ok
+    }
+
     /// The next solve starts cold, from λ₀, even with `warm_start` set.
     pub fn forget_warm_start(&mut self) {
         self.warm_ok = false;
@@ -194,6 +196,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
         p.check()?;
         debug_assert_eq!(p.horizon(), self.n);
         debug_assert_eq!(p.d.len(), self.t.len());
+        let warm = self.warm_now();
         self.init(p, u_init);
         let (dscale, gscale) = scales(p);
         let mut iter = 0u32;
@@ -265,8 +268,12 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
             if !alpha.is_finite() || alpha <= 0.0 {
                 return almost(&self.settings).ok_or(SolveError::Breakdown { iteration: iter });
             }
-            self.take_step(alpha);
             iter += 1;
+            if iter == 1 && warm && alpha < self.settings.warm_restart_step {
+                self.cautious_floors();
+                continue;
+            }
+            self.take_step(alpha);
         }
     }
 
@@ -274,7 +281,8 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
     fn init(&mut self, p: &Problem<NX, NU, NA>, u_init: &[SVector<f64, NU>]) {
         let tmin = self.settings.t_min;
         let l0 = self.settings.lambda0;
-        let warm = (self.settings.warm_start && self.warm_ok).then_some(self.settings.warm_floor);
+        let (wb, wmu) = (self.settings.warm_bound_floor, self.settings.warm_mu);
+        let warm = self.warm_now().then_some(self.settings.warm_floor);
         self.x[0] = p.x0;
         for k in 0..=self.n {
             for i in p.rows(k) {
@@ -290,11 +298,12 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                 let fu = ub.is_finite();
                 self.ml[k][j] = if fl { 1.0 } else { 0.0 };
                 self.mu[k][j] = if fu { 1.0 } else { 0.0 };
-                if let Some(w) = warm {
-                    self.tl[k][j] = if fl { (u - lb).max(w) } else { 1.0 };
-                    self.tu[k][j] = if fu { (ub - u).max(w) } else { 1.0 };
-                    self.ll[k][j] = if fl { self.ll[k][j].max(w * l0) } else { 0.0 };
-                    self.lu[k][j] = if fu { self.lu[k][j].max(w * l0) } else { 0.0 };
+                if warm.is_some() {
+                    let (tl, tu) = ((u - lb).max(wb), (ub - u).max(wb));
+                    self.tl[k][j] = if fl { tl } else { 1.0 };
+                    self.tu[k][j] = if fu { tu } else { 1.0 };
+                    self.ll[k][j] = if fl { self.ll[k][j].max(wmu / tl) } else { 0.0 };
+                    self.lu[k][j] = if fu { self.lu[k][j].max(wmu / tu) } else { 0.0 };
                     continue;
                 }
                 self.tl[k][j] = if fl { (u - lb).max(tmin) } else { 1.0 };
@@ -311,7 +320,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                 }
                 if let Some(w) = warm {
                     self.t[i] = (-g).max(w);
-                    self.lam[i] = self.lam[i].max(w * l0);
+                    self.lam[i] = self.lam[i].max(wmu / self.t[i]);
                     continue;
                 }
                 self.t[i] = (-g).max(tmin);
@@ -511,64 +520,6 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                         self.mu[k][j] * (-Self::rc(t, l, self.affu[k][j], target) - l * dtu) / t;
                 }
             }
-        }
-    }
-
-    /// Calls `f(t, Δt, λ, Δλ)` for every constraint (masked bounds contribute zeros).
-    #[inline(always)]
-    fn for_each_pair(&self, mut f: impl FnMut(f64, f64, f64, f64)) {
-        for i in 0..self.t.len() {
-            f(self.t[i], self.dt[i], self.lam[i], self.dlam[i]);
-        }
-        for k in 0..self.n {
-            for j in 0..NU {
-                if self.ml[k][j] != 0.0 {
-                    f(self.tl[k][j], self.dtl[k][j], self.ll[k][j], self.dll[k][j]);
-                }
-                if self.mu[k][j] != 0.0 {
-                    f(self.tu[k][j], self.dtu[k][j], self.lu[k][j], self.dlu[k][j]);
-                }
-            }
-        }
-    }
-
-    /// The largest step ≤ `cap` keeping every slack and multiplier non-negative.
-    #[inline(always)]
-    fn step_to_boundary(&self, cap: f64) -> f64 {
-        let mut a = cap;
-        self.for_each_pair(|t, dt, l, dl| {
-            a = max_step(max_step(a, t, dt), l, dl);
-        });
-        a
-    }
-
-    #[inline(always)]
-    fn store_affine_products(&mut self) {
-        for i in 0..self.t.len() {
-            self.aff[i] = self.dt[i] * self.dlam[i];
-        }
-        for k in 0..self.n {
-            self.affl[k] = self.dtl[k].component_mul(&self.dll[k]);
-            self.affu[k] = self.dtu[k].component_mul(&self.dlu[k]);
-        }
-    }
-
-    #[inline(always)]
-    fn take_step(&mut self, alpha: f64) {
-        // (π is recomputed from the new iterate by the next `residuals`)
-        for k in 0..=self.n {
-            self.x[k] += self.dx[k] * alpha;
-        }
-        for k in 0..self.n {
-            self.u[k] += self.du[k] * alpha;
-            self.tl[k] += self.dtl[k] * alpha;
-            self.tu[k] += self.dtu[k] * alpha;
-            self.ll[k] += self.dll[k] * alpha;
-            self.lu[k] += self.dlu[k] * alpha;
-        }
-        for i in 0..self.t.len() {
-            self.t[i] += alpha * self.dt[i];
-            self.lam[i] += alpha * self.dlam[i];
         }
     }
 }

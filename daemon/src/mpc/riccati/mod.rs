@@ -35,11 +35,24 @@
 //!
 //! The iterate starts from the caller's inputs with the states simulated through the
 //! linear dynamics (so it is dynamically feasible and stays so up to rounding),
-//! t = max(d − cᵀz, t_min), λ = λ₀; with `warm_start`, after a solve that ended
-//! `Solved` or `AlmostSolved`, t = max(d − cᵀz, φ) and λ = max(λ_last, φ λ₀) instead
-//! (φ = `warm_floor`): the MPC's successive QPs (the second SQP iteration, the next
-//! cycle) have nearly the same active rows, and their multipliers start close to the
-//! answer. The row and bound layout must not change between the solves.
+//! t = max(d − cᵀz, t_min), λ = λ₀. With `warm_start`, after a solve that ended
+//! `Solved` or `AlmostSolved`, the multipliers start from the last solve's instead:
+//! the MPC's successive QPs (the second SQP iteration, the next cycle) have nearly the
+//! same active rows, and their multipliers start close to the answer. The row and
+//! bound layout must not change between the solves. The start is kept close to the
+//! boundary, so that the duality gap starts small:
+//!
+//! ```text
+//!   rows:    t = max(d − cᵀz, φ),        λ = max(λ_last, μ_w / t)
+//!   bounds:  t = max(u − lb, φ_b) (…),   λ = max(λ_last, μ_w / t)
+//! ```
+//!
+//! (φ = `warm_floor`, φ_b = `warm_bound_floor`, μ_w = `warm_mu`). Floors on λ of the
+//! order of λ₀ would lift every inactive row's product tλ to O(1) and the gap with it
+//! (measured on the MPC's QPs: from 0.06 at the last solve's end to 430). Where the
+//! active set has moved, such a start is poorly centred and the first step is short:
+//! when it is shorter than `warm_restart_step`, the step is not taken and the
+//! iteration restarts from the cautious floors t ≥ φ, λ ≥ φ λ₀ (the iteration counts).
 //!
 //! The dynamics' multipliers π are not stepped: every iteration sets them from the
 //! states' stationarity, backward, π_k = ∇_{x_k} f + A_kᵀ π_{k+1} + Σᵢ λᵢ cₓ,ᵢ (rows of
@@ -161,9 +174,16 @@ pub struct Settings {
     /// Start from the multipliers of the last solve (if it ended `Solved` or
     /// `AlmostSolved`) instead of λ₀. Default false.
     pub warm_start: bool,
-    /// A warm start's smallest slack, and smallest multiplier as a multiple of λ₀.
-    /// Default 3e-3.
+    /// A warm start's smallest row slack; after a restart also its smallest bound
+    /// slack, and (times λ₀) smallest multiplier. Default 3e-3.
     pub warm_floor: f64,
+    /// A warm start's smallest bound slack. Default 1e-5.
+    pub warm_bound_floor: f64,
+    /// A warm start's smallest complementarity product tλ of each pair. Default 1e-4.
+    pub warm_mu: f64,
+    /// A warm start whose first step is shorter than this restarts from the cautious
+    /// floors (see the module documentation); 0 never restarts. Default 0.2.
+    pub warm_restart_step: f64,
 }
 
 impl Default for Settings {
@@ -181,6 +201,9 @@ impl Default for Settings {
             reduced_tol_gap_rel: 5e-5,
             warm_start: false,
             warm_floor: 3e-3,
+            warm_bound_floor: 1e-5,
+            warm_mu: 1e-4,
+            warm_restart_step: 0.2,
         }
     }
 }

@@ -358,6 +358,39 @@ fn a_warm_start_reaches_the_cold_optimum() {
     assert_eq!(again.objective.to_bits(), ic.objective.to_bits());
 }
 
+/// A warm start on a problem whose active set has moved (linear terms reversed and
+/// tripled) reaches the cold optimum, with and without the restart from the cautious
+/// floors; forcing the restart (any first step shorter than 1) changes the path.
+#[test]
+fn a_poorly_centred_warm_start_restarts_and_reaches_the_cold_optimum() {
+    let p = random_problem::<NX>(7, 10);
+    let mut q = p.clone();
+    for k in 0..10 {
+        q.rv[k] *= -3.0;
+    }
+    let u0 = vec![SVector::zeros(); 10];
+    let mut c = Solver::new(&q, tight());
+    let ic = c.solve(&q, &u0, |_| false).unwrap();
+    let mut runs = Vec::new();
+    for restart in [0.0, 1.0] {
+        let settings = Settings {
+            warm_start: true,
+            warm_restart_step: restart,
+            ..tight()
+        };
+        let mut w = Solver::new(&p, settings);
+        w.solve(&p, &u0, |_| false).unwrap();
+        let iw = w.solve(&q, &u0, |_| false).unwrap();
+        assert_eq!(iw.status, Status::Solved, "restart {restart}: {iw:?}");
+        assert!((iw.objective - ic.objective).abs() < 1e-9 * ic.objective.abs().max(1.0));
+        for (a, b) in w.u().iter().zip(c.u()) {
+            assert!((a - b).amax() < 1e-6, "restart {restart}");
+        }
+        runs.push(iw.iterations);
+    }
+    assert_ne!(runs[0], runs[1], "the forced restart took the same path");
+}
+
 #[test]
 fn the_stop_callback_and_the_cap_end_the_solve_where_asked() {
     let p = random_problem::<NX>(3, 8);
