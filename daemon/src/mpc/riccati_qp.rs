@@ -161,7 +161,8 @@ impl RiccatiQp {
         self.timing
     }
 
-    /// The stage-form problem of the last refill.
+    /// The stage-form problem of the last refill, its rows scaled to unit ∞-norm
+    /// ([`Problem::scale_rows`]).
     pub fn problem(&self) -> &StageProblem {
         &self.p
     }

@@ -48,6 +48,15 @@ pub enum QpChoice {
     Clarabel,
 }
 
+impl From<QpChoice> for QpSolver {
+    fn from(q: QpChoice) -> Self {
+        match q {
+            QpChoice::Riccati => QpSolver::Riccati,
+            QpChoice::Clarabel => QpSolver::Clarabel,
+        }
+    }
+}
+
 /// Arguments of `basepush bench mpc`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -162,12 +171,18 @@ fn measure(
 }
 
 /// Prints one backend's table; returns its step p50 and p99, µs.
-fn report(name: &str, mpc: &Mpc, s: Samples) -> (f64, f64) {
+/// `kkt`: the backend factors a sparse KKT matrix (Clarabel), whose sizes and times
+/// the table then shows; the Riccati backend has none.
+fn report(name: &str, mpc: &Mpc, s: Samples, kkt: bool) -> (f64, f64) {
     let ((nv, nr), (pnz, anz)) = mpc.qp_size();
     let (knz, lnz) = mpc.qp_timing().kkt_nnz;
-    println!(
-        "{name}: QP {nv} variables x {nr} rows, nnz P {pnz}, A {anz}; KKT nnz {knz}, LDL factor nnz {lnz}"
-    );
+    if kkt {
+        println!(
+            "{name}: QP {nv} variables x {nr} rows, nnz P {pnz}, A {anz}; KKT nnz {knz}, LDL factor nnz {lnz}"
+        );
+    } else {
+        println!("{name}: QP {nv} variables x {nr} rows, in stages (dense blocks, no KKT matrix)");
+    }
     let n = s.total.len();
     let mut total = s.total.clone();
     total.sort_by(f64::total_cmp);
@@ -179,21 +194,25 @@ fn report(name: &str, mpc: &Mpc, s: Samples) -> (f64, f64) {
     println!("{}", line("rollout + linearisation", "us", s.lin));
     println!("{}", line("QP refill (+ condensing)", "us", s.refill));
     println!("{}", line("QP solver (update + solve)", "us", s.clarabel));
-    println!(
-        "{}",
-        line("  KKT factorisations (Clarabel)", "us", s.factor)
-    );
-    println!("{}", line("  KKT solves (+ refinement)", "us", s.kkt_solve));
-    println!(
-        "{}",
-        line("  rest of the IP iterations", "us", s.clarabel_rest)
-    );
+    if kkt {
+        println!(
+            "{}",
+            line("  KKT factorisations (Clarabel)", "us", s.factor)
+        );
+        println!("{}", line("  KKT solves (+ refinement)", "us", s.kkt_solve));
+        println!(
+            "{}",
+            line("  rest of the IP iterations", "us", s.clarabel_rest)
+        );
+    }
     println!("{}", line("IP iterations per step", "", s.iters_step));
     println!("{}", line("IP iterations per QP", "", s.iters_qp));
-    println!(
-        "{}",
-        line("factor + solves per IP iter", "us", s.us_per_iter)
-    );
+    if kkt {
+        println!(
+            "{}",
+            line("factor + solves per IP iter", "us", s.us_per_iter)
+        );
+    }
     println!(
         "{}",
         line("solver time per IP iter", "us", s.solver_per_iter)
@@ -254,12 +273,17 @@ pub fn run(args: Args) -> Result<ExitCode> {
             spec.scenario.robot,
             &episodes,
         )?;
-        riccati = Some(report("riccati (stage-structured interior point)", &m, s));
+        riccati = Some(report(
+            "riccati (stage-structured interior point)",
+            &m,
+            s,
+            false,
+        ));
     }
     if args.qp.contains(&QpChoice::Clarabel) {
         for &(f, name) in which {
             let (s, m) = measure(f, QpSolver::Clarabel, &cfg, spec.scenario.robot, &episodes)?;
-            clarabel.push((name, report(&format!("clarabel, {name}"), &m, s)));
+            clarabel.push((name, report(&format!("clarabel, {name}"), &m, s, true)));
         }
     }
     if let Some(r) = riccati {

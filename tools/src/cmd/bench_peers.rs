@@ -40,6 +40,7 @@ use basepush_dynamics::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use super::bench_mpc::QpChoice;
 use super::eval::episode::{EpisodeSpec, daemon_config, draw_task, task_seed};
 use closed_loop::{Summary, percentile, summarize};
 use open_loop::{Timing, open_loop};
@@ -92,6 +93,10 @@ pub struct Args {
     /// one Python process per thread and orientation).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
+    /// Our MPC's QP solver (`mpc.qp_solver` of basepushd.toml), in its closed loop
+    /// and its timed solves.
+    #[arg(long, value_enum, default_value = "clarabel")]
+    pub qp_solver: QpChoice,
     /// QP solver of the sqpmethod peer (qrqp or osqp).
     #[arg(long, default_value = "osqp")]
     pub qpsol: String,
@@ -139,11 +144,13 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
+    let mut controller = basepush_daemon::controller::ControllerConfig::default();
+    controller.mpc.qp_solver = args.qp_solver.into();
     let spec = EpisodeSpec {
         scenario,
         randomize: false,
         time_limit_s: args.time_limit,
-        controller: Default::default(),
+        controller,
     };
     // without --randomize every task has the scenario's box: one OCP for all
     let task0 = draw_task(&spec, task_seed(args.seed, 0));
@@ -165,7 +172,8 @@ pub fn run(args: Args) -> Result<ExitCode> {
         record,
         &|| None,
     )?;
-    let ours_cl = summarize("ours (Clarabel SQP, 2 it.)", &ours_eps, args.tasks, None);
+    let ours_name = format!("ours ({:?} SQP, 2 it.)", spec.controller.mpc.qp_solver);
+    let ours_cl = summarize(&ours_name, &ours_eps, args.tasks, None);
     let mut samples = benchmark_states(&args, loaded, &ours_eps)?;
 
     // 2./3. segments, our warm starts and times, the model check states

@@ -124,7 +124,8 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
         &self.u
     }
 
-    /// Multipliers of the general rows of the last solve.
+    /// Multipliers of the general rows of the last solve, of the rows as passed (a
+    /// caller that scaled them, as the MPC's stage form does, gets the scaled rows').
     pub fn row_multipliers(&self) -> &[f64] {
         &self.lam
     }
