@@ -347,6 +347,7 @@ fn every_mpc_key_is_range_checked() {
         ("qp_max_iter = 0", "mpc.qp_max_iter"),
         ("prediction_k = 0.0", "mpc.prediction_k"),
         ("prediction_substeps = 65", "mpc.prediction_substeps"),
+        ("prediction_patch = 9", "mpc.prediction_patch"),
         ("path_speed = 0.0", "mpc.path_speed"),
         ("path_speed = 6.0", "mpc.path_speed"),
         ("path_accel = nan", "mpc.path_accel"),

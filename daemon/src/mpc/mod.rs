@@ -267,7 +267,12 @@ pub fn prediction_model(
         friction: FrictionParams {
             law: FrictionLaw::Isotropic,
             k: cfg.prediction_k.unwrap_or(default.friction.k),
-            model: FrictionModel::Corners,
+            model: match cfg.prediction_patch {
+                0 => FrictionModel::Corners,
+                n => FrictionModel::Patch {
+                    resolution: n as usize,
+                },
+            },
         },
         dt: default.dt,
         substeps: cfg.prediction_substeps.unwrap_or(default.substeps),
