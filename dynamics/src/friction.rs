@@ -63,6 +63,7 @@ impl FrictionPoints {
             FrictionModel::Patch { resolution } => {
                 patch_points(footprint, resolution.max(1), weight)
             }
+            FrictionModel::Gauss2 => gauss2_points(footprint, weight),
         };
         let fast = FastPoints::new(&points, &loads, body.mu);
         Self {
@@ -178,7 +179,8 @@ pub fn tanh_sat<T: Real>(x: T) -> T {
     }
 }
 
-fn patch_points(footprint: &Footprint, n: usize, weight: f64) -> (Vec<Vec2>, Vec<f64>) {
+/// The footprint's bounding box (x0, x1, y0, y1), object frame.
+fn bounds(footprint: &Footprint) -> (f64, f64, f64, f64) {
     let (mut x0, mut x1, mut y0, mut y1) = (f64::MAX, f64::MIN, f64::MAX, f64::MIN);
     for v in footprint.vertices() {
         x0 = x0.min(v[0]);
@@ -186,6 +188,27 @@ fn patch_points(footprint: &Footprint, n: usize, weight: f64) -> (Vec<Vec2>, Vec
         y0 = y0.min(v[1]);
         y1 = y1.max(v[1]);
     }
+    (x0, x1, y0, y1)
+}
+
+/// [`FrictionModel::Gauss2`]'s points and loads.
+fn gauss2_points(footprint: &Footprint, weight: f64) -> (Vec<Vec2>, Vec<f64>) {
+    let (x0, x1, y0, y1) = bounds(footprint);
+    let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
+    let s = 1.0 / 3f64.sqrt();
+    let (a, b) = (0.5 * (x1 - x0) * s, 0.5 * (y1 - y0) * s);
+    // the corners' order (counter-clockwise from −x, −y), scaled towards the centre
+    let points = vec![
+        [cx - a, cy - b],
+        [cx + a, cy - b],
+        [cx + a, cy + b],
+        [cx - a, cy + b],
+    ];
+    (points, vec![weight / 4.0; 4])
+}
+
+fn patch_points(footprint: &Footprint, n: usize, weight: f64) -> (Vec<Vec2>, Vec<f64>) {
+    let (x0, x1, y0, y1) = bounds(footprint);
     let (dx, dy) = ((x1 - x0) / n as f64, (y1 - y0) / n as f64);
     let mut points = Vec::with_capacity(n * n);
     for i in 0..n {
@@ -226,11 +249,45 @@ mod tests {
         for model in [
             FrictionModel::Corners,
             FrictionModel::Patch { resolution: 7 },
+            FrictionModel::Gauss2,
         ] {
             let p = setup(FrictionLaw::Isotropic, model, 50.0);
             let total: f64 = p.loads().iter().sum();
             assert!((total - 1.5 * GRAVITY).abs() < 1e-12);
         }
+    }
+
+    /// The Gauss points carry a uniform load's second moments exactly (D²/12, W²/12
+    /// about the centre; the corners' are D²/4, W²/4), and their friction torque in a
+    /// spin about the centre is within 8 % of a fine patch's (measured 7 % above; the
+    /// corners' 86 % above).
+    #[test]
+    fn gauss_points_have_the_uniform_loads_moments() {
+        let b = BoxParams::paper();
+        let moment = |p: &FrictionPoints, i: usize| {
+            let w: f64 = p.loads().iter().sum();
+            p.points()
+                .iter()
+                .zip(p.loads())
+                .map(|(q, l)| l * q[i] * q[i])
+                .sum::<f64>()
+                / w
+        };
+        let g = setup(FrictionLaw::Isotropic, FrictionModel::Gauss2, 50.0);
+        assert!((moment(&g, 0) - b.depth * b.depth / 12.0).abs() < 1e-12);
+        assert!((moment(&g, 1) - b.width * b.width / 12.0).abs() < 1e-12);
+        let fine = setup(
+            FrictionLaw::Isotropic,
+            FrictionModel::Patch { resolution: 64 },
+            1000.0,
+        );
+        let g = setup(FrictionLaw::Isotropic, FrictionModel::Gauss2, 1000.0);
+        let c = setup(FrictionLaw::Isotropic, FrictionModel::Corners, 1000.0);
+        let spin = [0.0, 0.0, 0.5];
+        let t_fine = fine.wrench(0.2_f64, spin)[2];
+        let (tg, tc) = (g.wrench(0.2_f64, spin)[2], c.wrench(0.2_f64, spin)[2]);
+        assert!(((tg - t_fine) / t_fine).abs() < 0.08, "{tg} vs {t_fine}");
+        assert!(tc / t_fine > 1.8, "{tc} vs {t_fine}");
     }
 
     #[test]

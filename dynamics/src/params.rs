@@ -132,6 +132,12 @@ pub enum FrictionModel {
     },
     /// The four corners, m g / 4 each (the paper's real-time simplification).
     Corners,
+    /// The 2 × 2 Gauss–Legendre points of the footprint's bounding rectangle,
+    /// (c_x ± a/√3, c_y ± b/√3) for half-sides a, b, m g / 4 each: as cheap as the
+    /// corners, and exact for the first and second moments of a uniform load
+    /// (E[x²] = D²/12, against the corners' D²/4). The second moment along the push
+    /// sets how fast a pushed box turns per contact offset: κ ≈ y_c / E[x²].
+    Gauss2,
 }
 
 /// The ground contact: law, sigmoid steepness and quadrature.

@@ -380,7 +380,7 @@ fn check_mpc(m: &MpcConfig) -> Result<(), ConfigError> {
     if let Some(n) = m.prediction_substeps {
         count("mpc.prediction_substeps", n, 1, MAX_SUBSTEPS, "1..=64")?;
     }
-    count("mpc.prediction_patch", m.prediction_patch, 0, 8, "0..=8")?;
+    count("mpc.prediction_patch", m.prediction_patch, 1, 8, "1..=8")?;
     check(
         "mpc.path_speed",
         m.path_speed,

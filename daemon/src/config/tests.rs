@@ -175,6 +175,21 @@ fn controller_and_mpc_keys_override_the_defaults_and_unknown_ones_are_named() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("dense") && e.contains("condensed"), "{e}");
+    let e = Config::from_toml_str("[mpc]\nprediction_friction = \"grid\"\n", "x")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("grid") && e.contains("gauss"), "{e}");
+    let c = Config::from_toml_str(
+        "[mpc]\nprediction_friction = \"patch\"\nprediction_patch = 4\n",
+        "x",
+    )
+    .unwrap();
+    c.validate().unwrap();
+    let m = c.controller_config().mpc;
+    assert_eq!(
+        (m.prediction_friction, m.prediction_patch),
+        (crate::mpc::PredictionFriction::Patch, 4)
+    );
 }
 
 #[test]
@@ -348,6 +363,7 @@ fn every_mpc_key_is_range_checked() {
         ("prediction_k = 0.0", "mpc.prediction_k"),
         ("prediction_substeps = 65", "mpc.prediction_substeps"),
         ("prediction_patch = 9", "mpc.prediction_patch"),
+        ("prediction_patch = 0", "mpc.prediction_patch"),
         ("path_speed = 0.0", "mpc.path_speed"),
         ("path_speed = 6.0", "mpc.path_speed"),
         ("path_accel = nan", "mpc.path_accel"),

@@ -58,7 +58,7 @@ pub use clarabel_qp::QpTiming;
 use condensed::Qp;
 pub use linearisation::{Horizon, Input, NU, NX, State};
 use ocp::ix;
-pub use ocp::{Formulation, MpcConfig, OcpLimits, QpSolver, Target};
+pub use ocp::{Formulation, MpcConfig, OcpLimits, PredictionFriction, QpSolver, Target};
 use reference::References;
 use sparse::QpData;
 
@@ -267,10 +267,11 @@ pub fn prediction_model(
         friction: FrictionParams {
             law: FrictionLaw::Isotropic,
             k: cfg.prediction_k.unwrap_or(default.friction.k),
-            model: match cfg.prediction_patch {
-                0 => FrictionModel::Corners,
-                n => FrictionModel::Patch {
-                    resolution: n as usize,
+            model: match cfg.prediction_friction {
+                PredictionFriction::Gauss => FrictionModel::Gauss2,
+                PredictionFriction::Corners => FrictionModel::Corners,
+                PredictionFriction::Patch => FrictionModel::Patch {
+                    resolution: cfg.prediction_patch as usize,
                 },
             },
         },

@@ -113,6 +113,34 @@ pub enum QpSolver {
     Riccati,
 }
 
+/// Where the prediction model evaluates the floor's friction (`mpc.prediction_friction`).
+///
+/// Pushed at y_c off its centre, a box turns quasi-statically where the push's moment
+/// −y_c F balances the floor's friction moment; for small curvature κ that gives
+/// κ ≈ y_c / E[x²], E[x²] the load-weighted second moment of the support along the
+/// push: D²/12 for a uniform load (the simulator's), D²/4 at the corners. A corner
+/// model's box turns three times slower per y_c than the true one (for the paper's
+/// box: κ = 1 m⁻¹ needs y_c = 0.106 m at the corners, 0.029 m under uniform load), so
+/// the MPC over-turned the box on every bend of its path, and pushes ended beside the
+/// goal with the heading right. `basepush eval --tasks 200 --seed 1` (Clarabel):
+/// corners 37.3 s median time to goal, 2 pushes per task (p50), 36 of 200 tasks in one
+/// push; a 2 × 2 patch (E[x²] = D²/16) 32.3 s, 71; a 3 × 3 patch (D²/13.5) 22.6 s, 1
+/// push, 144; with the Riccati backend, the Gauss points 21.9 s, 1 push, p95 49.6 s.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum PredictionFriction {
+    /// The 2 × 2 Gauss–Legendre points of the footprint
+    /// ([`basepush_dynamics::params::FrictionModel::Gauss2`]): four points like the
+    /// corners, at the same cost, with a uniform load's second moments exactly.
+    #[default]
+    Gauss,
+    /// The four corners (the paper's real-time simplification).
+    Corners,
+    /// The centres of a `prediction_patch` × `prediction_patch` grid of equal loads
+    /// (the solve's cost grows with the n² points).
+    Patch,
+}
+
 /// The MPC's configuration: horizon, solver caps, the OCP's weights and limits.
 /// `Default` gives the documented defaults (like Clarabel's settings structs).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -137,22 +165,9 @@ pub struct MpcConfig {
     pub prediction_k: Option<f64>,
     /// Integrator sub-steps of the prediction model (`None`: its default).
     pub prediction_substeps: Option<usize>,
-    /// Where the prediction model evaluates the floor's friction: 0 at the footprint's
-    /// four corners (the paper's real-time simplification), n ≥ 1 at the centres of an
-    /// n × n grid of cells (n² points of equal load). Default 3.
-    ///
-    /// Pushed at y_c off its centre, a box turns quasi-statically where the push's
-    /// moment −y_c F balances the floor's friction moment; for small curvature κ that
-    /// gives κ ≈ y_c / E[x²], E[x²] the load-weighted second moment of the support
-    /// along the push: D²/12 for the truth's uniform load, D²/4 at the corners. The
-    /// corner model's box turns three times slower per y_c than the true one (for the
-    /// paper's box, exactly: κ = 1 m⁻¹ needs y_c = 0.106 m at the corners, 0.029 m under
-    /// uniform load), so the MPC over-turned the box on every bend of its path and the
-    /// push ended beside the goal with the heading right (a seed-1 trace: 13.5 cm).
-    /// A 3 × 3 grid has E[x²] = D²/13.5 (89 % of the truth's); 2 × 2, D²/16.
-    /// `basepush eval --tasks 200 --seed 1`: corners 37.3 s median time to goal, 2
-    /// pushes per task (p50), 36 of 200 tasks in one push; 2 × 2 32.3 s, 71 of 200;
-    /// 3 × 3 22.6 s, 1 push, 144 of 200 (the MPC solve time p50 8.1 → 10.1 ms).
+    /// Where the prediction model evaluates the floor's friction. Default `gauss`.
+    pub prediction_friction: PredictionFriction,
+    /// Cells per side of the `patch` friction model (1..=8). Default 3.
     pub prediction_patch: u32,
 
     /// Cruise speed of the reference along the box's path to the goal, m/s (see
@@ -243,6 +258,7 @@ impl Default for MpcConfig {
             qp_solver: QpSolver::Clarabel,
             prediction_k: Some(15.0),
             prediction_substeps: None,
+            prediction_friction: PredictionFriction::Gauss,
             prediction_patch: 3,
             path_speed: 0.3,
             path_accel: 0.25,
