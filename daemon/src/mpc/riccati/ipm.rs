@@ -198,7 +198,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
         debug_assert_eq!(p.horizon(), self.n);
         debug_assert_eq!(p.d.len(), self.t.len());
         let warm = self.warm_now();
-        self.init(p, u_init);
+        self.init(p, u_init, warm);
         let (dscale, gscale) = scales(p);
         let mut iter = 0u32;
         loop {
@@ -279,11 +279,11 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
     }
 
     #[inline(always)]
-    fn init(&mut self, p: &Problem<NX, NU, NA>, u_init: &[SVector<f64, NU>]) {
+    fn init(&mut self, p: &Problem<NX, NU, NA>, u_init: &[SVector<f64, NU>], warm: bool) {
         let tmin = self.settings.t_min;
         let l0 = self.settings.lambda0;
         let (wb, wmu) = (self.settings.warm_bound_floor, self.settings.warm_mu);
-        let warm = self.warm_now().then_some(self.settings.warm_floor);
+        let w = self.settings.warm_floor;
         self.x[0] = p.x0;
         for k in 0..=self.n {
             for i in p.rows(k) {
@@ -299,7 +299,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                 let fu = ub.is_finite();
                 self.ml[k][j] = if fl { 1.0 } else { 0.0 };
                 self.mu[k][j] = if fu { 1.0 } else { 0.0 };
-                if warm.is_some() {
+                if warm {
                     let (tl, tu) = ((u - lb).max(wb), (ub - u).max(wb));
                     self.tl[k][j] = if fl { tl } else { 1.0 };
                     self.tu[k][j] = if fu { tu } else { 1.0 };
@@ -319,7 +319,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                 if k < self.n {
                     g += p.cu[i].dot(&self.u[k]);
                 }
-                if let Some(w) = warm {
+                if warm {
                     self.t[i] = (-g).max(w);
                     self.lam[i] = self.lam[i].max(wmu / self.t[i]);
                     continue;
