@@ -328,12 +328,6 @@ fn check_approach(a: &ApproachConfig) -> Result<(), ConfigError> {
         "0 < 1/s ≤ 100",
     )?;
     pos(
-        "controller.approach.k_distance",
-        a.k_distance,
-        100.0,
-        "0 < 1/s ≤ 100",
-    )?;
-    pos(
         "controller.approach.turn_in_place",
         a.turn_in_place,
         PI,
@@ -346,6 +340,12 @@ fn check_approach(a: &ApproachConfig) -> Result<(), ConfigError> {
         a.v_engage,
         1.0,
         "0 < m/s ≤ 1",
+    )?;
+    pos(
+        "controller.approach.a_engage",
+        a.a_engage,
+        5.0,
+        "0 < m/s² ≤ 5",
     )?;
     range(
         "controller.approach.k_lateral",

@@ -250,11 +250,11 @@ pub mod approach_table {
         v_cruise,
         omega_cruise,
         k_heading,
-        k_distance,
         turn_in_place,
         pos_tol,
         yaw_tol,
         v_engage,
+        a_engage,
         k_lateral,
     );
 

@@ -320,7 +320,7 @@ fn every_approach_key_is_range_checked() {
         ("v_cruise = 0.0", "v_cruise"),
         ("omega_cruise = 6.0", "omega_cruise"),
         ("k_heading = 0.0", "k_heading"),
-        ("k_distance = -1.0", "k_distance"),
+        ("a_engage = 0.0", "a_engage"),
         ("turn_in_place = 0.0", "turn_in_place"),
         ("pos_tol = 0.0", "pos_tol"),
         ("yaw_tol = 4.0", "yaw_tol"),

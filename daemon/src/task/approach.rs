@@ -1,16 +1,31 @@
-//! The contact-free approach to the pre-push pose, and the engage creep.
+//! The contact-free approach to the pre-push pose, and the engage.
 //!
 //! All geometry is in the re-labelled box frame B (origin at the box centroid, x along
 //! the re-labelled heading, pushed face x = −D/2). The pre-push pose is
 //! P = (−D/2 − r_r − clearance, y_off) heading along +x, y_off the push's contact
-//! offset ([`BoxView::offset`]: 0, or off the centre for a push that turns the box). The robot drives straight to P if
-//! the straight segment keeps its disk at least `touch_margin` from the box; otherwise
-//! it orbits the box on a circle of radius R = half-diagonal + r_r + `orbit_margin`
-//! towards the polar angle of P (π), then goes straight in. The segment from the
-//! circle at angle π to P runs along the x axis behind the face, so it is clear.
-//! Closer than `touch_margin` to the box, neither leg is safe for a unicycle that
-//! drives at up to `turn_in_place` off its bearing: [`release`] first retreats
-//! straight (forwards or in reverse), turning only in place.
+//! offset ([`BoxView::offset`]: 0, or off the centre for a push that turns the box).
+//! [`steer`] is the whole law:
+//!
+//! 1. Closer than `touch_margin` to the box no leg is safe for a unicycle that drives
+//!    at up to `turn_in_place` off its bearing: [`release`] first retreats straight
+//!    (forwards or in reverse), turning only in place.
+//! 2. The robot drives straight to P if the straight segment keeps its disk at least
+//!    `touch_margin` from the box; otherwise it orbits the box on a circle of radius
+//!    R = half-diagonal + r_r + `orbit_margin` towards the polar angle of P (π), then
+//!    goes straight in. The segment from the circle at angle π to P runs along the
+//!    x axis behind the face, so it is clear. Towards P it brakes at `a_engage`:
+//!    v ≤ √(2 a_engage d), d the distance to P (a constant deceleration to rest at P,
+//!    within the base's `a_max`).
+//! 3. Within `pos_tol` of P it turns in place onto the push's heading; within
+//!    `yaw_tol` of it, it engages. The engage runs on into contact, braking at
+//!    `a_engage` from the clearance to `v_engage` at [`RUN_IN_END`] from the face
+//!    ([`run_in_speed`]).
+//!
+//! Before the braking profiles (`basepush eval --tasks 40 --seed 1`), the robot slowed
+//! towards P as k d (k = 1.5/s) and crept the clearance at `v_engage`: the engage alone
+//! took 1.8 s at the median. A run-in along the axis without stopping at P was tried
+//! and measured slower: the orbit and most straight legs reach P across the axis,
+//! and the turn onto it then costs what the stop saved.
 
 use basepush_dynamics::geometry::{from_frame, to_frame};
 
@@ -28,22 +43,24 @@ pub struct ApproachConfig {
     /// Angular step of the orbit's carrot point, rad.
     pub orbit_step: f64,
     /// Cruise speed, m/s. Default 0.6 (0.4 before: `basepush eval --tasks 200 --seed 1`
-    /// median 43.7 s, with 0.6, ω 1.0 and k_distance 1.5: 38.7 s, no approach touch).
+    /// median 43.7 s, with 0.6 and ω 1.0: 38.7 s, no approach touch).
     pub v_cruise: f64,
     /// Yaw-rate cap, rad/s.
     pub omega_cruise: f64,
     /// Heading gain, 1/s.
     pub k_heading: f64,
-    /// Distance gain, 1/s.
-    pub k_distance: f64,
     /// Heading error above which the robot turns in place, rad.
     pub turn_in_place: f64,
     /// Position tolerance at the pre-push pose, m.
     pub pos_tol: f64,
     /// Heading tolerance at the pre-push pose, rad.
     pub yaw_tol: f64,
-    /// Engage creep speed, m/s.
+    /// Engage speed, m/s: the engage's speed from [`RUN_IN_END`] before the face
+    /// into contact.
     pub v_engage: f64,
+    /// Deceleration towards the pre-push pose and of the engage towards the face,
+    /// m/s² (module docs); within the base's `a_max`, so that the base follows it.
+    pub a_engage: f64,
     /// Engage lateral gain on y_c, rad/(m s).
     pub k_lateral: f64,
 }
@@ -58,11 +75,11 @@ impl Default for ApproachConfig {
             v_cruise: 0.6,
             omega_cruise: 1.0,
             k_heading: 2.0,
-            k_distance: 1.5,
             turn_in_place: 0.6,
             pos_tol: 0.03,
             yaw_tol: 0.04,
             v_engage: 0.08,
+            a_engage: 0.4,
             k_lateral: 2.0,
         }
     }
@@ -213,32 +230,96 @@ pub fn waypoint(
     let to_go = wrap_angle(std::f64::consts::PI - beta);
     let step = to_go.clamp(-cfg.orbit_step, cfg.orbit_step);
     let next = beta + step;
-    let p = from_frame(b.pose, [big_r * next.cos(), big_r * next.sin()]);
-    (p, false)
+    (
+        from_frame(b.pose, [big_r * next.cos(), big_r * next.sin()]),
+        false,
+    )
 }
 
-/// A unicycle go-to-point command (v, ω): turn in place while the bearing error is
-/// large, then drive with speed falling off near the point.
-pub fn go_to(
-    cfg: &ApproachConfig,
-    robot: [f64; 3],
-    target: [f64; 2],
-    slow_down: bool,
-) -> (f64, f64) {
+/// A unicycle go-to-point command (v, ω) at up to `v_cap`: turn in place while the
+/// bearing error is large, else drive at `v_cap` times its cosine.
+pub fn go_to(cfg: &ApproachConfig, robot: [f64; 3], target: [f64; 2], v_cap: f64) -> (f64, f64) {
     let dx = target[0] - robot[0];
     let dy = target[1] - robot[1];
-    let dist = dx.hypot(dy);
     let e = wrap_angle(dy.atan2(dx) - robot[2]);
     let omega = (cfg.k_heading * e).clamp(-cfg.omega_cruise, cfg.omega_cruise);
     if e.abs() > cfg.turn_in_place {
         return (0.0, omega);
     }
-    let v_cap = if slow_down {
-        (cfg.k_distance * dist).min(cfg.v_cruise)
-    } else {
-        cfg.v_cruise
-    };
     (v_cap * e.cos(), omega)
+}
+
+/// The gap to the face (m) below which the engage's speed is `v_engage`: the last few
+/// centimetres before contact, where the contact test (`contact_gap`, 0.012 m by
+/// default) and the sensor noise decide.
+pub const RUN_IN_END: f64 = 0.03;
+
+/// The engage's speed cap at `gap` (m) from the face, m/s:
+/// √(v_engage² + 2 a_engage (gap − [`RUN_IN_END`])), at most `v_cruise`.
+pub fn run_in_speed(cfg: &ApproachConfig, gap: f64) -> f64 {
+    let brake = 2.0 * cfg.a_engage * (gap - RUN_IN_END).max(0.0);
+    (cfg.v_engage * cfg.v_engage + brake)
+        .sqrt()
+        .min(cfg.v_cruise)
+}
+
+/// The leg of the approach a cycle drove ([`steer`]); the next cycle's law depends on it.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Leg {
+    /// To the pre-push pose or around the orbit, or aligning there (or not begun).
+    #[default]
+    Travel,
+    /// A [`release`] from the box: it goes on until the robot is clear.
+    Retreat,
+}
+
+/// What the approach law asks for in one cycle ([`steer`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Steer {
+    /// Drive at (v, ω) on `leg` (the next cycle's `last`).
+    Drive {
+        /// Forward speed, m/s.
+        v: f64,
+        /// Yaw rate, rad/s.
+        omega: f64,
+        /// The leg this command drives.
+        leg: Leg,
+    },
+    /// At the pre-push pose, aligned: engage now.
+    Engage,
+}
+
+/// The approach law (module docs) for the robot at `robot` (world pose) of disk
+/// `radius`; `last`: the leg of the last cycle.
+pub fn steer(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3], radius: f64, last: Leg) -> Steer {
+    if let Some((v, omega)) = release(cfg, b, robot, radius, last == Leg::Retreat) {
+        return Steer::Drive {
+            v,
+            omega,
+            leg: Leg::Retreat,
+        };
+    }
+    let pp = pre_push_pose(cfg, b, radius);
+    let d = (pp[0] - robot[0]).hypot(pp[1] - robot[1]);
+    let (v, omega) = if d <= cfg.pos_tol {
+        if wrap_angle(pp[2] - robot[2]).abs() <= cfg.yaw_tol {
+            return Steer::Engage;
+        }
+        align(cfg, robot, pp[2])
+    } else {
+        let (t, direct) = waypoint(cfg, b, robot, radius);
+        let v_cap = if direct {
+            (2.0 * cfg.a_engage * d).sqrt().min(cfg.v_cruise)
+        } else {
+            cfg.v_cruise
+        };
+        go_to(cfg, robot, t, v_cap)
+    };
+    Steer::Drive {
+        v,
+        omega,
+        leg: Leg::Travel,
+    }
 }
 
 /// Turns in place towards `heading`.
@@ -250,13 +331,13 @@ pub fn align(cfg: &ApproachConfig, robot: [f64; 3], heading: f64) -> (f64, f64) 
     )
 }
 
-/// The engage creep: forward at `v_engage`, steering the heading onto the box's and the
-/// contact point onto the face's middle.
-pub fn engage(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3]) -> (f64, f64) {
+/// The engage: forward at the [`run_in_speed`] of the robot's `gap` (m) to the face,
+/// steering the heading onto the box's and the contact point onto the push's offset.
+pub fn engage(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3], gap: f64) -> (f64, f64) {
     let rb = to_frame(b.pose, [robot[0], robot[1]]);
     let e = wrap_angle(b.pose[2] - robot[2]);
     let omega = (cfg.k_heading * e - cfg.k_lateral * (rb[1] - b.offset)).clamp(-0.3, 0.3);
-    (cfg.v_engage, omega)
+    (run_in_speed(cfg, gap), omega)
 }
 
 #[cfg(test)]
@@ -287,11 +368,30 @@ mod tests {
         let b = paper_box([1.0, 1.0, 0.3]);
         let r = 0.27;
         let pp = pre_push_pose(&cfg, &b, r);
-        // from further behind on the axis: straight
+        // from further behind on the axis: straight, at cruise
         let behind = from_frame(b.pose, [-2.0, 0.1]);
         let (w, direct) = waypoint(&cfg, &b, [behind[0], behind[1], 0.0], r);
         assert!(direct);
         assert!((w[0] - pp[0]).abs() < 1e-12 && (w[1] - pp[1]).abs() < 1e-12);
+        let bearing = (pp[1] - behind[1]).atan2(pp[0] - behind[0]);
+        let s = steer(&cfg, &b, [behind[0], behind[1], bearing], r, Leg::Travel);
+        assert_eq!(
+            s,
+            Steer::Drive {
+                v: cfg.v_cruise,
+                omega: 0.0,
+                leg: Leg::Travel
+            }
+        );
+        // 0.1 m before the pre-push pose: braking, v = √(2 a d)
+        let near = from_frame(b.pose, [-0.2825 - r - cfg.clearance - 0.1, 0.0]);
+        let Steer::Drive { v, .. } = steer(&cfg, &b, [near[0], near[1], 0.3], r, Leg::Travel)
+        else {
+            panic!()
+        };
+        assert!((v - (2.0 * cfg.a_engage * 0.1).sqrt()).abs() < 1e-9, "{v}");
+        // at it, aligned: engage
+        assert_eq!(steer(&cfg, &b, pp, r, Leg::Travel), Steer::Engage);
         // from in front of the box: orbit, the carrot clear of the box
         let front = from_frame(b.pose, [1.5, 0.0]);
         let (w, direct) = waypoint(&cfg, &b, [front[0], front[1], 0.0], r);
@@ -299,29 +399,39 @@ mod tests {
         assert!(rect_distance(&b, to_frame(b.pose, w)) > r + cfg.orbit_margin * 0.5);
     }
 
-    /// The approach law of the task machine (release, then go-to and align) on the
-    /// kinematic unicycle, from `x` until it arrives at the pre-push pose; panics when
-    /// the disk's gap ever falls below `floor`.
-    fn drive_to_pre_push(cfg: &ApproachConfig, b: &BoxView, mut x: [f64; 3], floor: f64) {
+    #[test]
+    fn run_in_speed_falls_to_the_engage_speed_at_the_face() {
+        let cfg = ApproachConfig::default();
+        assert_eq!(run_in_speed(&cfg, 0.0), cfg.v_engage);
+        assert_eq!(run_in_speed(&cfg, RUN_IN_END), cfg.v_engage);
+        assert_eq!(run_in_speed(&cfg, 10.0), cfg.v_cruise);
+        // v² − v_e² = 2 a (g − g_e): a constant deceleration a_engage
+        let g = 0.2;
+        let v = run_in_speed(&cfg, g);
+        let a = (v * v - cfg.v_engage * cfg.v_engage) / (2.0 * (g - RUN_IN_END));
+        assert!((a - cfg.a_engage).abs() < 1e-12);
+    }
+
+    /// [`steer`] on the kinematic unicycle from `x`, period `dt`, until it engages;
+    /// panics when the disk's gap ever falls below `floor` or it does not engage.
+    /// Returns the time it took, s.
+    fn drive_to_engage(
+        cfg: &ApproachConfig,
+        b: &BoxView,
+        mut x: [f64; 3],
+        floor: f64,
+        dt: f64,
+    ) -> f64 {
         let r = 0.27;
-        let pp = pre_push_pose(cfg, b, r);
-        let mut releasing = false;
-        for _ in 0..4000 {
-            let d = (pp[0] - x[0]).hypot(pp[1] - x[1]);
-            let retreat = release(cfg, b, x, r, releasing);
-            releasing = retreat.is_some();
-            let (v, w) = if let Some(cmd) = retreat {
-                cmd
-            } else if d <= cfg.pos_tol {
-                if wrap_angle(pp[2] - x[2]).abs() < cfg.yaw_tol {
-                    return;
+        let mut last = Leg::Travel;
+        for i in 0..(200.0 / dt) as usize {
+            let (v, w) = match steer(cfg, b, x, r, last) {
+                Steer::Engage => return i as f64 * dt,
+                Steer::Drive { v, omega, leg } => {
+                    last = leg;
+                    (v, omega)
                 }
-                align(cfg, x, pp[2])
-            } else {
-                let (t, direct) = waypoint(cfg, b, x, r);
-                go_to(cfg, x, t, direct)
             };
-            let dt = 0.01;
             x[0] += v * x[2].cos() * dt;
             x[1] += v * x[2].sin() * dt;
             x[2] += w * dt;
@@ -329,16 +439,15 @@ mod tests {
             assert!(gap >= floor, "{x:?}: gap {gap} below {floor}");
         }
         panic!(
-            "did not arrive: at {x:?}, gap {}, release {:?}, waypoint {:?}",
+            "did not engage: at {x:?}, gap {}, steer {:?}",
             rect_distance(b, to_frame(b.pose, [x[0], x[1]])) - r,
-            release(cfg, b, x, r, releasing),
-            waypoint(cfg, b, x, r)
+            steer(cfg, b, x, r, last)
         );
     }
 
     /// From touching the box on any face or corner, at any heading (where a push or an
     /// engage can leave the robot), the approach never closes the gap further and
-    /// still arrives.
+    /// still engages.
     #[test]
     fn approach_from_contact_only_opens_the_gap() {
         let cfg = ApproachConfig::default();
@@ -357,45 +466,27 @@ mod tests {
                 let heading = k as f64 * std::f64::consts::TAU / 8.0;
                 let start = [p[0], p[1], heading];
                 let gap0 = rect_distance(&b, to_frame(b.pose, [p[0], p[1]])) - r;
-                drive_to_pre_push(&cfg, &b, start, gap0 - 1e-12);
+                drive_to_engage(&cfg, &b, start, gap0 - 1e-12, 0.01);
             }
         }
     }
 
-    /// Driving the kinematic unicycle with the approach law from all around the box
-    /// reaches the pre-push pose without the disk ever touching the box.
+    /// Driving the kinematic unicycle with the approach law from all around the box,
+    /// off-centre contacts too, engages without the disk ever touching the box.
     #[test]
-    fn simulated_approach_never_touches_and_arrives() {
+    fn simulated_approach_never_touches_and_engages() {
         let cfg = ApproachConfig::default();
-        let b = paper_box([0.0, 0.0, 0.4]);
-        let r = 0.27;
-        for i in 0..12 {
-            let ang = i as f64 * std::f64::consts::TAU / 12.0;
-            let start = from_frame(b.pose, [1.6 * ang.cos(), 1.6 * ang.sin()]);
-            let mut x = [start[0], start[1], ang + 2.0];
-            let pp = pre_push_pose(&cfg, &b, r);
-            let mut arrived = false;
-            for _ in 0..2000 {
-                let d = (pp[0] - x[0]).hypot(pp[1] - x[1]);
-                let (v, w) = if d <= cfg.pos_tol {
-                    let (v, w) = align(&cfg, x, pp[2]);
-                    if wrap_angle(pp[2] - x[2]).abs() < cfg.yaw_tol {
-                        arrived = true;
-                        break;
-                    }
-                    (v, w)
-                } else {
-                    let (t, direct) = waypoint(&cfg, &b, x, r);
-                    go_to(&cfg, x, t, direct)
-                };
-                let dt = 0.05;
-                x[0] += v * x[2].cos() * dt;
-                x[1] += v * x[2].sin() * dt;
-                x[2] += w * dt;
-                let gap = rect_distance(&b, to_frame(b.pose, [x[0], x[1]])) - r;
-                assert!(gap > 0.0, "start {i}: touched the box (gap {gap})");
+        for offset in [0.0, 0.2, -0.25] {
+            let b = BoxView {
+                offset,
+                ..paper_box([0.0, 0.0, 0.4])
+            };
+            for i in 0..12 {
+                let ang = i as f64 * std::f64::consts::TAU / 12.0;
+                let start = from_frame(b.pose, [1.6 * ang.cos(), 1.6 * ang.sin()]);
+                let x = [start[0], start[1], ang + 2.0];
+                drive_to_engage(&cfg, &b, x, 0.0, 0.05);
             }
-            assert!(arrived, "start {i}: did not arrive");
         }
     }
 }

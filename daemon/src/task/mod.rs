@@ -10,7 +10,7 @@
 //! ```
 //!
 //! * **approach** drives without contact to the pre-push pose behind the face chosen by
-//!   [`face::choose_face`] ([`approach`]); a robot that starts it closer than
+//!   [`face::choose_face`], braking to rest there ([`approach::steer`]); a robot that starts it closer than
 //!   `touch_margin` to the box (after a push or an engage given up) first retreats
 //!   straight, turning only in place ([`approach::release`]); a touch seen here is
 //!   counted (`approach_touches`);
@@ -19,7 +19,8 @@
 //!   and contact lie off the face's centre ([`TaskMachine::contact_offset`]), on the
 //!   side that turns the box towards the goal's heading (a frictionless push at y_c
 //!   turns the box by −y_c F), and the MPC's contact reference is that offset;
-//! * **engage** creeps forward until contact is seen: the measured gap is at most
+//! * **engage** runs on into contact, slowing to `v_engage` at the face
+//!   ([`approach::run_in_speed`]), until contact is seen: the measured gap is at most
 //!   `contact_gap`, or the box moves faster than `moving_speed` while the gap is
 //!   within `lost_gap` (a box moving on its own, or velocity noise, is not contact);
 //! * **push** hands the cycle to the MPC; contact is lost when the gap exceeds
@@ -166,8 +167,8 @@ pub struct TaskMachine {
     lost_count: u32,
     stall_count: u32,
     engage_count: u32,
-    /// Whether the last approach cycle retreated from the box (see [`approach::release`]).
-    releasing: bool,
+    /// The leg the last approach cycle drove (see [`approach::steer`]).
+    leg: approach::Leg,
     solver_failures: u32,
     best_progress: f64,
     progress_count: u32,
@@ -210,7 +211,7 @@ impl TaskMachine {
             lost_count: 0,
             stall_count: 0,
             engage_count: 0,
-            releasing: false,
+            leg: approach::Leg::Travel,
             solver_failures: 0,
             best_progress: f64::INFINITY,
             progress_count: 0,
@@ -314,7 +315,7 @@ impl TaskMachine {
             self.lost_count = 0;
             self.stall_count = 0;
             self.engage_count = 0;
-            self.releasing = false;
+            self.leg = approach::Leg::Travel;
             self.solver_failures = 0;
             self.best_progress = f64::INFINITY;
             self.progress_count = 0;
@@ -513,36 +514,27 @@ impl TaskMachine {
         -turn.signum() * (2.0 * turn.abs()).min((width / 2.0 - 0.08).max(0.0))
     }
 
-    /// Retreat, go to the pre-push pose and align there; engage once aligned.
+    /// The approach law of [`approach::steer`]: retreat, go to the pre-push pose and
+    /// align there, engage once aligned.
     fn approach(&mut self, seen: &Seen) -> Option<Action> {
         if seen.within {
             self.enter(TaskState::Done);
             return None;
         }
-        let rp = seen.rp;
         let b = self.box_view(seen.op, self.face);
-        let cfg = &self.cfg.approach;
-        let retreat = approach::release(cfg, &b, rp, self.radius, self.releasing);
-        self.releasing = retreat.is_some();
-        if let Some((v, omega)) = retreat {
-            return Some(Action::Drive { v, omega });
-        }
-        let pp = approach::pre_push_pose(cfg, &b, self.radius);
-        let d = (pp[0] - rp[0]).hypot(pp[1] - rp[1]);
-        let (v, omega) = if d <= cfg.pos_tol {
-            if wrap_angle(pp[2] - rp[2]).abs() <= cfg.yaw_tol {
+        match approach::steer(&self.cfg.approach, &b, seen.rp, self.radius, self.leg) {
+            approach::Steer::Engage => {
                 self.enter(TaskState::Engage);
-                return None;
+                None
             }
-            approach::align(cfg, rp, pp[2])
-        } else {
-            let (t, direct) = approach::waypoint(cfg, &b, rp, self.radius);
-            approach::go_to(cfg, rp, t, direct)
-        };
-        Some(Action::Drive { v, omega })
+            approach::Steer::Drive { v, omega, leg } => {
+                self.leg = leg;
+                Some(Action::Drive { v, omega })
+            }
+        }
     }
 
-    /// Creep forward until contact is seen; give up when it takes too long or the
+    /// Run on into contact, slowing to `v_engage`, until contact is seen; give up when it takes too long or the
     /// robot has drifted off the face.
     fn engage(&mut self, seen: &Seen) -> Option<Action> {
         let speed = seen.twist.vx.hypot(seen.twist.vy);
@@ -564,7 +556,7 @@ impl TaskMachine {
             self.reapproach(seen);
             return None;
         }
-        let (v, omega) = approach::engage(&self.cfg.approach, &b, seen.rp);
+        let (v, omega) = approach::engage(&self.cfg.approach, &b, seen.rp, self.gap);
         Some(Action::Drive { v, omega })
     }
 

@@ -89,13 +89,16 @@ fn approach_engage_push_done() {
         TaskState::Engage,
         "at the pre-push pose: engage at once"
     );
-    // still clear of the box: creep forward
+    // still clear of the box: on towards it, at the engage speed of the clearance
     let a = m.update(&input(pre_push(), o, g));
     assert_eq!(m.state(), TaskState::Engage);
+    let cfg = ApproachConfig::default();
+    assert!((m.gap() - cfg.clearance).abs() < 1e-9, "gap {}", m.gap());
+    assert!(approach::run_in_speed(&cfg, m.gap()) > cfg.v_engage);
     assert_eq!(
         a,
         Action::Drive {
-            v: ApproachConfig::default().v_engage,
+            v: approach::run_in_speed(&cfg, m.gap()),
             omega: 0.0
         }
     );
