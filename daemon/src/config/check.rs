@@ -38,6 +38,14 @@ impl Config {
         check_box(&self.body)?;
         check_task(&self.controller)?;
         check_approach(&self.controller.approach)?;
+        let a = self.controller.approach.a_engage;
+        if a >= self.base.a_max {
+            return Err(invalid(
+                "controller.approach.a_engage",
+                a,
+                "below [base] a_max (the base cannot brake harder; at a_max the pre-push pose is overshot)",
+            ));
+        }
         check_mpc(&self.mpc)?;
         Ok(())
     }
@@ -324,6 +332,12 @@ fn check_approach(a: &ApproachConfig) -> Result<(), ConfigError> {
     pos(
         "controller.approach.k_heading",
         a.k_heading,
+        100.0,
+        "0 < 1/s ≤ 100",
+    )?;
+    pos(
+        "controller.approach.k_distance",
+        a.k_distance,
         100.0,
         "0 < 1/s ≤ 100",
     )?;

@@ -250,6 +250,7 @@ pub mod approach_table {
         v_cruise,
         omega_cruise,
         k_heading,
+        k_distance,
         turn_in_place,
         pos_tol,
         yaw_tol,

@@ -14,8 +14,9 @@
 //!    R = half-diagonal + r_r + `orbit_margin` towards the polar angle of P (π), then
 //!    goes straight in. The segment from the circle at angle π to P runs along the
 //!    x axis behind the face, so it is clear. Towards P it brakes at `a_engage`:
-//!    v ≤ √(2 a_engage d), d the distance to P (a constant deceleration to rest at P,
-//!    within the base's `a_max`).
+//!    v ≤ min(√(2 a_engage d), k_distance d), d the distance to P (a constant
+//!    deceleration within the base's `a_max`, then an exponential one over the last
+//!    centimetres, where the square root's slope would overshoot P).
 //! 3. Within `pos_tol` of P it turns in place onto the push's heading; within
 //!    `yaw_tol` of it, it engages. The engage runs on into contact, braking at
 //!    `a_engage` from the clearance to `v_engage` at [`RUN_IN_END`] from the face
@@ -49,9 +50,19 @@ pub struct ApproachConfig {
     pub omega_cruise: f64,
     /// Heading gain, 1/s.
     pub k_heading: f64,
+    /// Distance gain of the last centimetres towards the pre-push pose, 1/s: the
+    /// speed there is at most k_distance d as well as √(2 a_engage d), so that it
+    /// falls smoothly to zero at the pose instead of overshooting it (measured: at
+    /// a_engage = a_max without this cap, most arrivals overshot the pose and turned
+    /// back to it in place).
+    pub k_distance: f64,
     /// Heading error above which the robot turns in place, rad.
     pub turn_in_place: f64,
-    /// Position tolerance at the pre-push pose, m.
+    /// Position tolerance at the pre-push pose, m. Default 0.06: the engage steers the
+    /// contact point onto the face's offset as it closes in, and with 0.03 a robot that
+    /// stopped a few centimetres beside the pose turned to it in place, drove there and
+    /// turned back (`basepush eval --tasks 200 --seed 1`: time to goal p50/p95
+    /// 20.3/45.0 s with 0.03, 20.0/45.0 s with 0.06; approach p50 7.9 → 7.5 s).
     pub pos_tol: f64,
     /// Heading tolerance at the pre-push pose, rad.
     pub yaw_tol: f64,
@@ -75,8 +86,9 @@ impl Default for ApproachConfig {
             v_cruise: 0.6,
             omega_cruise: 1.0,
             k_heading: 2.0,
+            k_distance: 3.0,
             turn_in_place: 0.6,
-            pos_tol: 0.03,
+            pos_tol: 0.06,
             yaw_tol: 0.04,
             v_engage: 0.08,
             a_engage: 0.4,
@@ -309,7 +321,10 @@ pub fn steer(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3], radius: f64, la
     } else {
         let (t, direct) = waypoint(cfg, b, robot, radius);
         let v_cap = if direct {
-            (2.0 * cfg.a_engage * d).sqrt().min(cfg.v_cruise)
+            (2.0 * cfg.a_engage * d)
+                .sqrt()
+                .min(cfg.k_distance * d)
+                .min(cfg.v_cruise)
         } else {
             cfg.v_cruise
         };
