@@ -54,6 +54,10 @@ const UP: usize = NX;
 const SX: usize = NX + NU;
 const SU: usize = NU;
 
+/// The robot's states x_r … ω, the first of x̃: their dynamics do not depend on the
+/// box's (A_k[..NR, NR..NX] = 0), which the solver's factorisation exploits.
+const NR: usize = 5;
+
 /// The stage-form QP's data: x̃ of which the first NX states are propagated.
 pub type StageProblem = Problem<NXA, NUA, NX>;
 
@@ -70,7 +74,7 @@ pub struct RiccatiQp {
     n: usize,
     n_lambda: usize,
     p: StageProblem,
-    solver: Solver<NXA, NUA, NX>,
+    solver: Solver<NXA, NUA, NX, NR>,
     u_init: Vec<SVector<f64, NUA>>,
     deadline: Arc<AtomicU64>,
     epoch: Instant,
@@ -133,7 +137,7 @@ impl RiccatiQp {
             })
             .collect();
         let p = Problem::new(&rows);
-        let solver = Solver::new(&p, settings);
+        let solver = Solver::decoupled(&p, settings);
         Self {
             cfg: cfg.clone(),
             n,

@@ -4,15 +4,20 @@
 use nalgebra::{SMatrix, SVector};
 
 use super::dispatch::Kernel;
-use super::lq::{Lq, LqData, a_mul, a_tr_mul};
+use super::lq::{Lq, LqData, a_is_decoupled, a_mul, a_tr_mul};
 use super::row_pattern::RowPattern;
 use super::{Info, Problem, Settings, SolveError, Status};
 
 mod pairs;
 
 /// The solver's iterate and workspace for one horizon and row layout.
+///
+/// `NR` ≤ `NA`: where a problem's dynamics leave the first `NR` states independent of
+/// the others (every A_k[..NR, NR..NA] zero, checked at each solve), the Riccati
+/// factorisation skips the products with that zero block (see [`super::lq`]); the
+/// default 0 never does.
 #[derive(Debug, Clone)]
-pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX> {
+pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX, const NR: usize = 0> {
     settings: Settings,
     n: usize,
     x: Vec<SVector<f64, NX>>,
@@ -56,6 +61,8 @@ pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX> {
     kkt: LqData<NX, NU>,
     lq: Lq<NX, NU, NA>,
     kernel: Kernel,
+    /// Whether the current problem's A_k[..NR, NR..NA] are all zero.
+    decoupled: bool,
     /// Whether the last solve left an iterate to warm-start from.
     warm_ok: bool,
 }
@@ -63,6 +70,14 @@ pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX> {
 impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
     /// A solver for problems shaped like `p` (horizon and rows per stage).
     pub fn new(p: &Problem<NX, NU, NA>, settings: Settings) -> Self {
+        Self::decoupled(p, settings)
+    }
+}
+
+impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<NX, NU, NA, NR> {
+    /// A solver for problems shaped like `p` whose first `NR` states are usually
+    /// independent of the others (see [`Solver`]).
+    pub fn decoupled(p: &Problem<NX, NU, NA>, settings: Settings) -> Self {
         const { assert!(NX <= 256 && NU <= 256, "row patterns index with u8") };
         let n = p.horizon();
         let m = p.d.len();
@@ -105,6 +120,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
             kkt: LqData::new(n),
             lq: Lq::new(n),
             kernel: Kernel::detect(),
+            decoupled: false,
             warm_ok: false,
         }
     }
@@ -198,6 +214,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
         debug_assert_eq!(p.horizon(), self.n);
         debug_assert_eq!(p.d.len(), self.t.len());
         let warm = self.warm_now();
+        self.decoupled = NR > 0 && p.a.iter().all(a_is_decoupled::<NA, NR>);
         self.init(p, u_init, warm);
         let (dscale, gscale) = scales(p);
         let mut iter = 0u32;
@@ -438,7 +455,11 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
                 self.kkt.r[k] = r;
             }
         }
-        self.lq.factor(&p.a, &p.b, &self.kkt)
+        if NR == 0 || self.decoupled {
+            self.lq.factor_decoupled::<NR>(&p.a, &p.b, &self.kkt)
+        } else {
+            general_factor(&mut self.lq, &p.a, &p.b, &self.kkt)
+        }
     }
 
     /// r_c of a constraint: t λ (predictor, `target` None) or t λ + Δt_a Δλ_a − σμ.
@@ -523,6 +544,20 @@ impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
             }
         }
     }
+}
+
+/// [`Lq::factor`] out of line, for a `Solver` with NR > 0 given coupled dynamics: a
+/// second copy of the factorisation inlined into the iteration would crowd the
+/// inliner out of the hot path (measured: nalgebra's products went out of line). Out
+/// of line it runs on the baseline build, which gives the same bits.
+#[inline(never)]
+fn general_factor<const NX: usize, const NU: usize, const NA: usize>(
+    lq: &mut Lq<NX, NU, NA>,
+    a: &[SMatrix<f64, NA, NA>],
+    b: &[SMatrix<f64, NX, NU>],
+    d: &LqData<NX, NU>,
+) -> Result<(), super::Singular> {
+    lq.factor(a, b, d)
 }
 
 /// 1 + the largest constraint bound, 1 + the largest linear cost term.

@@ -39,6 +39,15 @@
 //!
 //! NA = NX is the general case. The products run on the `kernels` module, with the
 //! transposed factors formed first.
+//!
+//! Aᵀ P A is formed on and below the diagonal only, and P_k (as P_N from Q̃_N) is
+//! made symmetric by copying its lower triangle onto the upper one: only the lower
+//! triangle of each Q̃_k is read. Where moreover the first `NR` propagated states do
+//! not depend on the others, A[..NR, NR..NA] = 0 (the MPC's robot states do not
+//! depend on the box's), [`Lq::factor_decoupled`] skips the products with that zero
+//! block: with A = [A₁₁ 0; A₂₁ A₂₂], P A needs A₂₂ alone in its last columns, and the
+//! lower triangle of Aᵀ (P A) needs A₂₂ᵀ alone in its last rows. Terms of exact zeros
+//! are what it skips, so it gives the bits of the full products.
 
 use std::ops::AddAssign;
 
@@ -106,7 +115,7 @@ pub(crate) fn chol_solve<const M: usize, const C: usize>(
 /// The stage matrices of one Newton system (the vectors are passed to [`Lq::solve`]).
 #[derive(Debug, Clone)]
 pub struct LqData<const NX: usize, const NU: usize> {
-    /// Q̃_k, k = 0 … N (Q̃_0 unused: x_0 is fixed).
+    /// Q̃_k, k = 0 … N (Q̃_0 unused: x_0 is fixed; only the lower triangle is read).
     pub q: Vec<SMatrix<f64, NX, NX>>,
     /// S̃_k, k < N.
     pub s: Vec<SMatrix<f64, NU, NX>>,
@@ -147,6 +156,110 @@ pub(crate) fn a_tr_mul<const NX: usize, const NA: usize>(
     x.fixed_rows_mut::<NA>(0)
         .copy_from(&a.tr_mul(&y.fixed_rows::<NA>(0)));
     x
+}
+
+/// Copies the lower triangle of `m` onto its upper one.
+#[inline(always)]
+fn mirror_lower<const M: usize>(m: &mut SMatrix<f64, M, M>) {
+    for j in 0..M {
+        for i in j + 1..M {
+            m[(j, i)] = m[(i, j)];
+        }
+    }
+}
+
+/// Whether A[..NR, NR..NA] is zero: the first `NR` states do not depend on the others.
+pub fn a_is_decoupled<const NA: usize, const NR: usize>(a: &SMatrix<f64, NA, NA>) -> bool {
+    (NR..NA).all(|j| (0..NR).all(|i| a[(i, j)] == 0.0))
+}
+
+/// X[.., ..NA] A for the leading block `a` of A, with A[..NR, NR..] = 0: the columns
+/// j ≥ NR of A have no terms in rows l < NR. Skipping those terms, of exact zeros,
+/// gives the bits of the full product.
+#[inline(always)]
+fn mul_a<const R: usize, const C: usize, const NA: usize, const NR: usize>(
+    x: &SMatrix<f64, R, C>,
+    a: &SMatrix<f64, NA, NA>,
+) -> SMatrix<f64, R, NA> {
+    let (xd, ad) = (&x.data.0, &a.data.0);
+    let mut out = SMatrix::<f64, R, NA>::zeros();
+    let o = &mut out.data.0;
+    for j in 0..NA {
+        let l0 = if j < NR { 0 } else { NR };
+        for l in l0..NA {
+            let alj = ad[j][l];
+            let (col, xcol) = (&mut o[j], &xd[l]);
+            for i in 0..R {
+                col[i] += xcol[i] * alj;
+            }
+        }
+    }
+    out
+}
+
+/// The part of P[..NA, ..NA] A that [`add_at_m_lower`] reads: all of its first NR
+/// columns, rows NR.. of the others (A[..NR, NR..] = 0 as in [`mul_a`], same bits).
+#[inline(always)]
+fn p_a<const NX: usize, const NA: usize, const NR: usize>(
+    p: &SMatrix<f64, NX, NX>,
+    a: &SMatrix<f64, NA, NA>,
+) -> SMatrix<f64, NA, NA> {
+    let (pd, ad) = (&p.data.0, &a.data.0);
+    let mut out = SMatrix::<f64, NA, NA>::zeros();
+    let o = &mut out.data.0;
+    for j in 0..NR {
+        for l in 0..NA {
+            let alj = ad[j][l];
+            let (col, pcol) = (&mut o[j], &pd[l]);
+            for i in 0..NA {
+                col[i] += pcol[i] * alj;
+            }
+        }
+    }
+    for j in NR..NA {
+        for l in NR..NA {
+            let alj = ad[j][l];
+            let (col, pcol) = (&mut o[j], &pd[l]);
+            for i in NR..NA {
+                col[i] += pcol[i] * alj;
+            }
+        }
+    }
+    out
+}
+
+/// pk[..NA, ..NA] += Aᵀ M on and below the diagonal (`at` = Aᵀ; the entries above it
+/// are left partly updated: the caller mirrors the lower triangle). With
+/// A[..NR, NR..] = 0 the rows i ≥ NR of Aᵀ have no terms l < NR, and the columns
+/// j ≥ NR have no entries i < NR below the diagonal.
+#[inline(always)]
+fn add_at_m_lower<const NX: usize, const NA: usize, const NR: usize>(
+    pk: &mut SMatrix<f64, NX, NX>,
+    at: &SMatrix<f64, NA, NA>,
+    m: &SMatrix<f64, NA, NA>,
+) {
+    let (atd, md) = (&at.data.0, &m.data.0);
+    let o = &mut pk.data.0;
+    for j in 0..NA {
+        let mut c = [0.0; NA];
+        if j < NR {
+            for l in 0..NA {
+                let mlj = md[j][l];
+                for i in 0..NR {
+                    c[i] += atd[l][i] * mlj;
+                }
+            }
+        }
+        for l in NR..NA {
+            let mlj = md[j][l];
+            for i in NR..NA {
+                c[i] += atd[l][i] * mlj;
+            }
+        }
+        for i in j.min(NR)..NA {
+            o[j][i] += c[i];
+        }
+    }
 }
 
 /// The Riccati factorisation of one Newton system, pre-sized for a horizon.
@@ -194,8 +307,24 @@ impl<const NX: usize, const NU: usize, const NA: usize> Lq<NX, NU, NA> {
         b: &[SMatrix<f64, NX, NU>],
         d: &LqData<NX, NU>,
     ) -> Result<(), Singular> {
+        self.factor_decoupled::<0>(a, b, d)
+    }
+
+    /// [`Self::factor`] for dynamics whose first `NR` states do not depend on the
+    /// others: every A_k[..NR, NR..NA] is zero (see the module documentation; the
+    /// caller checks it, [`a_is_decoupled`]). NR = 0 is the general case.
+    #[inline(always)]
+    pub fn factor_decoupled<const NR: usize>(
+        &mut self,
+        a: &[SMatrix<f64, NA, NA>],
+        b: &[SMatrix<f64, NX, NU>],
+        d: &LqData<NX, NU>,
+    ) -> Result<(), Singular> {
+        const { assert!(NR <= NA, "the decoupled states are propagated states") };
+        debug_assert!(a.iter().all(a_is_decoupled::<NA, NR>));
         let n = self.n;
         self.p[n] = d.q[n];
+        mirror_lower(&mut self.p[n]);
         // Products run on `kernels::mul` (axpys over contiguous columns), the
         // transposed factors formed first.
         for k in (0..n).rev() {
@@ -206,7 +335,7 @@ impl<const NX: usize, const NU: usize, const NA: usize> Lq<NX, NU, NA> {
             mul_add_to(&mut rbar, &bp, &b[k]);
             // S̄ = S̃ + Bᵀ P Ã, Ã's non-zero columns only
             let mut sbar = d.s[k];
-            let bpa = mul(&bp.fixed_view::<NU, NA>(0, 0).into_owned(), &a[k]);
+            let bpa = mul_a::<NU, NX, NA, NR>(&bp, &a[k]);
             sbar.fixed_view_mut::<NU, NA>(0, 0).add_assign(&bpa);
             let l = cholesky(&rbar).ok_or(Singular { stage: k })?;
             let mut gain = sbar;
@@ -217,17 +346,12 @@ impl<const NX: usize, const NU: usize, const NA: usize> Lq<NX, NU, NA> {
             if k > 0 {
                 let mut pk = d.q[k];
                 mul_add_to(&mut pk, &sbar_t, &gain);
-                // Ãᵀ P Ã = Aᵀ (P[..NA, ..NA] A)
-                let m = mul(&p.fixed_view::<NA, NA>(0, 0).into_owned(), &a[k]);
-                pk.fixed_view_mut::<NA, NA>(0, 0).add_assign(&mul(&at, &m));
-                // keep P symmetric: rounding of the two products would drift it apart
-                for i in 0..NX {
-                    for j in i + 1..NX {
-                        let m = 0.5 * (pk[(i, j)] + pk[(j, i)]);
-                        pk[(i, j)] = m;
-                        pk[(j, i)] = m;
-                    }
-                }
+                // Ãᵀ P Ã = Aᵀ (P[..NA, ..NA] A), its lower triangle
+                let m = p_a::<NX, NA, NR>(p, &a[k]);
+                add_at_m_lower::<NX, NA, NR>(&mut pk, &at, &m);
+                // P symmetric from its lower triangle: rounding of the products would
+                // drift the two triangles apart
+                mirror_lower(&mut pk);
                 self.p[k] = pk;
             }
             self.l[k] = l;
@@ -400,6 +524,49 @@ mod tests {
                 assert!((sol[ui(k) + i] - du[k][i]).abs() < 1e-10, "u_{k}[{i}]");
             }
         }
+    }
+
+    /// With A[..NR, NR..] = 0 the decoupled factorisation gives the general one's bits.
+    #[test]
+    fn decoupled_factorisation_gives_the_same_bits() {
+        const NX: usize = 5;
+        const NA: usize = 4;
+        let n = 3;
+        let f = |i: usize, j: usize, s: f64| ((i * 5 + j * 2) as f64 * s).sin();
+        let a: Vec<SMatrix<f64, NA, NA>> = (0..n)
+            .map(|k| {
+                SMatrix::from_fn(|i, j| {
+                    if i < 2 && j >= 2 {
+                        0.0
+                    } else {
+                        f(i + k, j, 0.8)
+                    }
+                })
+            })
+            .collect();
+        assert!(a.iter().all(a_is_decoupled::<NA, 2>));
+        assert!(!a.iter().all(a_is_decoupled::<NA, 3>));
+        let b: Vec<SMatrix<f64, NX, 2>> = (0..n)
+            .map(|k| SMatrix::from_fn(|i, j| f(i, j + k, 1.1)))
+            .collect();
+        let mut d = LqData::<NX, 2>::new(n);
+        for k in 0..=n {
+            let m = SMatrix::<f64, NX, NX>::from_fn(|i, j| f(i, j + k, 0.3));
+            d.q[k] = m.tr_mul(&m);
+        }
+        for k in 0..n {
+            d.r[k] = SMatrix::identity();
+            d.s[k] = SMatrix::from_fn(|i, j| 0.1 * f(i, j + k, 1.7));
+        }
+        let mut general = Lq::<NX, 2, NA>::new(n);
+        general.factor(&a, &b, &d).unwrap();
+        let mut decoupled = Lq::<NX, 2, NA>::new(n);
+        decoupled.factor_decoupled::<2>(&a, &b, &d).unwrap();
+        for k in 1..=n {
+            assert_eq!(general.p[k], decoupled.p[k]);
+            assert_eq!(general.p[k], general.p[k].transpose());
+        }
+        assert_eq!(general.k, decoupled.k);
     }
 
     #[test]

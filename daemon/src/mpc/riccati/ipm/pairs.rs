@@ -8,7 +8,7 @@ fn max_step(alpha: f64, v: f64, dv: f64) -> f64 {
     if dv < 0.0 { alpha.min(-v / dv) } else { alpha }
 }
 
-impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
+impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<NX, NU, NA, NR> {
     /// A poorly centred warm start's restart: slacks ≥ φ, multipliers ≥ φ λ₀
     /// (φ = `warm_floor`).
     #[inline(always)]
