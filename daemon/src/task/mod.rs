@@ -27,7 +27,8 @@
 //!   `lost_gap` for `lost_cycles` cycles in a row (counted, back to approach); a push
 //!   whose commanded speed stays below `stall_speed` for `stall_cycles`, whose
 //!   progress towards the goal stalls for `progress_cycles`, or (a centred push) whose
-//!   box stays put (within `rest_distance` and `rest_angle`) for `rest_cycles`, goes
+//!   box stays put (within `rest_distance` and `rest_angle`) for `rest_cycles` or has
+//!   passed the goal (the goal behind the box's centre along the pushed heading), goes
 //!   back to approach (re-choosing the face);
 //! * **done** holds zero velocity while the box stays within the goal's tolerances
 //!   widened by `knocked_out` (a box pushed out of those restarts the push; a new
@@ -584,7 +585,9 @@ impl TaskMachine {
             self.progress_count += 1;
         }
         let resting = !self.turning && self.box_rests(seen.op);
+        let passed = !self.turning && self.passed_goal(seen);
         if self.stall_count >= self.cfg.stall_cycles
+            || passed
             || self.progress_count >= self.cfg.progress_cycles
             || resting
         {
@@ -600,6 +603,18 @@ impl TaskMachine {
             face: self.face,
             contact,
         })
+    }
+
+    /// Whether the box has passed the goal: the goal lies behind the box's centre along
+    /// the pushed heading. A push moves the box along that heading, so pushing on only
+    /// takes it further away; before this rule such a push sat still beside the goal
+    /// until the stall rule (`stall_cycles`, 4 s) ended it (`basepush eval --tasks 200`,
+    /// Riccati: time to goal p95 45.4 → 41.9 s on `--seed 1`, 46.5 → 41.8 s on
+    /// `--randomize`). A turning push is exempt: its goal is close and may lie
+    /// behind while the box turns.
+    fn passed_goal(&self, seen: &Seen) -> bool {
+        let b = self.box_view(seen.op, self.face);
+        to_frame(b.pose, [seen.gp[0], seen.gp[1]])[0] < 0.0
     }
 
     /// Counts the cycles the box at `op` has stayed where it came to rest; true once

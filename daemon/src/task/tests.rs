@@ -160,6 +160,26 @@ fn contact_lost_while_pushing_goes_back_to_approach_and_is_counted() {
 }
 
 #[test]
+fn a_push_whose_box_has_passed_the_goal_goes_back_to_approach_at_once() {
+    let mut m = machine();
+    // the goal 0.4 m beside the box's line, 1 m ahead: a centred push of face 3
+    let g = Some(goal(1.0, 0.4, 0.0));
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
+    assert_eq!((m.state(), m.face()), (TaskState::Push, Face(3)));
+    // pushed on along its line to beside the goal: still ahead by 1 cm, pushing on
+    let beside = object(0.99, 0.0, 0.0, 0.2);
+    m.update(&input(robot(0.99 - 0.5525, 0.0, 0.0), beside, g));
+    assert_eq!(m.state(), TaskState::Push);
+    // 1 cm past it: re-approach in this cycle, without waiting for the stall rule
+    let past = object(1.01, 0.0, 0.0, 0.2);
+    m.update(&input(robot(1.01 - 0.5525, 0.0, 0.0), past, g));
+    assert_eq!(m.state(), TaskState::Approach);
+    assert_eq!(m.reapproaches(), 1);
+}
+
+#[test]
 fn a_touch_during_approach_is_counted_once_per_touch() {
     let mut m = machine();
     let g = Some(goal(2.0, 0.0, 0.0));
