@@ -19,8 +19,8 @@
 //!    centimetres, where the square root's slope would overshoot P).
 //! 3. Within `pos_tol` of P it turns in place onto the push's heading; within
 //!    `yaw_tol` of it, it engages. The engage runs on into contact, braking at
-//!    `a_engage` from the clearance to `v_engage` at [`RUN_IN_END`] from the face
-//!    ([`run_in_speed`]).
+//!    `a_engage` from the clearance to `v_engage` at [`ENGAGE_END`] from the face
+//!    ([`engage_speed`]).
 //!
 //! Before the braking profiles (`basepush eval --tasks 40 --seed 1`), the robot slowed
 //! towards P as k d (k = 1.5/s) and crept the clearance at `v_engage`: the engage alone
@@ -66,7 +66,7 @@ pub struct ApproachConfig {
     pub pos_tol: f64,
     /// Heading tolerance at the pre-push pose, rad.
     pub yaw_tol: f64,
-    /// Engage speed, m/s: the engage's speed from [`RUN_IN_END`] before the face
+    /// Engage speed, m/s: the engage's speed from [`ENGAGE_END`] before the face
     /// into contact.
     pub v_engage: f64,
     /// Deceleration towards the pre-push pose and of the engage towards the face,
@@ -264,12 +264,12 @@ pub fn go_to(cfg: &ApproachConfig, robot: [f64; 3], target: [f64; 2], v_cap: f64
 /// The gap to the face (m) below which the engage's speed is `v_engage`: the last few
 /// centimetres before contact, where the contact test (`contact_gap`, 0.012 m by
 /// default) and the sensor noise decide.
-pub const RUN_IN_END: f64 = 0.03;
+pub const ENGAGE_END: f64 = 0.03;
 
 /// The engage's speed cap at `gap` (m) from the face, m/s:
-/// √(v_engage² + 2 a_engage (gap − [`RUN_IN_END`])), at most `v_cruise`.
-pub fn run_in_speed(cfg: &ApproachConfig, gap: f64) -> f64 {
-    let brake = 2.0 * cfg.a_engage * (gap - RUN_IN_END).max(0.0);
+/// √(v_engage² + 2 a_engage (gap − [`ENGAGE_END`])), at most `v_cruise`.
+pub fn engage_speed(cfg: &ApproachConfig, gap: f64) -> f64 {
+    let brake = 2.0 * cfg.a_engage * (gap - ENGAGE_END).max(0.0);
     (cfg.v_engage * cfg.v_engage + brake)
         .sqrt()
         .min(cfg.v_cruise)
@@ -346,13 +346,13 @@ pub fn align(cfg: &ApproachConfig, robot: [f64; 3], heading: f64) -> (f64, f64) 
     )
 }
 
-/// The engage: forward at the [`run_in_speed`] of the robot's `gap` (m) to the face,
+/// The engage: forward at the [`engage_speed`] of the robot's `gap` (m) to the face,
 /// steering the heading onto the box's and the contact point onto the push's offset.
 pub fn engage(cfg: &ApproachConfig, b: &BoxView, robot: [f64; 3], gap: f64) -> (f64, f64) {
     let rb = to_frame(b.pose, [robot[0], robot[1]]);
     let e = wrap_angle(b.pose[2] - robot[2]);
     let omega = (cfg.k_heading * e - cfg.k_lateral * (rb[1] - b.offset)).clamp(-0.3, 0.3);
-    (run_in_speed(cfg, gap), omega)
+    (engage_speed(cfg, gap), omega)
 }
 
 #[cfg(test)]
@@ -415,33 +415,26 @@ mod tests {
     }
 
     #[test]
-    fn run_in_speed_falls_to_the_engage_speed_at_the_face() {
+    fn engage_speed_falls_to_the_engage_speed_at_the_face() {
         let cfg = ApproachConfig::default();
-        assert_eq!(run_in_speed(&cfg, 0.0), cfg.v_engage);
-        assert_eq!(run_in_speed(&cfg, RUN_IN_END), cfg.v_engage);
-        assert_eq!(run_in_speed(&cfg, 10.0), cfg.v_cruise);
+        assert_eq!(engage_speed(&cfg, 0.0), cfg.v_engage);
+        assert_eq!(engage_speed(&cfg, ENGAGE_END), cfg.v_engage);
+        assert_eq!(engage_speed(&cfg, 10.0), cfg.v_cruise);
         // v² − v_e² = 2 a (g − g_e): a constant deceleration a_engage
         let g = 0.2;
-        let v = run_in_speed(&cfg, g);
-        let a = (v * v - cfg.v_engage * cfg.v_engage) / (2.0 * (g - RUN_IN_END));
+        let v = engage_speed(&cfg, g);
+        let a = (v * v - cfg.v_engage * cfg.v_engage) / (2.0 * (g - ENGAGE_END));
         assert!((a - cfg.a_engage).abs() < 1e-12);
     }
 
     /// [`steer`] on the kinematic unicycle from `x`, period `dt`, until it engages;
     /// panics when the disk's gap ever falls below `floor` or it does not engage.
-    /// Returns the time it took, s.
-    fn drive_to_engage(
-        cfg: &ApproachConfig,
-        b: &BoxView,
-        mut x: [f64; 3],
-        floor: f64,
-        dt: f64,
-    ) -> f64 {
+    fn drive_to_engage(cfg: &ApproachConfig, b: &BoxView, mut x: [f64; 3], floor: f64, dt: f64) {
         let r = 0.27;
         let mut last = Leg::Travel;
-        for i in 0..(200.0 / dt) as usize {
+        for _ in 0..(200.0 / dt) as usize {
             let (v, w) = match steer(cfg, b, x, r, last) {
-                Steer::Engage => return i as f64 * dt,
+                Steer::Engage => return,
                 Steer::Drive { v, omega, leg } => {
                     last = leg;
                     (v, omega)

@@ -20,7 +20,7 @@
 //!   side that turns the box towards the goal's heading (a frictionless push at y_c
 //!   turns the box by −y_c F), and the MPC's contact reference is that offset;
 //! * **engage** runs on into contact, slowing to `v_engage` at the face
-//!   ([`approach::run_in_speed`]), until contact is seen: the measured gap is at most
+//!   ([`approach::engage_speed`]), until contact is seen: the measured gap is at most
 //!   `contact_gap`, or the box moves faster than `moving_speed` while the gap is
 //!   within `lost_gap` (a box moving on its own, or velocity noise, is not contact);
 //! * **push** hands the cycle to the MPC; contact is lost when the gap exceeds

@@ -94,11 +94,11 @@ fn approach_engage_push_done() {
     assert_eq!(m.state(), TaskState::Engage);
     let cfg = ApproachConfig::default();
     assert!((m.gap() - cfg.clearance).abs() < 1e-9, "gap {}", m.gap());
-    assert!(approach::run_in_speed(&cfg, m.gap()) > cfg.v_engage);
+    assert!(approach::engage_speed(&cfg, m.gap()) > cfg.v_engage);
     assert_eq!(
         a,
         Action::Drive {
-            v: approach::run_in_speed(&cfg, m.gap()),
+            v: approach::engage_speed(&cfg, m.gap()),
             omega: 0.0
         }
     );
