@@ -408,6 +408,12 @@ fn check_mpc(m: &MpcConfig) -> Result<(), ConfigError> {
         "0 < m/s² ≤ 20",
     )?;
     check(
+        "mpc.path_turn_rate",
+        m.path_turn_rate,
+        m.path_turn_rate > 0.0 && m.path_turn_rate <= 10.0,
+        "0 < rad/s ≤ 10",
+    )?;
+    check(
         "mpc.path_tangent",
         m.path_tangent,
         m.path_tangent > 0.0 && m.path_tangent <= 3.0,

@@ -171,12 +171,23 @@ pub struct MpcConfig {
     pub prediction_patch: u32,
 
     /// Cruise speed of the reference along the box's path to the goal, m/s (see
-    /// [`super::reference`]; at most `v_push_max`). Default 0.3, below `v_push_max`
-    /// so that the box can catch up with a reference it lags.
+    /// [`super::reference`]; at most `v_push_max`). Default 0.35, `v_push_max`'s
+    /// default: on the straight the box is pushed at the cap, and `path_turn_rate`
+    /// slows the bends. (0.3 before, with no bend limit; 0.35 without it made more
+    /// first pushes overshoot their bend: `basepush eval --tasks 80 --seed 1`, 51
+    /// single-push tasks against 64.)
     pub path_speed: f64,
     /// Acceleration and deceleration of the reference along the path, m/s². Default
     /// 0.25 (the base's 0.5 halved: the robot first closes the contact's slack).
     pub path_accel: f64,
+    /// Largest yaw rate of the box the reference asks for, rad/s: along the path the
+    /// reference's speed is at most `path_turn_rate / |κ|` at curvature κ, braking at
+    /// `path_accel` ahead of a bend (see [`super::reference`]). Default 0.25: a box
+    /// pushed round a bend faster than it turns leaves the path on the outside and
+    /// ends beside the goal (`basepush eval --tasks 80 --seed 1` at `path_speed`
+    /// 0.35: 0.15 rad/s 66 single-push tasks, time to goal p50/p95 20.9/34.5 s; 0.25:
+    /// 68, 19.3/32.0 s; 0.4: 55, 20.1/58.0 s).
+    pub path_turn_rate: f64,
     /// Length of the path's end tangents as a multiple of the box's distance to the
     /// goal at the push's start. Default 1 (a straight path for a goal on the box's
     /// line).
@@ -260,8 +271,9 @@ impl Default for MpcConfig {
             prediction_substeps: None,
             prediction_friction: PredictionFriction::Gauss,
             prediction_patch: 3,
-            path_speed: 0.3,
+            path_speed: 0.35,
             path_accel: 0.25,
+            path_turn_rate: 0.25,
             path_tangent: 1.0,
             w_pos: 4.0,
             w_lag: 4.0,

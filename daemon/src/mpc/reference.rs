@@ -39,12 +39,21 @@
 //! Node k (time k·dt) is at arc length s_k with s₀ = 0 and
 //!
 //! ```text
-//!  v_k = min(v_{k−1} + a dt, v_ref, √(2 a (L − s_{k−1}))),   s_k = min(s_{k−1} + v_k dt, L)
+//!  v_k = min(v_{k−1} + a dt, v_cap(s_{k−1}), √(2 a (L − s_{k−1}))),   s_k = min(s_{k−1} + v_k dt, L)
 //! ```
 //!
-//! from s₀ and v₀ the box's speed along its heading (a = `path_accel`, v_ref =
-//! min(`path_speed`, `v_push_max`), L the path's length): it speeds up from the box's speed, cruises, and
-//! slows down to rest at the goal. Every node's reference is the goal itself when the
+//! from s₀ and v₀ the box's speed along its heading (a = `path_accel`, L the path's
+//! length): it speeds up from the box's speed, cruises, and slows down to rest at the
+//! goal. The cap follows the path's curvature κ(s), so that the box is never asked
+//! to turn faster than ω_t = `path_turn_rate`:
+//!
+//! ```text
+//!  v_cap(s) = min over s' ≥ s of √(c(s')² + 2 a (s' − s)),   c(s) = min(v_ref, ω_t / |κ(s)|)
+//! ```
+//!
+//! (v_ref = min(`path_speed`, `v_push_max`); evaluated at the [`SAMPLES`] + 1 table
+//! points by a backward pass, the smaller of a chord's two ends in between): it brakes
+//! at `a` before a bend instead of in it. Every node's reference is the goal itself when the
 //! box is within `d_stop` of it or of the path's end, when the goal is not ahead of the
 //! push's start (an overshoot: the task logic re-approaches).
 
@@ -132,12 +141,13 @@ impl References {
         let a = cfg.path_accel;
         let (sn, cn) = th.sin_cos();
         let cruise = cfg.path_speed.min(cfg.v_push_max);
+        let caps = path.speed_caps(&table, cruise, cfg.path_turn_rate, a);
         let mut v = (x0[ix::VXO] * cn + x0[ix::VYO] * sn).clamp(0.0, cruise);
         let mut heading = th_start;
         for (k, node) in self.nodes.iter_mut().enumerate() {
             if k > 0 {
                 let brake = (2.0 * a * (length - s).max(0.0)).sqrt();
-                v = (v + a * dt).min(cruise).min(brake);
+                v = (v + a * dt).min(brake).min(cap_at(&table, &caps, s));
                 s = (s + v * dt).min(length);
             }
             let t = parameter_at(&table, s);
@@ -203,6 +213,59 @@ impl Hermite {
         self.at(t).0
     }
 
+    /// The curvature at t, 1/m: (x′y″ − y′x″) / |P′|³ (0 where P′ vanishes).
+    fn curvature(&self, t: f64) -> f64 {
+        let t2 = t * t;
+        let dh = [
+            6.0 * t2 - 6.0 * t,
+            3.0 * t2 - 4.0 * t + 1.0,
+            -6.0 * t2 + 6.0 * t,
+            3.0 * t2 - 2.0 * t,
+        ];
+        let ddh = [
+            12.0 * t - 6.0,
+            6.0 * t - 4.0,
+            -12.0 * t + 6.0,
+            6.0 * t - 2.0,
+        ];
+        let mut dp = [0.0; 2];
+        let mut ddp = [0.0; 2];
+        for i in 0..2 {
+            let c = [self.p0[i], self.m0[i], self.p1[i], self.m1[i]];
+            dp[i] = (0..4).map(|j| dh[j] * c[j]).sum();
+            ddp[i] = (0..4).map(|j| ddh[j] * c[j]).sum();
+        }
+        let speed = dp[0].hypot(dp[1]);
+        if speed < 1e-12 {
+            return 0.0;
+        }
+        (dp[0] * ddp[1] - dp[1] * ddp[0]) / (speed * speed * speed)
+    }
+
+    /// The reference's speed cap at the samples t = i / SAMPLES (module docs):
+    /// min(`cruise`, `turn_rate` / |κ|), lowered so that it brakes at `accel` ahead of
+    /// every bend (a backward pass over the chords of `table`).
+    fn speed_caps(
+        &self,
+        table: &[f64; SAMPLES + 1],
+        cruise: f64,
+        turn_rate: f64,
+        accel: f64,
+    ) -> [f64; SAMPLES + 1] {
+        let mut caps = [cruise; SAMPLES + 1];
+        for (i, c) in caps.iter_mut().enumerate() {
+            let k = self.curvature(i as f64 / SAMPLES as f64).abs();
+            if k * cruise > turn_rate {
+                *c = turn_rate / k;
+            }
+        }
+        for i in (0..SAMPLES).rev() {
+            let ds = table[i + 1] - table[i];
+            caps[i] = caps[i].min((caps[i + 1] * caps[i + 1] + 2.0 * accel * ds).sqrt());
+        }
+        caps
+    }
+
     /// Cumulative chord lengths at t = i / SAMPLES.
     fn arc_lengths(&self) -> [f64; SAMPLES + 1] {
         let mut table = [0.0; SAMPLES + 1];
@@ -236,6 +299,12 @@ impl Hermite {
         }
         best.1
     }
+}
+
+/// The speed cap at arc length `s`: the smaller of its chord's end caps.
+fn cap_at(table: &[f64; SAMPLES + 1], caps: &[f64; SAMPLES + 1], s: f64) -> f64 {
+    let i = table.partition_point(|&l| l <= s).clamp(1, SAMPLES);
+    caps[i - 1].min(caps[i])
 }
 
 /// The curve parameter at arc length `s` (linear within a chord).
@@ -297,6 +366,60 @@ mod tests {
         // from rest: the first step covers a dt² (it speeds up at path_accel)
         assert!((r.nodes[1].x - cfg.path_accel * 0.01).abs() < 1e-9);
         assert!((r.nodes[60].x - 1.0).abs() < 1e-6, "ends at the goal");
+    }
+
+    /// The reference's yaw rate (heading change per node over dt): v κ on the path.
+    fn yaw_rates(r: &References, dt: f64) -> Vec<f64> {
+        r.nodes
+            .windows(2)
+            .map(|w| (w[1].theta - w[0].theta).abs() / dt)
+            .collect()
+    }
+
+    #[test]
+    fn a_bend_slows_the_reference_to_the_turn_rate_and_a_straight_does_not() {
+        // a goal 1 m to the side of a 2 m push: an S whose bends at 0.35 m/s would turn
+        // the box faster than 0.25 rad/s
+        let goal = Target {
+            x: 2.0,
+            y: 1.0,
+            theta: 0.0,
+        };
+        let x0 = box_state(0.0, 0.0, 0.0, 0.0);
+        let fast = MpcConfig {
+            path_turn_rate: 10.0,
+            ..MpcConfig::default()
+        };
+        let capped = MpcConfig::default();
+        let (mut rf, mut rc) = (References::new(120), References::new(120));
+        rf.fill(&fast, &goal, None, &x0, 0.1);
+        rc.fill(&capped, &goal, None, &x0, 0.1);
+        let wf = yaw_rates(&rf, 0.1).into_iter().fold(0.0, f64::max);
+        let wc = yaw_rates(&rc, 0.1).into_iter().fold(0.0, f64::max);
+        assert!(wf > 1.3 * capped.path_turn_rate, "uncapped: {wf}");
+        // within the table's resolution (the cap is the smaller of a chord's ends)
+        assert!(wc <= 1.1 * capped.path_turn_rate, "capped: {wc}");
+        // the capped reference gets there later but still gets there
+        let sf: f64 = speeds(&rf, 0.1).iter().sum();
+        let sc: f64 = speeds(&rc, 0.1).iter().sum();
+        assert!((sf - sc).abs() < 1e-3, "same path length: {sf} {sc}");
+        let k_end = |r: &References| {
+            r.nodes
+                .iter()
+                .position(|n| (n.x - 2.0).hypot(n.y - 1.0) < 1e-3)
+                .expect("reaches the goal")
+        };
+        assert!(k_end(&rc) > k_end(&rf));
+        // a straight path has no bend: the cap leaves it at the cruise speed
+        let mut rs = References::new(60);
+        let ahead = Target {
+            x: 2.0,
+            y: 0.0,
+            theta: 0.0,
+        };
+        rs.fill(&capped, &ahead, None, &x0, 0.1);
+        let top = speeds(&rs, 0.1).into_iter().fold(0.0, f64::max);
+        assert!((top - capped.path_speed).abs() < 1e-9, "{top}");
     }
 
     #[test]
