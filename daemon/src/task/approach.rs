@@ -64,10 +64,15 @@ pub struct ApproachConfig {
     /// turned back (`basepush eval --tasks 200 --seed 1`: time to goal p50/p95
     /// 20.3/45.0 s with 0.03, 20.0/45.0 s with 0.06; approach p50 7.9 → 7.5 s).
     pub pos_tol: f64,
-    /// Heading tolerance at the pre-push pose, rad.
+    /// Heading tolerance at the pre-push pose, rad. Default 0.08 (0.04 before): the
+    /// engage steers the heading onto the face's normal as it closes in, and the
+    /// align's last hundredths of a radian are the slowest (`basepush eval --tasks 200
+    /// --seed 1`, riccati, with `v_engage` 0.12: see there).
     pub yaw_tol: f64,
     /// Engage speed, m/s: the engage's speed from [`ENGAGE_END`] before the face
-    /// into contact.
+    /// into contact. Default 0.12 (0.08 before; with `yaw_tol` 0.08 `basepush eval
+    /// --tasks 200`, riccati: `--seed 1` time to goal p50/p95 18.9/37.7 → 18.7/33.1 s,
+    /// `--randomize` 18.8/40.9 → 18.7/36.6 s; zero violations, losses and touches).
     pub v_engage: f64,
     /// Deceleration towards the pre-push pose and of the engage towards the face,
     /// m/s² (module docs); within the base's `a_max`, so that the base follows it.
@@ -89,8 +94,8 @@ impl Default for ApproachConfig {
             k_distance: 3.0,
             turn_in_place: 0.6,
             pos_tol: 0.06,
-            yaw_tol: 0.04,
-            v_engage: 0.08,
+            yaw_tol: 0.08,
+            v_engage: 0.12,
             a_engage: 0.4,
             k_lateral: 2.0,
         }
