@@ -182,15 +182,22 @@ pub struct MpcConfig {
     pub path_accel: f64,
     /// Largest yaw rate of the box the reference asks for, rad/s: along the path the
     /// reference's speed is at most `path_turn_rate / |κ|` at curvature κ, braking at
-    /// `path_accel` ahead of a bend (see [`super::reference`]). Default 0.25: a box
+    /// `path_accel` ahead of a bend (see [`super::reference`]). Default 0.3: a box
     /// pushed round a bend faster than it turns leaves the path on the outside and
     /// ends beside the goal (`basepush eval --tasks 80 --seed 1` at `path_speed`
-    /// 0.35: 0.15 rad/s 66 single-push tasks, time to goal p50/p95 20.9/34.5 s; 0.25:
-    /// 68, 19.3/32.0 s; 0.4: 55, 20.1/58.0 s).
+    /// 0.35 and `path_tangent` 1: 0.15 rad/s 66 single-push tasks, time to goal
+    /// p50/p95 20.9/34.5 s; 0.25: 68, 19.3/32.0 s; 0.4: 55, 20.1/58.0 s; with
+    /// `path_tangent` 1.6 on 200 tasks: 0.25 rad/s 18.8/24.8 s and time_ratio p50
+    /// 1.89, 0.3 18.4/26.2 s and 1.83, 0.35 18.5/32.6 s and 1.80).
     pub path_turn_rate: f64,
     /// Length of the path's end tangents as a multiple of the box's distance to the
-    /// goal at the push's start. Default 1 (a straight path for a goal on the box's
-    /// line).
+    /// goal at the push's start (a goal on the box's line, on its heading, gives the
+    /// straight segment whatever it is). Default 1.6: longer tangents keep the box on
+    /// its start's and the goal's headings longer and put the turn between them in
+    /// the middle, where the box has room to follow it (`basepush eval --tasks 200
+    /// --seed 1`, riccati, `path_turn_rate` 0.3: time to goal p50/p95 18.7/33.1 s
+    /// with 1 and 0.25 rad/s, 18.4/26.2 s with 1.6, single-push tasks 169 → 173,
+    /// pushes p95 3 → 2; 0.7: 104 single-push tasks; 2.0: p50 19.8 s).
     pub path_tangent: f64,
     /// Weight on the box position error across the path (its contour error: the
     /// component normal to the reference's heading) along the horizon, 1/m². Default 4.
@@ -273,8 +280,8 @@ impl Default for MpcConfig {
             prediction_patch: 3,
             path_speed: 0.35,
             path_accel: 0.25,
-            path_turn_rate: 0.25,
-            path_tangent: 1.0,
+            path_turn_rate: 0.3,
+            path_tangent: 1.6,
             w_pos: 4.0,
             w_lag: 4.0,
             w_yaw: 0.5,

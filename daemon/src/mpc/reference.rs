@@ -150,7 +150,7 @@ impl References {
                 v = (v + a * dt).min(brake).min(cap_at(&table, &caps, s));
                 s = (s + v * dt).min(length);
             }
-            let t = parameter_at(&table, s);
+            let t = path.parameter_at(&table, s);
             let (q, tangent) = path.at(t);
             // continuous unwrap: the path's heading follows its tangent
             heading += basepush_dynamics::wrap_angle(tangent - heading);
@@ -211,6 +211,56 @@ impl Hermite {
 
     fn point(&self, t: f64) -> [f64; 2] {
         self.at(t).0
+    }
+
+    /// The curve parameter at arc length `s` (on the chords of `table`): within its
+    /// chord, the t at which the curve's distance from the chord's start is `s` less
+    /// the chord's start (three Newton steps from the linear guess), so that a curve
+    /// whose parameter speed varies (tangents longer than the distance) is still
+    /// walked at the arc length asked for.
+    fn parameter_at(&self, table: &[f64; SAMPLES + 1], s: f64) -> f64 {
+        let i = table.partition_point(|&l| l <= s).clamp(1, SAMPLES);
+        let (l0, l1) = (table[i - 1], table[i]);
+        let n = SAMPLES as f64;
+        let (t0, t1) = ((i - 1) as f64 / n, i as f64 / n);
+        if l1 <= l0 {
+            return t0;
+        }
+        let r = (s - l0).clamp(0.0, l1 - l0);
+        let a = self.point(t0);
+        let mut t = t0 + (t1 - t0) * r / (l1 - l0);
+        for _ in 0..3 {
+            let p = self.point(t);
+            let v = self.derivative(t);
+            let (dx, dy) = (p[0] - a[0], p[1] - a[1]);
+            let dist = dx.hypot(dy);
+            let slope = if dist > 1e-12 {
+                (dx * v[0] + dy * v[1]) / dist
+            } else {
+                v[0].hypot(v[1])
+            };
+            if slope <= 1e-12 {
+                break;
+            }
+            t = (t - (dist - r) / slope).clamp(t0, t1);
+        }
+        t
+    }
+
+    /// P′(t).
+    fn derivative(&self, t: f64) -> [f64; 2] {
+        let t2 = t * t;
+        let dh = [
+            6.0 * t2 - 6.0 * t,
+            3.0 * t2 - 4.0 * t + 1.0,
+            -6.0 * t2 + 6.0 * t,
+            3.0 * t2 - 2.0 * t,
+        ];
+        let mut dp = [0.0; 2];
+        for (i, d) in dp.iter_mut().enumerate() {
+            *d = dh[0] * self.p0[i] + dh[1] * self.m0[i] + dh[2] * self.p1[i] + dh[3] * self.m1[i];
+        }
+        dp
     }
 
     /// The curvature at t, 1/m: (x′y″ − y′x″) / |P′|³ (0 where P′ vanishes).
@@ -305,18 +355,6 @@ impl Hermite {
 fn cap_at(table: &[f64; SAMPLES + 1], caps: &[f64; SAMPLES + 1], s: f64) -> f64 {
     let i = table.partition_point(|&l| l <= s).clamp(1, SAMPLES);
     caps[i - 1].min(caps[i])
-}
-
-/// The curve parameter at arc length `s` (linear within a chord).
-fn parameter_at(table: &[f64; SAMPLES + 1], s: f64) -> f64 {
-    let i = table.partition_point(|&l| l <= s).clamp(1, SAMPLES);
-    let (l0, l1) = (table[i - 1], table[i]);
-    let frac = if l1 > l0 {
-        ((s - l0) / (l1 - l0)).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((i - 1) as f64 + frac) / SAMPLES as f64
 }
 
 #[cfg(test)]
@@ -476,7 +514,7 @@ mod tests {
         let table = path.arc_lengths();
         for n in &r.nodes {
             let s = path.project(&table, [n.x, n.y]);
-            let (q, _) = path.at(parameter_at(&table, s));
+            let (q, _) = path.at(path.parameter_at(&table, s));
             assert!(
                 (q[0] - n.x).hypot(q[1] - n.y) < 1e-3,
                 "{n:?} is on the path"
@@ -559,7 +597,7 @@ mod tests {
         let h = Hermite::new([0.0, 0.0], 0.0, &goal, 2.2);
         let t = h.arc_lengths();
         for i in 0..=SAMPLES {
-            let u = parameter_at(&t, t[i]);
+            let u = h.parameter_at(&t, t[i]);
             assert!((u - i as f64 / SAMPLES as f64).abs() < 1e-12, "{i}: {u}");
         }
         let line = Hermite::new(
