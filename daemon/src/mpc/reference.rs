@@ -184,33 +184,31 @@ impl Hermite {
         }
     }
 
+    /// h₀₀ p₀ + h₁₀ m₀ + h₀₁ p₁ + h₁₁ m₁ for the basis weights `w` (or their
+    /// derivatives).
+    fn combine(&self, w: [f64; 4]) -> [f64; 2] {
+        let mut p = [0.0; 2];
+        for (i, v) in p.iter_mut().enumerate() {
+            *v = w[0] * self.p0[i] + w[1] * self.m0[i] + w[2] * self.p1[i] + w[3] * self.m1[i];
+        }
+        p
+    }
+
     /// The point at t and the tangent's angle there.
     fn at(&self, t: f64) -> ([f64; 2], f64) {
+        let dp = self.derivative(t);
+        (self.point(t), dp[1].atan2(dp[0]))
+    }
+
+    /// P(t).
+    fn point(&self, t: f64) -> [f64; 2] {
         let (t2, t3) = (t * t, t * t * t);
-        let h = [
+        self.combine([
             2.0 * t3 - 3.0 * t2 + 1.0,
             t3 - 2.0 * t2 + t,
             -2.0 * t3 + 3.0 * t2,
             t3 - t2,
-        ];
-        let dh = [
-            6.0 * t2 - 6.0 * t,
-            3.0 * t2 - 4.0 * t + 1.0,
-            -6.0 * t2 + 6.0 * t,
-            3.0 * t2 - 2.0 * t,
-        ];
-        let mut p = [0.0; 2];
-        let mut dp = [0.0; 2];
-        for i in 0..2 {
-            p[i] = h[0] * self.p0[i] + h[1] * self.m0[i] + h[2] * self.p1[i] + h[3] * self.m1[i];
-            dp[i] =
-                dh[0] * self.p0[i] + dh[1] * self.m0[i] + dh[2] * self.p1[i] + dh[3] * self.m1[i];
-        }
-        (p, dp[1].atan2(dp[0]))
-    }
-
-    fn point(&self, t: f64) -> [f64; 2] {
-        self.at(t).0
+        ])
     }
 
     /// The curve parameter at arc length `s` (on the chords of `table`): within its
@@ -250,41 +248,23 @@ impl Hermite {
     /// P′(t).
     fn derivative(&self, t: f64) -> [f64; 2] {
         let t2 = t * t;
-        let dh = [
+        self.combine([
             6.0 * t2 - 6.0 * t,
             3.0 * t2 - 4.0 * t + 1.0,
             -6.0 * t2 + 6.0 * t,
             3.0 * t2 - 2.0 * t,
-        ];
-        let mut dp = [0.0; 2];
-        for (i, d) in dp.iter_mut().enumerate() {
-            *d = dh[0] * self.p0[i] + dh[1] * self.m0[i] + dh[2] * self.p1[i] + dh[3] * self.m1[i];
-        }
-        dp
+        ])
     }
 
     /// The curvature at t, 1/m: (x′y″ − y′x″) / |P′|³ (0 where P′ vanishes).
     fn curvature(&self, t: f64) -> f64 {
-        let t2 = t * t;
-        let dh = [
-            6.0 * t2 - 6.0 * t,
-            3.0 * t2 - 4.0 * t + 1.0,
-            -6.0 * t2 + 6.0 * t,
-            3.0 * t2 - 2.0 * t,
-        ];
-        let ddh = [
+        let dp = self.derivative(t);
+        let ddp = self.combine([
             12.0 * t - 6.0,
             6.0 * t - 4.0,
             -12.0 * t + 6.0,
             6.0 * t - 2.0,
-        ];
-        let mut dp = [0.0; 2];
-        let mut ddp = [0.0; 2];
-        for i in 0..2 {
-            let c = [self.p0[i], self.m0[i], self.p1[i], self.m1[i]];
-            dp[i] = (0..4).map(|j| dh[j] * c[j]).sum();
-            ddp[i] = (0..4).map(|j| ddh[j] * c[j]).sum();
-        }
+        ]);
         let speed = dp[0].hypot(dp[1]);
         if speed < 1e-12 {
             return 0.0;
