@@ -101,8 +101,19 @@ pub enum Formulation {
     Condensed,
 }
 
-/// Which QP solver the SQP iteration uses.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+/// Which QP solver the SQP iteration uses (`mpc.qp_solver`, and the benches'
+/// `--qp` / `--qp-solver`: the same names, `clarabel` and `riccati`).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    serde::Serialize,
+    serde::Deserialize,
+    clap::ValueEnum,
+)]
 #[serde(rename_all = "kebab-case")]
 pub enum QpSolver {
     /// Clarabel on the QP of `formulation` (the reference solver).

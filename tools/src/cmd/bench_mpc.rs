@@ -39,24 +39,6 @@ pub enum Which {
     Both,
 }
 
-/// A QP solver backend.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
-pub enum QpChoice {
-    /// The stage-structured Riccati interior point (`mpc.qp_solver = "riccati"`).
-    Riccati,
-    /// Clarabel (`mpc.qp_solver = "clarabel"`), on the `--formulation` QP.
-    Clarabel,
-}
-
-impl From<QpChoice> for QpSolver {
-    fn from(q: QpChoice) -> Self {
-        match q {
-            QpChoice::Riccati => QpSolver::Riccati,
-            QpChoice::Clarabel => QpSolver::Clarabel,
-        }
-    }
-}
-
 /// Arguments of `basepush bench mpc`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -74,7 +56,7 @@ pub struct Args {
     pub formulation: Which,
     /// QP solver backend(s) to measure, comma-separated: `riccati`, `clarabel`.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "clarabel")]
-    pub qp: Vec<QpChoice>,
+    pub qp: Vec<QpSolver>,
     /// The peer solvers are benchmarked by `basepush bench peers`.
     #[arg(long)]
     pub peers: bool,
@@ -265,7 +247,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     };
     let mut riccati = None;
     let mut clarabel = Vec::new();
-    if args.qp.contains(&QpChoice::Riccati) {
+    if args.qp.contains(&QpSolver::Riccati) {
         let (s, m) = measure(
             Formulation::MultipleShooting,
             QpSolver::Riccati,
@@ -280,7 +262,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
             false,
         ));
     }
-    if args.qp.contains(&QpChoice::Clarabel) {
+    if args.qp.contains(&QpSolver::Clarabel) {
         for &(f, name) in which {
             let (s, m) = measure(f, QpSolver::Clarabel, &cfg, spec.scenario.robot, &episodes)?;
             clarabel.push((name, report(&format!("clarabel, {name}"), &m, s, true)));

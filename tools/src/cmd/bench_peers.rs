@@ -33,14 +33,13 @@ use std::process::ExitCode;
 use std::sync::Arc;
 
 use anyhow::{Context, Result, bail};
-use basepush_daemon::mpc::Mpc;
 use basepush_daemon::mpc::ocp::MpcConfig;
+use basepush_daemon::mpc::{Mpc, QpSolver};
 use basepush_dynamics::prediction::{Input, State};
 use basepush_dynamics::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-use super::bench_mpc::QpChoice;
 use super::eval::episode::{EpisodeSpec, daemon_config, draw_task, task_seed};
 use closed_loop::{Summary, percentile, summarize};
 use open_loop::{Timing, open_loop};
@@ -96,7 +95,7 @@ pub struct Args {
     /// Our MPC's QP solver (`mpc.qp_solver` of basepushd.toml), in its closed loop
     /// and its timed solves.
     #[arg(long, value_enum, default_value = "clarabel")]
-    pub qp_solver: QpChoice,
+    pub qp_solver: QpSolver,
     /// QP solver of the sqpmethod peer (qrqp or osqp).
     #[arg(long, default_value = "osqp")]
     pub qpsol: String,
@@ -145,7 +144,7 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
     let mut controller = basepush_daemon::controller::ControllerConfig::default();
-    controller.mpc.qp_solver = args.qp_solver.into();
+    controller.mpc.qp_solver = args.qp_solver;
     let spec = EpisodeSpec {
         scenario,
         randomize: false,
