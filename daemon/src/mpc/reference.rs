@@ -221,7 +221,9 @@ impl Hermite {
         let (l0, l1) = (table[i - 1], table[i]);
         let n = SAMPLES as f64;
         let (t0, t1) = ((i - 1) as f64 / n, i as f64 / n);
-        if l1 <= l0 {
+        // (a NaN table, from a NaN state, must not reach clamp's bounds: it panics on
+        // them; NaN then flows on to the solve, which rejects it)
+        if l1 <= l0 || l1.is_nan() || l0.is_nan() {
             return t0;
         }
         let r = (s - l0).clamp(0.0, l1 - l0);
