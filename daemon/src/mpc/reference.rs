@@ -217,7 +217,7 @@ impl Hermite {
     /// whose parameter speed varies (tangents longer than the distance) is still
     /// walked at the arc length asked for.
     fn parameter_at(&self, table: &[f64; SAMPLES + 1], s: f64) -> f64 {
-        let i = table.partition_point(|&l| l <= s).clamp(1, SAMPLES);
+        let i = chord_of(table, s);
         let (l0, l1) = (table[i - 1], table[i]);
         let n = SAMPLES as f64;
         let (t0, t1) = ((i - 1) as f64 / n, i as f64 / n);
@@ -333,9 +333,14 @@ impl Hermite {
     }
 }
 
+/// The chord i (1..=SAMPLES, from table point i − 1 to i) that holds arc length `s`.
+fn chord_of(table: &[f64; SAMPLES + 1], s: f64) -> usize {
+    table.partition_point(|&l| l <= s).clamp(1, SAMPLES)
+}
+
 /// The speed cap at arc length `s`: the smaller of its chord's end caps.
 fn cap_at(table: &[f64; SAMPLES + 1], caps: &[f64; SAMPLES + 1], s: f64) -> f64 {
-    let i = table.partition_point(|&l| l <= s).clamp(1, SAMPLES);
+    let i = chord_of(table, s);
     caps[i - 1].min(caps[i])
 }
 
