@@ -292,3 +292,74 @@ fn at_a_10_ms_period_the_plan_moves_one_step_every_ten_cycles() {
         n * 100
     );
 }
+
+/// A push's first cycle starts from the push-start template ([`Mpc::reset`]): on a
+/// push start unlike the template's own (elsewhere, turned, the contact off the
+/// centre, the goal 2.6 m away and to the side), the Riccati backend's two QPs take
+/// fewer interior-point iterations than from the cold start ([`Mpc::reset_cold`]).
+/// The template is built from the configuration alone: the same bits every time.
+#[test]
+fn a_push_start_from_the_template_takes_fewer_iterations_than_a_cold_one() {
+    use basepush_daemon::mpc::QpSolver;
+    use basepush_daemon::mpc::ocp::ix;
+    let build = || {
+        Mpc::new(
+            MpcConfig {
+                qp_solver: QpSolver::Riccati,
+                ..MpcConfig::default()
+            },
+            BoxParams::paper(),
+            RobotParams::pmb2(),
+        )
+        .unwrap()
+    };
+    let mut m = build();
+    let again = build();
+    assert!(
+        m.push_start_inputs()
+            .iter()
+            .zip(again.push_start_inputs())
+            .all(|(a, b)| a
+                .iter()
+                .zip(b.iter())
+                .all(|(x, y)| x.to_bits() == y.to_bits()))
+    );
+    assert!(
+        m.push_start_inputs().iter().any(|u| u[0] > 0.0),
+        "the template accelerates"
+    );
+    let x0 = m
+        .model(0)
+        .pushing_state([0.7, -0.4, 0.5], 0.0, 0.0, 0.03, 0.04);
+    let (bx, by, bt) = (x0[ix::XO], x0[ix::YO], x0[ix::TO]);
+    let (s, c) = bt.sin_cos();
+    let req = MpcRequest {
+        orientation: 0,
+        x0,
+        target: Target {
+            x: bx + 2.5 * c - 0.6 * s,
+            y: by + 2.5 * s + 0.6 * c,
+            theta: bt + 0.3,
+        },
+        path_start: Some([bx, by, bt]),
+        yc_ref: 0.0,
+        u_prev: Input::zeros(),
+        budget_ns: None,
+        stops: None,
+        now_ns: 0,
+    };
+    m.reset();
+    let templated = m.solve(&req);
+    m.reset_cold();
+    let cold = m.solve(&req);
+    for r in [&templated, &cold] {
+        assert_eq!(r.source, CommandSource::Solved);
+        assert_eq!(r.sqp_accepted, 2);
+    }
+    assert!(
+        templated.qp_iterations < cold.qp_iterations,
+        "template {} against cold {} iterations",
+        templated.qp_iterations,
+        cold.qp_iterations
+    );
+}

@@ -62,13 +62,17 @@ fn solve_does_not_allocate(formulation: Formulation, qp_solver: QpSolver) {
         period(&mut m, None);
     }
     let info = allocation_counter::measure(|| {
-        for _ in 0..5 {
+        for i in 0..5 {
+            if i == 2 {
+                // a push's start: the template's inputs and multipliers are copied in
+                m.reset();
+            }
             period(&mut m, Some(1_000_000_000));
         }
     });
     let n = info.count_total;
     assert_eq!(
         n, 0,
-        "{n} allocations in 5 MPC solves ({formulation:?}, {qp_solver:?})"
+        "{n} allocations in 5 MPC solves, one after a reset ({formulation:?}, {qp_solver:?})"
     );
 }

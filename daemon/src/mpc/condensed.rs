@@ -520,11 +520,27 @@ impl Qp {
         }
     }
 
-    /// Forgets what the next solve would start from (the Riccati backend's warm start;
-    /// Clarabel keeps nothing between solves).
+    /// At a push's start: the next solve starts from the template
+    /// ([`Qp::keep_template`]) instead of the last solve (the Riccati backend's warm
+    /// start; Clarabel keeps nothing between solves).
     pub fn reset(&mut self) {
         if let Self::Riccati(q) = self {
             q.reset();
+        }
+    }
+
+    /// The next solve starts cold (no warm start, no template).
+    pub fn reset_cold(&mut self) {
+        if let Self::Riccati(q) = self {
+            q.reset_cold();
+        }
+    }
+
+    /// Keeps the last solve's multipliers as the start a [`Qp::reset`] restores (the
+    /// Riccati backend; Clarabel keeps nothing between solves).
+    pub fn keep_template(&mut self) {
+        if let Self::Riccati(q) = self {
+            q.keep_template();
         }
     }
 

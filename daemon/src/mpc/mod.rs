@@ -4,7 +4,8 @@
 //!
 //! 1. the previous accepted plan's inputs, shifted by the time elapsed since that plan
 //!    started, rounded to whole prediction steps (last input repeated), are the initial
-//!    guess ū (zeros on the first cycle of a push). At a control period equal to the
+//!    guess ū (on the first cycle of a push: the push-start template, [`push_start`]; zeros when
+//!    a push lost its plan). At a control period equal to the
 //!    prediction step that is one node per cycle; at a 10 ms period with 0.1 s steps
 //!    the guess moves one node every ten cycles, as the plan's own clock does;
 //! 2. for each of `sqp_iterations` (default 2) iterations: roll the prediction model
@@ -27,6 +28,8 @@
 //! prediction steps after it was solved, whatever the control period; after that a
 //! **braking** command, a = −min(a_max, v/dt),
 //! α = −clamp(ω/dt, ±α_max), which brings the base to rest within its limits.
+//!
+//! A push's first cycle starts from the push-start template ([`push_start`]).
 
 mod clarabel_qp;
 pub mod condensed;
@@ -34,7 +37,9 @@ pub mod linearisation;
 pub mod ocp;
 mod pattern;
 pub mod push_solver;
+pub mod push_start;
 pub mod reference;
+mod request;
 pub mod riccati;
 pub mod riccati_qp;
 pub mod sparse;
@@ -45,13 +50,10 @@ use std::time::Instant;
 
 use basepush_dynamics::contact::Baumgarte;
 use basepush_dynamics::geometry::Footprint;
-use basepush_dynamics::prediction::{
-    self, PredictionConfig, PredictionError, PredictionModel, Scheme,
-};
+use basepush_dynamics::prediction::{self, PredictionConfig, PredictionModel, Scheme};
 use basepush_dynamics::{BoxParams, FrictionLaw, FrictionModel, FrictionParams, RobotParams};
 /// The status of a QP solve (Clarabel's statuses; the Riccati backend maps its own onto them).
 pub use clarabel::solver::SolverStatus;
-use thiserror::Error;
 
 use basepush_dynamics::wrap_angle;
 pub use clarabel_qp::QpTiming;
@@ -60,149 +62,10 @@ pub use linearisation::{Horizon, Input, NU, NX, State};
 use ocp::ix;
 pub use ocp::{Formulation, MpcConfig, OcpLimits, PredictionFriction, QpSolver, Target};
 use reference::References;
+use request::CAP_FLAG;
+pub(crate) use request::stop_now;
+pub use request::{CommandSource, MpcError, MpcRequest, MpcResult, QpOutcome, SolveStops};
 use sparse::QpData;
-
-/// Why the MPC could not be built or refilled.
-#[derive(Debug, Error)]
-pub enum MpcError {
-    /// The prediction model rejected its configuration.
-    #[error(transparent)]
-    Prediction(#[from] PredictionError),
-    /// The box geometry is invalid.
-    #[error("box footprint: {0}")]
-    Geometry(#[from] basepush_dynamics::geometry::GeometryError),
-    /// A configuration value is out of range.
-    #[error("mpc configuration: {name} = {value} is invalid; allowed: {allowed}")]
-    Config {
-        /// The key.
-        name: &'static str,
-        /// Its value.
-        value: f64,
-        /// What is accepted.
-        allowed: &'static str,
-    },
-    /// Clarabel refused the problem or an update.
-    #[error("QP solver: {0}")]
-    Solver(String),
-}
-
-/// What one QP solve gave.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct QpOutcome {
-    /// The iterate is usable.
-    pub ok: bool,
-    /// Clarabel's status.
-    pub status: SolverStatus,
-    /// Interior-point iterations.
-    pub iterations: u32,
-    /// QP objective.
-    pub cost: f64,
-    /// Largest slack of the soft constraints (0: all satisfied in the linearisation).
-    pub max_slack: f64,
-}
-
-/// Where the command of a cycle came from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub enum CommandSource {
-    /// This cycle's SQP.
-    #[default]
-    Solved,
-    /// The previous plan, shifted.
-    ShiftedPlan,
-    /// The braking command (no plan left).
-    Braking,
-}
-
-/// One MPC call.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct MpcRequest {
-    /// 0: the box as given (pushed on its −x face); 1: depth and width swapped (the
-    /// box re-labelled to push one of its ±y faces).
-    pub orientation: usize,
-    /// The current state, on the contact manifold (see [`Mpc::contact_state`]).
-    pub x0: State,
-    /// The goal in the same (re-labelled) frame; the cost's pose references are the
-    /// box's path to it ([`reference`]).
-    pub target: Target,
-    /// The box's pose [x, y, θ] (same frame) where the push's path starts: the
-    /// controller passes the pose at the push's first cycle, so that the path stays
-    /// put while the box follows it; `None`: from x0's box pose (a path re-planned
-    /// every cycle).
-    pub path_start: Option<[f64; 3]>,
-    /// The contact coordinate y_c the cost's `w_yc` term pulls towards, m (0: the
-    /// face's centre; off it for a push that is to turn the box).
-    pub yc_ref: f64,
-    /// The input applied last cycle.
-    pub u_prev: Input,
-    /// Wall-clock budget, ns; `None`: only the iteration caps bound the solve.
-    pub budget_ns: Option<u64>,
-    /// Stop where a recorded solve stopped instead of at the budget (replay): the
-    /// solve then depends on no clock. Overrides `budget_ns`.
-    pub stops: Option<SolveStops>,
-    /// The cycle's clock, ns (monotonic, or the simulator's in lockstep): the warm
-    /// start and the fallback shift the last plan by the time elapsed since it started.
-    pub now_ns: u64,
-}
-
-/// Where a solve stopped, in iterations: enough to repeat a budget-limited solve bit
-/// for bit without the wall clock (`basepush replay`).
-///
-/// The budget can end a solve in two places only: before an SQP iteration (the time
-/// used plus the last iteration's time would pass it), or inside the QP running when
-/// the deadline passes (Clarabel's termination callback, checked at the top of each
-/// interior-point iteration). A QP that the deadline cut is always the last one.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
-pub struct SolveStops {
-    /// QPs started (SQP iterations that passed the budget check).
-    pub qps: u32,
-    /// The deadline cut the last started QP.
-    pub cut: bool,
-    /// Interior-point iterations of that QP when it was cut (0 unless `cut`).
-    pub cut_at: u32,
-}
-
-/// The word the QP's termination callback reads: `u64::MAX` none; bit 63 set: an
-/// interior-point iteration cap in the low bits (replay); else a deadline in ns since
-/// the MPC's epoch. One atomic word, so that the callback stays a plain load.
-const CAP_FLAG: u64 = 1 << 63;
-
-/// Whether the QP's termination callback should stop the solver (see [`CAP_FLAG`]).
-pub(crate) fn stop_now(word: u64, epoch: Instant, iterations: u32) -> bool {
-    if word == u64::MAX {
-        false
-    } else if word & CAP_FLAG != 0 {
-        u64::from(iterations) >= word & !CAP_FLAG
-    } else {
-        epoch.elapsed().as_nanos() as u64 >= word
-    }
-}
-
-/// The result of one MPC call.
-#[derive(Debug, Clone, Copy, PartialEq, Default)]
-pub struct MpcResult {
-    /// The input for this period.
-    pub input: Input,
-    /// Where it came from.
-    pub source: CommandSource,
-    /// SQP iterations whose QP was accepted.
-    pub sqp_accepted: usize,
-    /// Interior-point iterations, summed.
-    pub qp_iterations: u32,
-    /// Objective of the last accepted QP.
-    pub cost: f64,
-    /// Largest soft-constraint slack of the last accepted QP.
-    pub max_slack: f64,
-    /// Wall-clock time of the call, ns.
-    pub solve_ns: u64,
-    /// The budget stopped the SQP loop or a QP early.
-    pub out_of_time: bool,
-    /// Where the solve stopped (for a replay of a budget-limited solve).
-    pub stops: SolveStops,
-    /// Time spent in the rollouts with linearisation, ns.
-    pub linearise_ns: u64,
-    /// Time spent refilling and solving the QPs, ns.
-    pub qp_ns: u64,
-}
 
 /// The MPC, built once at start-up; [`Mpc::solve`] does not allocate.
 pub struct Mpc {
@@ -215,6 +78,12 @@ pub struct Mpc {
     qp: Qp,
     u_plan: Vec<Input>,
     u_work: Vec<Input>,
+    /// The first guess of a push's first cycle: the plan of a canonical push start
+    /// solved at construction (module docs, push-start template).
+    u_template: Vec<Input>,
+    /// The next call is a push's first cycle after [`Mpc::reset`]: its first guess is
+    /// `u_template`.
+    from_template: bool,
     have_plan: bool,
     /// Prediction steps the plan was shifted by since it was solved.
     plan_age: usize,
@@ -345,7 +214,7 @@ impl Mpc {
             limits: limits[0],
         };
         let qp = Qp::new(&cfg, &data, deadline.clone(), epoch)?;
-        Ok(Self {
+        let mut mpc = Self {
             cfg,
             models,
             limits,
@@ -355,13 +224,17 @@ impl Mpc {
             qp,
             u_plan: vec![Input::zeros(); n],
             u_work: vec![Input::zeros(); n],
+            u_template: vec![Input::zeros(); n],
+            from_template: false,
             have_plan: false,
             plan_age: 0,
             plan_start_ns: 0,
             deadline,
             epoch,
             last_iter_ns: 0,
-        })
+        };
+        mpc.solve_template();
+        Ok(mpc)
     }
 
     /// The configuration.
@@ -387,13 +260,6 @@ impl Mpc {
     /// Where the QP solves' time went since start-up (see [`QpTiming`]).
     pub fn qp_timing(&self) -> QpTiming {
         self.qp.timing()
-    }
-
-    /// Forgets the plan: the next call starts from zero inputs, and its QP solver cold.
-    pub fn reset(&mut self) {
-        self.have_plan = false;
-        self.plan_age = 0;
-        self.qp.reset();
     }
 
     /// The states of the last linearisation (x̄_0 … x̄_N): after a successful call, the
@@ -544,8 +410,20 @@ impl Mpc {
             }
             self.plan_age = self.plan_age.saturating_add(k);
         }
-        for (w, p) in self.u_work.iter_mut().zip(&self.u_plan) {
-            *w = if self.have_plan { *p } else { Input::zeros() };
+        let from_template = std::mem::take(&mut self.from_template);
+        for ((w, p), t) in self
+            .u_work
+            .iter_mut()
+            .zip(&self.u_plan)
+            .zip(&self.u_template)
+        {
+            *w = if self.have_plan {
+                *p
+            } else if from_template {
+                *t
+            } else {
+                Input::zeros()
+            };
             clamp_input(w, lim);
         }
     }

@@ -171,9 +171,22 @@ impl RiccatiQp {
         &self.p
     }
 
-    /// The next solve starts cold (no warm start from the last one).
+    /// The next solve starts from the template's multipliers
+    /// ([`RiccatiQp::keep_template`]), or cold without one; never from the last
+    /// solve's.
     pub fn reset(&mut self) {
+        self.solver.start_from_template();
+    }
+
+    /// The next solve starts cold (no warm start from the last one, no template).
+    pub fn reset_cold(&mut self) {
         self.solver.forget_warm_start();
+    }
+
+    /// Keeps the last solve's multipliers as the template a [`RiccatiQp::reset`]
+    /// restores.
+    pub fn keep_template(&mut self) {
+        self.solver.keep_template();
     }
 
     /// Refills the QP for `d` and solves it; the inputs land in `u_out`.

@@ -6,7 +6,11 @@
 //! `basepush eval` episodes are recorded once, then replayed in order through a fresh
 //! MPC per episode and formulation (so the shifted-plan initial guess is what it was in
 //! the loop), without a time budget (every step runs its full SQP iterations), and each
-//! step is timed. Figures are printed, never asserted.
+//! step is timed. Figures are printed, never asserted. As the controller does, the MPC
+//! is reset at every push's first cycle (a request whose path start differs from the
+//! last one's): that step has no plan of its own to start from (it starts from the
+//! MPC's push-start template, see `basepush_daemon::mpc`), and the table shows those
+//! steps apart from the others, since they set the tail.
 //!
 //! `--qp riccati,clarabel` measures the Riccati interior-point backend and the Clarabel
 //! backend (of each `--formulation` asked for) on the same recorded states in one run,
@@ -92,6 +96,9 @@ struct Samples {
     clarabel_rest: Vec<f64>,
     iters_step: Vec<f64>,
     iters_qp: Vec<f64>,
+    /// The steps of a push's first cycle (after the MPC's reset), and the others.
+    push_first: Vec<f64>,
+    push_rest: Vec<f64>,
     us_per_iter: Vec<f64>,
     solver_per_iter: Vec<f64>,
     fallbacks: usize,
@@ -115,11 +122,24 @@ fn measure(
     let mut last = None;
     for (task, reqs) in episodes {
         let mut mpc = Mpc::new(mpc_cfg.clone(), task.body, robot)?;
+        let mut push_start = None;
         for req in reqs {
+            // the controller's reset at a push's first cycle (its path start is new)
+            let first = req.path_start != push_start;
+            if first {
+                mpc.reset();
+                push_start = req.path_start;
+            }
             let before = mpc.qp_timing();
             let t0 = Instant::now();
             let r = mpc.solve(req);
-            s.total.push(us(t0.elapsed().as_nanos() as u64));
+            let step = us(t0.elapsed().as_nanos() as u64);
+            s.total.push(step);
+            if first {
+                s.push_first.push(step);
+            } else {
+                s.push_rest.push(step);
+            }
             let t = mpc.qp_timing().since(&before);
             s.lin.push(us(r.linearise_ns));
             s.refill.push(us(t.refill_ns));
@@ -173,6 +193,16 @@ fn report(name: &str, mpc: &Mpc, s: Samples, kkt: bool) -> (f64, f64) {
     lin.sort_by(f64::total_cmp);
     let lin50 = pct(&lin, 50.0);
     println!("{}", line("per MPC step", "us", s.total));
+    let n_first = s.push_first.len();
+    println!(
+        "{}",
+        line(
+            &format!("a push's first step ({n_first})"),
+            "us",
+            s.push_first
+        )
+    );
+    println!("{}", line("the other steps", "us", s.push_rest));
     println!("{}", line("rollout + linearisation", "us", s.lin));
     println!("{}", line("QP refill (+ condensing)", "us", s.refill));
     println!("{}", line("QP solver (update + solve)", "us", s.clarabel));

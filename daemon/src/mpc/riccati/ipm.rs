@@ -65,6 +65,12 @@ pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX, const 
     decoupled: bool,
     /// Whether the last solve left an iterate to warm-start from.
     warm_ok: bool,
+    /// The template's multipliers (rows, lower and upper bounds; see
+    /// [`Solver::keep_template`]), and whether there is one.
+    tpl_lam: Vec<f64>,
+    tpl_ll: Vec<SVector<f64, NU>>,
+    tpl_lu: Vec<SVector<f64, NU>>,
+    tpl_ok: bool,
 }
 
 impl<const NX: usize, const NU: usize, const NA: usize> Solver<NX, NU, NA> {
@@ -122,6 +128,10 @@ impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<
             kernel: Kernel::detect(),
             decoupled: false,
             warm_ok: false,
+            tpl_lam: vec![0.0; m],
+            tpl_ll: vu(),
+            tpl_lu: vu(),
+            tpl_ok: false,
         }
     }
 
@@ -174,6 +184,29 @@ impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<
     /// The next solve starts cold, from λ₀, even with `warm_start` set.
     pub fn forget_warm_start(&mut self) {
         self.warm_ok = false;
+    }
+
+    /// Keeps the last solve's multipliers as the template that
+    /// [`Solver::start_from_template`] restores (nothing when the last solve left no
+    /// iterate to warm-start from). Copies into buffers sized at construction.
+    pub fn keep_template(&mut self) {
+        self.tpl_ok = self.warm_ok;
+        if self.tpl_ok {
+            self.tpl_lam.copy_from_slice(&self.lam);
+            self.tpl_ll.copy_from_slice(&self.ll);
+            self.tpl_lu.copy_from_slice(&self.lu);
+        }
+    }
+
+    /// The next solve warm-starts from the template's multipliers (with `warm_start`
+    /// set), or starts cold when there is none.
+    pub fn start_from_template(&mut self) {
+        self.warm_ok = self.tpl_ok;
+        if self.tpl_ok {
+            self.lam.copy_from_slice(&self.tpl_lam);
+            self.ll.copy_from_slice(&self.tpl_ll);
+            self.lu.copy_from_slice(&self.tpl_lu);
+        }
     }
 
     /// The build of the iteration that runs (chosen from the CPU at construction).

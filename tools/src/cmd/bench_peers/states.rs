@@ -191,15 +191,15 @@ pub(super) fn segments(
 }
 
 /// Replays our MPC from each segment's push start up to the segment's end: stores our
-/// shifted plan at the segment's first state in that sample's `warm` (zeros at a push
-/// start), and returns our solve times on the segments' states, ns.
+/// shifted plan at the segment's first state in that sample's `warm` (at a push start
+/// our push-start template, [`Mpc::push_start_inputs`], which our MPC starts from
+/// too), and returns our solve times on the segments' states, ns.
 pub(super) fn our_warm_starts(
     mpc: &mut Mpc,
     samples: &mut [Sample],
     segs: &[Vec<usize>],
     starts: &[usize],
 ) -> Vec<u64> {
-    let n = mpc.config().horizon;
     let mut times = Vec::new();
     for seg in segs {
         let (first, last) = (seg[0], seg[seg.len() - 1]);
@@ -208,7 +208,7 @@ pub(super) fn our_warm_starts(
         for (i, s) in samples.iter_mut().enumerate().take(last + 1).skip(start) {
             if i == first {
                 s.warm = if i == start {
-                    vec![Input::zeros(); n]
+                    mpc.push_start_inputs().to_vec()
                 } else {
                     shift(mpc.plan_inputs())
                 };
