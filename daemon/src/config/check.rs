@@ -414,6 +414,12 @@ fn check_mpc(m: &MpcConfig) -> Result<(), ConfigError> {
         "0 < rad/s ≤ 10",
     )?;
     check(
+        "mpc.path_min_speed",
+        m.path_min_speed,
+        (0.0..=5.0).contains(&m.path_min_speed),
+        "0 ≤ m/s ≤ 5",
+    )?;
+    check(
         "mpc.path_tangent",
         m.path_tangent,
         m.path_tangent > 0.0 && m.path_tangent <= 3.0,

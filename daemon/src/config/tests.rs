@@ -371,6 +371,8 @@ fn every_mpc_key_is_range_checked() {
         ("path_accel = nan", "mpc.path_accel"),
         ("path_turn_rate = 0.0", "mpc.path_turn_rate"),
         ("path_turn_rate = 11.0", "mpc.path_turn_rate"),
+        ("path_min_speed = -0.01", "mpc.path_min_speed"),
+        ("path_min_speed = nan", "mpc.path_min_speed"),
         ("path_tangent = 0.0", "mpc.path_tangent"),
         ("rho_l1 = 0.0", "mpc.rho_l1"),
         ("rho_l2 = nan", "mpc.rho_l2"),

@@ -201,6 +201,17 @@ pub struct MpcConfig {
     /// `path_tangent` 1.6 on 200 tasks: 0.25 rad/s 18.8/24.8 s and time_ratio p50
     /// 1.89, 0.3 18.4/26.2 s and 1.83, 0.35 18.5/32.6 s and 1.80).
     pub path_turn_rate: f64,
+    /// The bend limit never slows the reference below this speed, m/s (nor above
+    /// `path_speed`). Default 0.05: near the goal a short path from a box a few
+    /// centimetres off it is a tight S, and the bend limit alone held its reference at
+    /// 1–2 cm/s, so that the push crawled and ran into the time limit
+    /// (`basepush eval --tasks 200 --randomize`, riccati, task 99: six pushes, 90 s);
+    /// at a few centimetres per second a bend is followed anyway. With 0.05
+    /// (`basepush eval --tasks 200`, riccati): `--seed 1` time to goal p95 26.2 →
+    /// 24.7 s, max 58.2 → 56.1 s; `--randomize` 199/200 → 200/200, p95 30.4 → 28.8 s;
+    /// pushes max 5–6 → 4; the median unchanged. 0.03, 0.07 and 0.1 measured alike or
+    /// worse (p95 25.5, 24.7 and 25.5 s on `--seed 1`). 0: the bend limit alone.
+    pub path_min_speed: f64,
     /// Length of the path's end tangents as a multiple of the box's distance to the
     /// goal at the push's start (a goal on the box's line, on its heading, gives the
     /// straight segment whatever it is). Default 1.6: longer tangents keep the box on
@@ -292,6 +303,7 @@ impl Default for MpcConfig {
             path_speed: 0.35,
             path_accel: 0.25,
             path_turn_rate: 0.3,
+            path_min_speed: 0.05,
             path_tangent: 1.6,
             w_pos: 4.0,
             w_lag: 4.0,

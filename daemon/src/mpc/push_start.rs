@@ -55,10 +55,7 @@ impl Mpc {
     /// template (module docs), its inputs and, with the Riccati backend, its
     /// multipliers.
     pub fn reset(&mut self) {
-        self.have_plan = false;
-        self.plan_age = 0;
-        self.plan_start_ns = 0;
-        self.from_template = true;
+        self.forget_plan(true);
         self.qp.reset();
     }
 
@@ -71,10 +68,15 @@ impl Mpc {
     /// inputs with its QP solver cold (what a push's first cycle did before the
     /// template; for comparisons).
     pub fn reset_cold(&mut self) {
+        self.forget_plan(false);
+        self.qp.reset_cold();
+    }
+
+    /// No plan left; the next first guess is the template's inputs or zeros.
+    fn forget_plan(&mut self, from_template: bool) {
         self.have_plan = false;
         self.plan_age = 0;
         self.plan_start_ns = 0;
-        self.from_template = false;
-        self.qp.reset_cold();
+        self.from_template = from_template;
     }
 }

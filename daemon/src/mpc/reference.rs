@@ -48,10 +48,12 @@
 //! to turn faster than ω_t = `path_turn_rate`:
 //!
 //! ```text
-//!  v_cap(s) = min over s' ≥ s of √(c(s')² + 2 a (s' − s)),   c(s) = min(v_ref, ω_t / |κ(s)|)
+//!  v_cap(s) = min over s' ≥ s of √(c(s')² + 2 a (s' − s)),
+//!  c(s) = min(v_ref, max(ω_t / |κ(s)|, v_floor))
 //! ```
 //!
-//! (v_ref = min(`path_speed`, `v_push_max`); evaluated at the [`SAMPLES`] + 1 table
+//! (v_ref = min(`path_speed`, `v_push_max`), v_floor = `path_min_speed`: a short path
+//! near the goal is a tight S whose bend limit alone would crawl; evaluated at the [`SAMPLES`] + 1 table
 //! points by a backward pass, the smaller of a chord's two ends in between): it brakes
 //! at `a` before a bend instead of in it. Every node's reference is the goal itself when the
 //! box is within `d_stop` of it or of the path's end, when the goal is not ahead of the
@@ -141,7 +143,7 @@ impl References {
         let a = cfg.path_accel;
         let (sn, cn) = th.sin_cos();
         let cruise = cfg.path_speed.min(cfg.v_push_max);
-        let caps = path.speed_caps(&table, cruise, cfg.path_turn_rate, a);
+        let caps = path.speed_caps(&table, cruise, cfg.path_turn_rate, cfg.path_min_speed, a);
         let mut v = (x0[ix::VXO] * cn + x0[ix::VYO] * sn).clamp(0.0, cruise);
         let mut heading = th_start;
         for (k, node) in self.nodes.iter_mut().enumerate() {
@@ -275,20 +277,22 @@ impl Hermite {
     }
 
     /// The reference's speed cap at the samples t = i / SAMPLES (module docs):
-    /// min(`cruise`, `turn_rate` / |κ|), lowered so that it brakes at `accel` ahead of
-    /// every bend (a backward pass over the chords of `table`).
+    /// min(`cruise`, max(`turn_rate` / |κ|, `floor`)), lowered so that it brakes at
+    /// `accel` ahead of every bend (a backward pass over the chords of `table`).
     fn speed_caps(
         &self,
         table: &[f64; SAMPLES + 1],
         cruise: f64,
         turn_rate: f64,
+        floor: f64,
         accel: f64,
     ) -> [f64; SAMPLES + 1] {
         let mut caps = [cruise; SAMPLES + 1];
+        let floor = floor.min(cruise);
         for (i, c) in caps.iter_mut().enumerate() {
             let k = self.curvature(i as f64 / SAMPLES as f64).abs();
             if k * cruise > turn_rate {
-                *c = turn_rate / k;
+                *c = (turn_rate / k).max(floor);
             }
         }
         for i in (0..SAMPLES).rev() {
@@ -445,6 +449,60 @@ mod tests {
         rs.fill(&capped, &ahead, None, &x0, 0.1);
         let top = speeds(&rs, 0.1).into_iter().fold(0.0, f64::max);
         assert!((top - capped.path_speed).abs() < 1e-9, "{top}");
+    }
+
+    #[test]
+    fn a_tight_bend_near_the_goal_keeps_the_reference_at_the_floor_speed() {
+        // 0.13 m to go, 3 cm to the side and 9° off (where a first push can leave the
+        // box): an S so tight that 0.3 rad/s alone asks for about 2 cm/s
+        let goal = Target {
+            x: 0.13,
+            y: 0.03,
+            theta: -0.16,
+        };
+        let x0 = box_state(0.0, 0.0, 0.0, 0.0);
+        let floored = MpcConfig::default();
+        let bare = MpcConfig {
+            path_min_speed: 0.0,
+            ..MpcConfig::default()
+        };
+        let (mut rf, mut rb) = (References::new(60), References::new(60));
+        rf.fill(&floored, &goal, None, &x0, 0.1);
+        rb.fill(&bare, &goal, None, &x0, 0.1);
+        let (vf, vb) = (speeds(&rf, 0.1), speeds(&rb, 0.1));
+        let floor = floored.path_min_speed;
+        // after the first step's acceleration and before the braking to the goal
+        let mid = |v: &[f64]| {
+            v.iter()
+                .copied()
+                .skip(1)
+                .take_while(|&s| s > 1e-3)
+                .collect::<Vec<_>>()
+        };
+        let min = |v: &[f64]| v.iter().copied().fold(f64::INFINITY, f64::min);
+        let (mf, mb) = (mid(&vf), mid(&vb));
+        assert!(min(&mb) < 0.5 * floor, "bare: {vb:?}");
+        // the nodes of the last braking from the floor to rest
+        let braking = (floor / floored.path_accel / 0.1).ceil() as usize;
+        let cruise_part = &mf[..mf.len().saturating_sub(braking)];
+        assert!(
+            !cruise_part.is_empty() && min(cruise_part) >= 0.99 * floor,
+            "{vf:?}"
+        );
+        assert!(
+            vf.iter().all(|&s| s <= floored.path_speed + 1e-12),
+            "{vf:?}"
+        );
+        let reached = |r: &References| {
+            r.nodes
+                .iter()
+                .position(|n| (n.x - goal.x).hypot(n.y - goal.y) < 1e-3)
+        };
+        let (kf, kb) = (reached(&rf), reached(&rb));
+        assert!(
+            kf.is_some() && kb.is_none_or(|kb| kf < Some(kb)),
+            "{kf:?} {kb:?}"
+        );
     }
 
     #[test]
