@@ -55,6 +55,18 @@ fn pre_push() -> RobotState {
     robot(x, 0.0, 0.0)
 }
 
+/// Engages from the pre-push pose and touches the box at rest at the origin, centred:
+/// the machine pushes. Returns the touching input and the action it answered.
+fn start_push(m: &mut TaskMachine, g: Option<PushGoal>) -> (CycleInput, Action) {
+    let o = object(0.0, 0.0, 0.0, 0.0);
+    m.update(&input(pre_push(), o, g));
+    assert_eq!(m.state(), TaskState::Engage);
+    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
+    let action = m.update(&touching);
+    assert_eq!(m.state(), TaskState::Push);
+    (touching, action)
+}
+
 #[test]
 fn without_a_goal_the_machine_idles_and_a_goal_starts_the_approach() {
     let mut m = machine();
@@ -146,9 +158,7 @@ fn contact_lost_while_pushing_goes_back_to_approach_and_is_counted() {
     let mut m = machine();
     let g = Some(goal(2.0, 0.0, 0.0));
     let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
-    assert_eq!(m.state(), TaskState::Push);
+    start_push(&mut m, g);
     let away = robot(-0.8, 0.0, 0.0);
     for _ in 0..TaskConfig::default().lost_cycles - 1 {
         m.update(&input(away, o, g));
@@ -164,10 +174,8 @@ fn a_push_whose_box_has_passed_the_goal_goes_back_to_approach_at_once() {
     let mut m = machine();
     // the goal 0.4 m beside the box's line, 1 m ahead: a centred push of face 3
     let g = Some(goal(1.0, 0.4, 0.0));
-    let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
-    assert_eq!((m.state(), m.face()), (TaskState::Push, Face(3)));
+    start_push(&mut m, g);
+    assert_eq!(m.face(), Face(3));
     // pushed on along its line to beside the goal: still ahead by 1 cm, pushing on
     let beside = object(0.99, 0.0, 0.0, 0.2);
     m.update(&input(robot(0.99 - 0.5525, 0.0, 0.0), beside, g));
@@ -240,12 +248,9 @@ fn a_rejected_sample_does_not_interrupt_a_push() {
     // task back to approach. The runtime now keeps the last valid sample, so the
     // machine sees the same states with `rejected_input` set, and keeps pushing.
     let mut m = machine();
-    let g = Some(goal(2.0, 0.0, 0.0));
-    let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
+    let (touching, action) = start_push(&mut m, Some(goal(2.0, 0.0, 0.0)));
     assert_eq!(
-        m.update(&touching),
+        action,
         Action::Push {
             face: m.face(),
             contact: 0.0
@@ -299,12 +304,7 @@ fn simultaneous_hazards_stop_for_the_most_urgent_reason() {
 #[test]
 fn repeated_solver_failures_while_pushing_safe_stop() {
     let mut m = machine();
-    let g = Some(goal(2.0, 0.0, 0.0));
-    let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
-    m.update(&touching);
-    assert_eq!(m.state(), TaskState::Push);
+    let (touching, _) = start_push(&mut m, Some(goal(2.0, 0.0, 0.0)));
     for _ in 0..TaskConfig::default().solver_failures {
         m.report_mpc(false, 0.1);
         m.update(&touching);
@@ -321,12 +321,7 @@ fn a_push_without_progress_re_approaches() {
         ..TaskConfig::default()
     };
     let mut m = TaskMachine::new(cfg, 0.565, 0.755, R).unwrap();
-    let g = Some(goal(2.0, 0.0, 0.0));
-    let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    let touching = input(robot(-0.5525, 0.0, 0.0), o, g);
-    m.update(&touching);
-    assert_eq!(m.state(), TaskState::Push);
+    let (touching, _) = start_push(&mut m, Some(goal(2.0, 0.0, 0.0)));
     for _ in 0..TaskConfig::default().progress_cycles {
         m.report_mpc(true, 0.1);
         m.update(&touching);
@@ -342,10 +337,7 @@ fn a_push_without_progress_re_approaches() {
 /// the box at `x(k)` (and the robot touching it); returns the state after each.
 fn push_box_along(m: &mut TaskMachine, cycles: u32, x: impl Fn(u32) -> f64) -> Vec<TaskState> {
     let g = Some(goal(2.0, 0.0, 0.0));
-    let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
-    assert_eq!(m.state(), TaskState::Push);
+    start_push(m, g);
     (0..cycles)
         .map(|k| {
             let xo = x(k);
@@ -393,10 +385,7 @@ fn a_push_whose_box_stays_put_re_approaches_after_rest_cycles() {
 /// `lost_cycles`; returns the state after it.
 fn push_and_lose_contact(m: &mut TaskMachine, g: Option<PushGoal>) -> TaskState {
     let o = object(0.0, 0.0, 0.0, 0.0);
-    m.update(&input(pre_push(), o, g));
-    assert_eq!(m.state(), TaskState::Engage);
-    m.update(&input(robot(-0.5525, 0.0, 0.0), o, g));
-    assert_eq!(m.state(), TaskState::Push);
+    start_push(m, g);
     for _ in 0..TaskConfig::default().lost_cycles {
         m.update(&input(robot(-0.8, 0.0, 0.0), o, g));
     }
