@@ -67,10 +67,10 @@ pub struct MpcRequest {
     /// 0: the box as given (pushed on its −x face); 1: depth and width swapped (the
     /// box re-labelled to push one of its ±y faces).
     pub orientation: usize,
-    /// The current state, on the contact manifold (see [`Mpc::contact_state`]).
+    /// The current state, on the contact manifold (see [`super::Mpc::contact_state`]).
     pub x0: State,
     /// The goal in the same (re-labelled) frame; the cost's pose references are the
-    /// box's path to it ([`reference`]).
+    /// box's path to it ([`super::reference`]).
     pub target: Target,
     /// The box's pose [x, y, θ] (same frame) where the push's path starts: the
     /// controller passes the pose at the push's first cycle, so that the path stays
