@@ -293,10 +293,10 @@ fn at_a_10_ms_period_the_plan_moves_one_step_every_ten_cycles() {
     );
 }
 
-/// A push's first cycle starts from the push-start template ([`Mpc::reset`]): on a
-/// push start unlike the template's own (elsewhere, turned, the contact off the
-/// centre, the goal 2.6 m away and to the side), the Riccati backend's two QPs take
-/// fewer interior-point iterations than from the cold start ([`Mpc::reset_cold`]).
+/// A push's first cycle starts from the push-start template ([`Mpc::reset`]): on push
+/// starts unlike the template's own (elsewhere, turned, the contact off the centre,
+/// the goal farther and to the side), the Riccati backend's two QPs take fewer
+/// interior-point iterations than from the cold start ([`Mpc::reset_cold`]).
 /// The template is built from the configuration alone: the same bits every time.
 #[test]
 fn a_push_start_from_the_template_takes_fewer_iterations_than_a_cold_one() {
@@ -328,38 +328,120 @@ fn a_push_start_from_the_template_takes_fewer_iterations_than_a_cold_one() {
         m.push_start_inputs().iter().any(|u| u[0] > 0.0),
         "the template accelerates"
     );
-    let x0 = m
-        .model(0)
-        .pushing_state([0.7, -0.4, 0.5], 0.0, 0.0, 0.03, 0.04);
-    let (bx, by, bt) = (x0[ix::XO], x0[ix::YO], x0[ix::TO]);
-    let (s, c) = bt.sin_cos();
-    let req = MpcRequest {
-        orientation: 0,
-        x0,
-        target: Target {
-            x: bx + 2.5 * c - 0.6 * s,
-            y: by + 2.5 * s + 0.6 * c,
-            theta: bt + 0.3,
-        },
-        path_start: Some([bx, by, bt]),
-        yc_ref: 0.0,
-        u_prev: Input::zeros(),
-        budget_ns: None,
-        stops: None,
-        now_ns: 0,
-    };
-    m.reset();
-    let templated = m.solve(&req);
-    m.reset_cold();
-    let cold = m.solve(&req);
-    for r in [&templated, &cold] {
-        assert_eq!(r.source, CommandSource::Solved);
-        assert_eq!(r.sqp_accepted, 2);
+    // push starts unlike the template's (elsewhere, turned, off-centre, the goal
+    // farther and to the side): with the default early tolerances a single one can
+    // cost the same either way, so the sum over several is compared
+    let (mut templated, mut cold) = (0, 0);
+    for (pose, yc, goal, side, turn) in [
+        ([0.7, -0.4, 0.5], 0.04, 2.5, 0.6, 0.3),
+        ([-1.0, 0.8, -1.2], -0.05, 1.5, -0.4, -0.4),
+        ([0.2, 0.3, 2.5], 0.0, 3.0, 0.2, 0.1),
+        ([1.5, -1.0, -2.8], 0.08, 1.2, 0.5, 0.6),
+    ] {
+        let x0 = m.model(0).pushing_state(pose, 0.0, 0.0, 0.03, yc);
+        let (bx, by, bt) = (x0[ix::XO], x0[ix::YO], x0[ix::TO]);
+        let (s, c) = bt.sin_cos();
+        let req = MpcRequest {
+            orientation: 0,
+            x0,
+            target: Target {
+                x: bx + goal * c - side * s,
+                y: by + goal * s + side * c,
+                theta: bt + turn,
+            },
+            path_start: Some([bx, by, bt]),
+            yc_ref: 0.0,
+            u_prev: Input::zeros(),
+            budget_ns: None,
+            stops: None,
+            now_ns: 0,
+        };
+        m.reset();
+        let t = m.solve(&req);
+        m.reset_cold();
+        let c = m.solve(&req);
+        for r in [&t, &c] {
+            assert_eq!(r.source, CommandSource::Solved);
+            assert_eq!(r.sqp_accepted, 2);
+        }
+        templated += t.qp_iterations;
+        cold += c.qp_iterations;
     }
     assert!(
-        templated.qp_iterations < cold.qp_iterations,
-        "template {} against cold {} iterations",
-        templated.qp_iterations,
-        cold.qp_iterations
+        templated < cold,
+        "template {templated} against cold {cold} iterations"
     );
+}
+
+/// The first cycles of a push from rest, off-centre and turned, against the model:
+/// (IP iterations, the commanded inputs) per cycle.
+fn push_start_cycles(cfg: MpcConfig, cycles: usize) -> Vec<(u32, Input)> {
+    let mut m = Mpc::new(cfg, BoxParams::paper(), RobotParams::pmb2()).unwrap();
+    let mut x = m
+        .model(0)
+        .pushing_state([0.7, -0.4, 0.5], 0.0, 0.0, 0.03, 0.04);
+    let (bx, by, bt) = (x[5], x[6], x[7]);
+    let (s, c) = bt.sin_cos();
+    let target = Target {
+        x: bx + 2.5 * c - 0.6 * s,
+        y: by + 2.5 * s + 0.6 * c,
+        theta: bt + 0.3,
+    };
+    m.reset();
+    let mut u_prev = Input::zeros();
+    let mut out = Vec::new();
+    for k in 0..cycles as u64 {
+        let r = m.solve(&MpcRequest {
+            orientation: 0,
+            x0: x,
+            target,
+            path_start: Some([bx, by, bt]),
+            yc_ref: 0.0,
+            u_prev,
+            budget_ns: None,
+            stops: None,
+            now_ns: k * STEP_NS,
+        });
+        assert_eq!(r.source, CommandSource::Solved);
+        assert_eq!(r.sqp_accepted, 2);
+        out.push((r.qp_iterations, r.input));
+        u_prev = r.input;
+        x = m.model(0).step(&x, &r.input);
+    }
+    out
+}
+
+/// An SQP step's first QP solved to the looser early tolerances (its answer only
+/// moves the linearisation point) saves interior-point iterations where the QPs are
+/// hardest, a push's first cycles, with either QP solver; the commands stay those of
+/// QPs solved to the same tolerances everywhere, up to the SQP's own inexactness.
+#[test]
+fn loose_early_qps_save_iterations_at_a_push_start_and_keep_the_commands() {
+    use basepush_daemon::mpc::QpSolver;
+    use basepush_daemon::mpc::ocp::QpTolerances;
+    for qp_solver in [QpSolver::Riccati, QpSolver::Clarabel] {
+        let early = MpcConfig {
+            qp_solver,
+            ..MpcConfig::default()
+        };
+        let all_last = MpcConfig {
+            early_qp_tol_gap: QpTolerances::LAST.gap_rel,
+            early_qp_tol_feas: QpTolerances::LAST.feas,
+            ..early.clone()
+        };
+        let a = push_start_cycles(early, 10);
+        let b = push_start_cycles(all_last, 10);
+        let (ia, ib): (u32, u32) = (a.iter().map(|c| c.0).sum(), b.iter().map(|c| c.0).sum());
+        assert!(
+            ia < ib,
+            "{qp_solver:?}: {ia} iterations with early tolerances, {ib} without"
+        );
+        let du = a
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| (p.1 - q.1).amax())
+            .fold(0.0f64, f64::max);
+        eprintln!("{qp_solver:?}: {ia} against {ib} iterations, commands within {du:.2e}");
+        assert!(du < 0.05, "{qp_solver:?}: commands differ by {du}");
+    }
 }

@@ -383,6 +383,18 @@ fn check_mpc(m: &MpcConfig) -> Result<(), ConfigError> {
     )?;
     count("mpc.sqp_iterations", m.sqp_iterations, 1, 20, "1..=20")?;
     count("mpc.qp_max_iter", m.qp_max_iter, 1, 1000, "1..=1000")?;
+    check(
+        "mpc.early_qp_tol_gap",
+        m.early_qp_tol_gap,
+        (1e-10..=1.0).contains(&m.early_qp_tol_gap),
+        "1e-10 ≤ tolerance ≤ 1",
+    )?;
+    check(
+        "mpc.early_qp_tol_feas",
+        m.early_qp_tol_feas,
+        (1e-10..=1.0).contains(&m.early_qp_tol_feas),
+        "1e-10 ≤ tolerance ≤ 1",
+    )?;
     if let Some(k) = m.prediction_k {
         check(
             "mpc.prediction_k",

@@ -14,7 +14,7 @@ use clarabel::solver::{
 };
 
 use super::MpcError;
-use super::ocp::MpcConfig;
+use super::ocp::{MpcConfig, QpTolerances};
 
 /// Clarabel settings for a persistent solver that accepts in-place updates.
 pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError> {
@@ -25,9 +25,9 @@ pub(crate) fn settings(cfg: &MpcConfig) -> Result<DefaultSettings<f64>, MpcError
         .max_iter(cfg.qp_max_iter)
         // an SQP step needs a good direction, not a converged QP: looser tolerances
         // save interior-point iterations (each costs one KKT factorisation)
-        .tol_gap_abs(1e-4)
-        .tol_gap_rel(1e-4)
-        .tol_feas(1e-5)
+        .tol_gap_abs(QpTolerances::LAST.gap_abs)
+        .tol_gap_rel(QpTolerances::LAST.gap_rel)
+        .tol_feas(QpTolerances::LAST.feas)
         .tol_ktratio(1e-5)
         // iterative refinement re-solves every KKT system up to 10 times (a KKT product
         // and two triangular solves each) to reach 1e-13: about half of the solve time
@@ -135,6 +135,12 @@ pub(crate) struct ClarabelQp {
     pub(crate) b: Vec<f64>,
     solver: DefaultSolver<f64>,
     timing: QpTiming,
+    /// The tolerances of a last QP (the settings') and of an early one
+    /// ([`ClarabelQp::with_early_tolerances`]; the same by default).
+    tol_last: QpTolerances,
+    tol_early: QpTolerances,
+    /// Whether the solver holds `tol_early` now.
+    early_now: bool,
 }
 
 impl ClarabelQp {
@@ -157,6 +163,11 @@ impl ClarabelQp {
             cones.push(SupportedConeT::ZeroConeT(eq_rows));
         }
         cones.push(SupportedConeT::NonnegativeConeT(b.len() - eq_rows));
+        let tol_last = QpTolerances {
+            gap_abs: settings.tol_gap_abs,
+            gap_rel: settings.tol_gap_rel,
+            feas: settings.tol_feas,
+        };
         let mut solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings)
             .map_err(|e| MpcError::Solver(format!("setup: {e}")))?;
         solver.set_termination_callback(deadline_callback(deadline, epoch));
@@ -169,7 +180,16 @@ impl ClarabelQp {
             b,
             solver,
             timing: QpTiming::default(),
+            tol_last,
+            tol_early: tol_last,
+            early_now: false,
         })
+    }
+
+    /// Early QPs (`solve(.., true)`) are solved to `tol` instead of the settings'.
+    pub(crate) fn with_early_tolerances(mut self, tol: QpTolerances) -> Self {
+        self.tol_early = tol;
+        self
     }
 
     /// Non-zeros of P (upper) and A.
@@ -183,13 +203,20 @@ impl ClarabelQp {
     }
 
     /// Hands the refilled values to Clarabel and solves; `refill_start` is when the
-    /// refill began (for [`QpTiming::refill_ns`]). Returns whether the iterate is
+    /// refill began (for [`QpTiming::refill_ns`]); `early`: an SQP step's QP before
+    /// its last, solved to the early tolerances. Returns whether the iterate is
     /// usable (a usable status, all finite) and the solution.
     pub(crate) fn solve(
         &mut self,
         refill_start: Instant,
+        early: bool,
     ) -> Result<(bool, &DefaultSolution<f64>), MpcError> {
         let t1 = Instant::now();
+        if early != self.early_now {
+            let t = if early { self.tol_early } else { self.tol_last };
+            self.solver.set_tolerances(t.gap_abs, t.gap_rel, t.feas);
+            self.early_now = early;
+        }
         let err = |e: clarabel::solver::DataUpdateError| MpcError::Solver(format!("update: {e}"));
         self.solver.update_P(&self.p_vals).map_err(err)?;
         self.solver.update_A(&self.a_vals).map_err(err)?;

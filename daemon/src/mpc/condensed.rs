@@ -399,7 +399,8 @@ impl CondensedQp {
         fill_q(&mut q, &lay, cfg, &work);
         fill_b(&mut b, &lay, cfg, d, &work);
         // every row is an inequality: the dynamics are condensed away
-        let qp = ClarabelQp::new(p, a, q, b, 0, settings, deadline, epoch)?;
+        let qp = ClarabelQp::new(p, a, q, b, 0, settings, deadline, epoch)?
+            .with_early_tolerances(cfg.early_qp_tolerances());
         Ok(Self {
             lay,
             cfg: cfg.clone(),
@@ -438,7 +439,7 @@ impl CondensedQp {
         debug_assert_eq!(fa.count(), qp.a_slots.len());
         fill_q(&mut qp.q, &lay, &self.cfg, &self.work);
         fill_b(&mut qp.b, &lay, &self.cfg, d, &self.work);
-        let (ok, sol) = qp.solve(t0)?;
+        let (ok, sol) = qp.solve(t0, d.early)?;
         let mut slack = 0.0f64;
         if ok {
             for (k, u) in u_out.iter_mut().enumerate().take(lay.n) {
@@ -630,6 +631,7 @@ mod tests {
                         refs: &refs,
                         u_prev: Input::new(0.05, -0.1),
                         limits,
+                        early: false,
                     };
                     let mut ms = MultipleShootingQp::with_settings(
                         &cfg,

@@ -212,6 +212,7 @@ impl Mpc {
             refs: &refs,
             u_prev: Input::zeros(),
             limits: limits[0],
+            early: false,
         };
         let qp = Qp::new(&cfg, &data, deadline.clone(), epoch)?;
         let mut mpc = Self {
@@ -332,6 +333,7 @@ impl Mpc {
             refs: &self.refs,
             u_prev: req.u_prev,
             limits: lim,
+            early: false,
         }
     }
 
@@ -484,6 +486,9 @@ impl Mpc {
             refs: &self.refs,
             u_prev: req.u_prev,
             limits: *lim,
+            // the last QP's plan is the command; the ones before only move the
+            // linearisation point (see `MpcConfig::early_qp_tol_gap`)
+            early: (result.stops.qps as usize) < self.cfg.sqp_iterations,
         };
         let outcome = match self.qp.solve(&data, &mut self.u_work) {
             Ok(out) => out,

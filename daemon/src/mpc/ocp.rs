@@ -152,6 +152,38 @@ pub enum PredictionFriction {
     Patch,
 }
 
+/// The termination tolerances of one QP solve (the same forms in both QP solvers).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct QpTolerances {
+    /// Absolute duality gap.
+    pub gap_abs: f64,
+    /// Duality gap relative to |objective|.
+    pub gap_rel: f64,
+    /// Primal and dual feasibility (relative to 1 + the data's scale).
+    pub feas: f64,
+}
+
+impl QpTolerances {
+    /// The MPC's last QP of every SQP step (its plan is the command): gap 1e-4,
+    /// feasibility 1e-5 (see [`super::clarabel_qp`] and [`super::riccati_qp`]).
+    pub const LAST: Self = Self {
+        gap_abs: 1e-4,
+        gap_rel: 1e-4,
+        feas: 1e-5,
+    };
+}
+
+impl MpcConfig {
+    /// The tolerances of an SQP step's QPs before its last (`early_qp_tol_*`).
+    pub fn early_qp_tolerances(&self) -> QpTolerances {
+        QpTolerances {
+            gap_abs: self.early_qp_tol_gap,
+            gap_rel: self.early_qp_tol_gap,
+            feas: self.early_qp_tol_feas,
+        }
+    }
+}
+
 /// The MPC's configuration: horizon, solver caps, the OCP's weights and limits.
 /// `Default` gives the documented defaults (like Clarabel's settings structs).
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -163,6 +195,21 @@ pub struct MpcConfig {
     pub sqp_iterations: usize,
     /// Interior-point iteration cap per QP. Default 20.
     pub qp_max_iter: u32,
+    /// Duality-gap tolerance (absolute, and relative to |objective|) of an SQP step's
+    /// QPs before its last, for both QP solvers; the last QP keeps the solvers' 1e-4.
+    /// Default 1e-2. An early QP only sets the next linearisation point, which is
+    /// off the answer by the linearisation's error anyway, so its solution need not be
+    /// tight (an inexact SQP; the command comes from the last QP, solved as before).
+    /// `basepush bench mpc --qp riccati --formulation sparse --episodes 20` (2107
+    /// steps): interior-point iterations per step p99 14 → 11, steps taking 12 or more
+    /// 31 → 19, mean 3.25 → 2.92 (with `first_qp_tol_feas` 1e-4); 3e-3 gave p99 13.
+    /// `basepush eval --tasks 200` (riccati): the same successes, times to goal and
+    /// time ratios. 1e-4: every QP to the same tolerances.
+    pub early_qp_tol_gap: f64,
+    /// Primal and dual feasibility tolerance (relative, as the solvers' own) of those
+    /// early QPs; the last QP keeps 1e-5. Default 1e-4 (1e-3 cut the iterations
+    /// further but lets the first QP stop a step after its warm start).
+    pub early_qp_tol_feas: f64,
     /// QP formulation (Clarabel only). Default multiple shooting.
     pub formulation: Formulation,
     /// QP solver. Default Clarabel.
@@ -294,6 +341,8 @@ impl Default for MpcConfig {
             horizon: 30,
             sqp_iterations: 2,
             qp_max_iter: 20,
+            early_qp_tol_gap: 1e-2,
+            early_qp_tol_feas: 1e-4,
             formulation: Formulation::MultipleShooting,
             qp_solver: QpSolver::Clarabel,
             prediction_k: Some(15.0),

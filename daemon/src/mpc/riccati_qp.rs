@@ -34,7 +34,7 @@ use nalgebra::SVector;
 
 use super::clarabel_qp::QpTiming;
 use super::linearisation::{Input, NU, NX};
-use super::ocp::{MpcConfig, contact_coordinate, ix, v_min_at};
+use super::ocp::{MpcConfig, QpTolerances, contact_coordinate, ix, v_min_at};
 use super::riccati::{Problem, Settings, SolveError, Solver, Status};
 use super::sparse::{QpData, node_gradient, node_hessian};
 use super::{MpcError, QpOutcome};
@@ -79,6 +79,9 @@ pub struct RiccatiQp {
     deadline: Arc<AtomicU64>,
     epoch: Instant,
     timing: QpTiming,
+    /// The tolerances of a last QP (the settings') and of an early one (`cfg`'s).
+    tol_last: QpTolerances,
+    tol_early: QpTolerances,
 }
 
 /// The interior-point settings for the MPC's QPs: the Clarabel backend's tolerances,
@@ -103,9 +106,9 @@ pub struct RiccatiQp {
 pub fn settings(cfg: &MpcConfig) -> Settings {
     Settings {
         max_iter: cfg.qp_max_iter,
-        tol_feas: 1e-5,
-        tol_gap_abs: 1e-4,
-        tol_gap_rel: 1e-4,
+        tol_feas: QpTolerances::LAST.feas,
+        tol_gap_abs: QpTolerances::LAST.gap_abs,
+        tol_gap_rel: QpTolerances::LAST.gap_rel,
         lambda0: (0.3 * cfg.rho_l1).max(1.0),
         warm_start: true,
         ..Settings::default()
@@ -137,6 +140,11 @@ impl RiccatiQp {
             })
             .collect();
         let p = Problem::new(&rows);
+        let tol_last = QpTolerances {
+            gap_abs: settings.tol_gap_abs,
+            gap_rel: settings.tol_gap_rel,
+            feas: settings.tol_feas,
+        };
         let solver = Solver::decoupled(&p, settings);
         Self {
             cfg: cfg.clone(),
@@ -148,6 +156,8 @@ impl RiccatiQp {
             deadline,
             epoch,
             timing: QpTiming::default(),
+            tol_last,
+            tol_early: cfg.early_qp_tolerances(),
         }
     }
 
@@ -199,6 +209,13 @@ impl RiccatiQp {
             let u = d.lin.u[k];
             *w = SVector::from_fn(|i, _| if i < NU { u[i] } else { 0.0 });
         }
+        let t = if d.early {
+            self.tol_early
+        } else {
+            self.tol_last
+        };
+        let s = self.solver.settings_mut();
+        (s.tol_gap_abs, s.tol_gap_rel, s.tol_feas) = (t.gap_abs, t.gap_rel, t.feas);
         let t1 = Instant::now();
         let (deadline, epoch) = (&self.deadline, self.epoch);
         let res = self.solver.solve(&self.p, &self.u_init, |it| {
@@ -489,6 +506,7 @@ mod tests {
             refs: &c.refs,
             u_prev: Input::new(0.05, -0.1),
             limits: c.limits,
+            early: false,
         }
     }
 

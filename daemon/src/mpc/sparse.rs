@@ -254,6 +254,9 @@ pub struct QpData<'a> {
     pub u_prev: Input,
     /// The resolved limits.
     pub limits: OcpLimits,
+    /// The QP is not the SQP step's last: it is solved to the looser
+    /// `early_qp_tol_*` (it only sets the next linearisation point).
+    pub early: bool,
 }
 
 /// The state part of the cost's gradient at node k (`terminal`: k = N), for the
@@ -424,7 +427,8 @@ impl MultipleShootingQp {
         let mut b = vec![0.0; lay.rows()];
         fill_q(&mut q, &lay, cfg, d);
         fill_b(&mut b, &lay, cfg, d);
-        let qp = ClarabelQp::new(p, a, q, b, lay.eq_rows(), settings, deadline, epoch)?;
+        let qp = ClarabelQp::new(p, a, q, b, lay.eq_rows(), settings, deadline, epoch)?
+            .with_early_tolerances(cfg.early_qp_tolerances());
         Ok(Self {
             lay,
             cfg: cfg.clone(),
@@ -460,7 +464,7 @@ impl MultipleShootingQp {
         debug_assert_eq!(fa.count(), qp.a_slots.len());
         fill_q(&mut qp.q, &lay, &self.cfg, d);
         fill_b(&mut qp.b, &lay, &self.cfg, d);
-        let (ok, sol) = qp.solve(t0)?;
+        let (ok, sol) = qp.solve(t0, d.early)?;
         if ok {
             for (k, u) in u_out.iter_mut().enumerate().take(lay.n) {
                 let o = lay.u(k);
