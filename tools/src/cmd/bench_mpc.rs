@@ -257,9 +257,11 @@ pub fn run(args: Args) -> Result<ExitCode> {
     let cfg = ControllerConfig::default();
     let episodes = record_episodes(&spec, args.seed, args.episodes)?;
     println!(
-        "MPC: N = {}, {} SQP iterations, qp_max_iter {}, default formulation {:?}, default QP solver {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
+        "MPC: N = {}, {} SQP iterations (QPs before the last to gap {:.0e} / feasibility {:.0e}), qp_max_iter {}, default formulation {:?}, default QP solver {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
         cfg.mpc.horizon,
         cfg.mpc.sqp_iterations,
+        cfg.mpc.early_qp_tol_gap,
+        cfg.mpc.early_qp_tol_feas,
         cfg.mpc.qp_max_iter,
         cfg.mpc.formulation,
         cfg.mpc.qp_solver,
