@@ -207,8 +207,10 @@ pub struct MpcConfig {
     /// time ratios. 1e-4: every QP to the same tolerances.
     pub early_qp_tol_gap: f64,
     /// Primal and dual feasibility tolerance (relative, as the solvers' own) of those
-    /// early QPs; the last QP keeps 1e-5. Default 1e-4 (1e-3 cut the iterations
-    /// further but lets the first QP stop a step after its warm start).
+    /// early QPs; the last QP keeps 1e-5. Default 1e-4: the next linearisation point
+    /// stays feasible to ten times the last QP's tolerance. 1e-3 cut the iterations
+    /// further in the same bench (per step p50 3 → 2, p99 8 with the gap at 1e-1) and
+    /// was not tried in closed loop.
     pub early_qp_tol_feas: f64,
     /// QP formulation (Clarabel only). Default multiple shooting.
     pub formulation: Formulation,
