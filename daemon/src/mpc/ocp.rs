@@ -202,7 +202,7 @@ pub struct MpcConfig {
     /// tight (an inexact SQP; the command comes from the last QP, solved as before).
     /// `basepush bench mpc --qp riccati --formulation sparse --episodes 20` (2107
     /// steps): interior-point iterations per step p99 14 → 11, steps taking 12 or more
-    /// 31 → 19, mean 3.25 → 2.92 (with `first_qp_tol_feas` 1e-4); 3e-3 gave p99 13.
+    /// 31 → 19, mean 3.25 → 2.92 (with `early_qp_tol_feas` 1e-4); 3e-3 gave p99 13.
     /// `basepush eval --tasks 200` (riccati): the same successes, times to goal and
     /// time ratios. 1e-4: every QP to the same tolerances.
     pub early_qp_tol_gap: f64,
