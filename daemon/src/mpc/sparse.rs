@@ -386,19 +386,27 @@ impl MultipleShootingQp {
         Self::with_settings(cfg, d, settings(cfg)?, deadline, epoch)
     }
 
-    /// [`Self::new`] with tight tolerances (1e-10, 200 iterations, iterative
-    /// refinement on) and no deadline: the reference solution other QP solvers are
-    /// compared with.
+    /// [`Self::new`] with tight tolerances and no deadline: the reference solution
+    /// other QP solvers are compared with. Feasibility and absolute gap 1e-12,
+    /// relative gap 1e-14, 200 iterations, iterative refinement to 1e-15 in up to 30
+    /// steps. Why so tight: the MPC's QPs are degenerate (rows and bounds weakly
+    /// active, without strict complementarity), and there an interior point's inputs
+    /// converge only as the square root of the gap: at 1e-10 two answers were measured
+    /// 2–9e-5 apart with objectives equal to 1e-11 (issue 13's agreement test); the
+    /// refinement keeps the static regularisation (1e-8) out of the answer.
     pub fn reference(cfg: &MpcConfig, d: &QpData<'_>) -> Result<Self, MpcError> {
         let settings = DefaultSettingsBuilder::default()
             .verbose(false)
             .presolve_enable(false)
             .input_sparse_dropzeros(false)
             .max_iter(200)
-            .tol_gap_abs(1e-10)
-            .tol_gap_rel(1e-10)
-            .tol_feas(1e-10)
+            .tol_gap_abs(1e-12)
+            .tol_gap_rel(1e-14)
+            .tol_feas(1e-12)
             .tol_ktratio(1e-8)
+            .iterative_refinement_reltol(1e-15)
+            .iterative_refinement_abstol(1e-15)
+            .iterative_refinement_max_iter(30)
             .build()
             .map_err(|e| MpcError::Solver(format!("settings: {e}")))?;
         let deadline = Arc::new(AtomicU64::new(u64::MAX));

@@ -9,6 +9,7 @@ use super::row_pattern::RowPattern;
 use super::{Info, Problem, Settings, SolveError, Status};
 
 mod pairs;
+mod refine;
 
 /// The solver's iterate and workspace for one horizon and row layout.
 ///
@@ -52,6 +53,12 @@ pub struct Solver<const NX: usize, const NU: usize, const NA: usize = NX, const 
     dtu: Vec<SVector<f64, NU>>,
     dll: Vec<SVector<f64, NU>>,
     dlu: Vec<SVector<f64, NU>>,
+    /// Iterative refinement: the stationarity residual of the Newton system at the
+    /// direction (inputs), zero linear terms and defects, and the correction.
+    ref_ru: Vec<SVector<f64, NU>>,
+    ref_zx: Vec<SVector<f64, NX>>,
+    ref_dx: Vec<SVector<f64, NX>>,
+    ref_du: Vec<SVector<f64, NU>>,
     /// Predictor products Δt∘Δλ.
     aff: Vec<f64>,
     affl: Vec<SVector<f64, NU>>,
@@ -119,6 +126,10 @@ impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<
             dtu: vu(),
             dll: vu(),
             dlu: vu(),
+            ref_ru: vu(),
+            ref_zx: vx(),
+            ref_dx: vx(),
+            ref_du: vu(),
             aff: vec![0.0; m],
             affl: vu(),
             affu: vu(),
@@ -301,6 +312,7 @@ impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<
             // predictor
             self.rhs(p, None);
             self.direction(p, None);
+            self.refine(p);
             let alpha_a = self.step_to_boundary(1.0);
             let mut mu_a = 0.0;
             self.for_each_pair(|v, dv, l, dl| mu_a += (v + alpha_a * dv) * (l + alpha_a * dl));
@@ -314,6 +326,7 @@ impl<const NX: usize, const NU: usize, const NA: usize, const NR: usize> Solver<
             let target = sigma * mu;
             self.rhs(p, Some(target));
             self.direction(p, Some(target));
+            self.refine(p);
             let alpha =
                 (self.settings.tau * self.step_to_boundary(1.0 / self.settings.tau)).min(1.0);
             if !alpha.is_finite() || alpha <= 0.0 {

@@ -471,3 +471,47 @@ fn bad_data_is_a_typed_error() {
     let ok = s.solve(&base, &u0, |_| false).unwrap();
     assert_eq!(ok.status, Status::Solved);
 }
+
+/// Iterative refinement (`refine_steps`) reaches tolerances that rounding keeps the
+/// reduced solve from: at 1e-13 the unrefined iteration ended 11 of these 40 solves
+/// at the reduced tolerances (dual residual up to 1.7e-11), the refined one none
+/// (at most 1.4e-14); where both end `Solved` they agree.
+#[test]
+fn refinement_reaches_tolerances_the_reduced_solve_does_not() {
+    let tol = 1e-13;
+    let (mut plain_solved, mut refined_solved) = (0, 0);
+    for seed in 0..40 {
+        let n = 3 + (seed as usize % 9);
+        let p = random_problem::<NX>(seed, n);
+        let solve = |refine_steps| {
+            let s = Settings {
+                tol_feas: tol,
+                tol_gap_abs: tol,
+                tol_gap_rel: tol,
+                refine_steps,
+                ..tight()
+            };
+            let mut solver = Solver::new(&p, s);
+            let info = solver
+                .solve(&p, &vec![SVector::zeros(); n], |_| false)
+                .unwrap_or_else(|e| panic!("seed {seed}, {refine_steps} steps: {e:?}"));
+            (info, solver.u().to_vec())
+        };
+        let (plain, u_plain) = solve(0);
+        let (refined, u_refined) = solve(3);
+        assert_eq!(refined.status, Status::Solved, "seed {seed}: {refined:?}");
+        assert!(refined.dual_residual <= 1e-13, "seed {seed}: {refined:?}");
+        refined_solved += 1;
+        if plain.status == Status::Solved {
+            plain_solved += 1;
+            for (a, b) in u_plain.iter().zip(&u_refined) {
+                assert!((a - b).amax() < 1e-8, "seed {seed}: {a} vs {b}");
+            }
+        }
+    }
+    eprintln!("Solved at {tol:e}: {plain_solved} unrefined, {refined_solved} refined of 40");
+    assert!(
+        plain_solved < refined_solved,
+        "the refinement changed nothing"
+    );
+}
