@@ -5,7 +5,7 @@
 //! `mpc::condensed`.)
 
 use basepush_daemon::mpc::{
-    CommandSource, Formulation, Input, Mpc, MpcConfig, MpcRequest, State, Target,
+    CommandSource, Formulation, Input, Mpc, MpcConfig, MpcRequest, QpSolver, State, Target,
 };
 use basepush_dynamics::{BoxParams, RobotParams};
 
@@ -17,6 +17,8 @@ fn mpc_with_lag(formulation: Formulation, sqp_iterations: usize, w_lag: f64) -> 
     Mpc::new(
         MpcConfig {
             formulation,
+            // the formulations are Clarabel's (the Riccati backend has its own stage form)
+            qp_solver: QpSolver::Clarabel,
             sqp_iterations,
             qp_max_iter: 50,
             w_lag,

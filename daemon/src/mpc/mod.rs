@@ -11,7 +11,8 @@
 //! 2. for each of `sqp_iterations` (default 2) iterations: roll the prediction model
 //!    out from the measured state x_0 under ū, linearising every period (Jacobians and
 //!    push forces on the sub-step grid with gradients), refill the fixed-pattern QP of
-//!    [`ocp`] in place, solve it with the persistent Clarabel solver, take the full step
+//!    [`ocp`] in place, solve it with the persistent QP solver (`qp_solver`: the
+//!    Riccati interior point of [`riccati`] by default, or Clarabel), take the full step
 //!    ū ← u*. The cost Hessian is Gauss–Newton (cost residuals only), so the QP is
 //!    convex; the soft constraints make it feasible whatever the linearisation;
 //! 3. the first input u_0 is the command (the runtime integrates it into v, ω).
@@ -19,9 +20,9 @@
 //! # Budget and fallback
 //!
 //! With a wall-clock budget, an SQP iteration starts only if the time used so far plus
-//! the last iteration's time fits; inside Clarabel a termination callback stops the
-//! interior-point loop at the deadline (Clarabel's own `time_limit` counts its setup
-//! time too, so it is not used). A QP whose iterate is unusable (numerical error,
+//! the last iteration's time fits; inside the QP solver the deadline stops the
+//! interior-point loop (the Riccati solver's `stop` callback; in Clarabel a
+//! termination callback, since Clarabel's own `time_limit` counts its setup time too). A QP whose iterate is unusable (numerical error,
 //! infeasibility certificate, non-finite) ends the SQP loop; the last accepted iterate
 //! of this cycle is used if there is one. If none: the **fallback** is the previous
 //! plan shifted by the elapsed time (its input for this moment), for at most N − 1
@@ -154,7 +155,7 @@ pub fn prediction_model(
 
 impl Mpc {
     /// Builds the prediction models (both orientations of `body`), records the QP
-    /// pattern and sets up Clarabel on a representative push.
+    /// pattern and sets up the QP solver on a representative push.
     pub fn new(cfg: MpcConfig, body: BoxParams, robot: RobotParams) -> Result<Self, MpcError> {
         check(
             "horizon",

@@ -117,10 +117,10 @@ pub enum Formulation {
 #[serde(rename_all = "kebab-case")]
 pub enum QpSolver {
     /// Clarabel on the QP of `formulation` (the reference solver).
-    #[default]
     Clarabel,
     /// The stage-structured Riccati interior-point solver (`mpc::riccati`); it solves
-    /// the multiple-shooting QP in stage form and ignores `formulation`.
+    /// the multiple-shooting QP in stage form and ignores `formulation`. The default.
+    #[default]
     Riccati,
 }
 
@@ -214,7 +214,10 @@ pub struct MpcConfig {
     pub early_qp_tol_feas: f64,
     /// QP formulation (Clarabel only). Default multiple shooting.
     pub formulation: Formulation,
-    /// QP solver. Default Clarabel.
+    /// QP solver. Default Riccati: on the same recorded states (`basepush bench mpc
+    /// --qp riccati,clarabel`) 5–8× faster than Clarabel at p50, with the same eval
+    /// successes; Clarabel stays the reference it is checked against
+    /// (`tools/src/cmd/qp_agreement.rs`) and a configured alternative.
     pub qp_solver: QpSolver,
     /// Friction steepness k inside the prediction model, s/m (`None`: the prediction
     /// model's default, 50). Default 15: with the stiff k of the truth the
@@ -346,7 +349,7 @@ impl Default for MpcConfig {
             early_qp_tol_gap: 1e-2,
             early_qp_tol_feas: 1e-4,
             formulation: Formulation::MultipleShooting,
-            qp_solver: QpSolver::Clarabel,
+            qp_solver: QpSolver::Riccati,
             prediction_k: Some(15.0),
             prediction_substeps: None,
             prediction_friction: PredictionFriction::Gauss,
