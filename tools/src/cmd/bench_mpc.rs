@@ -58,8 +58,9 @@ pub struct Args {
     /// QP formulation(s) to measure.
     #[arg(long, value_enum, default_value_t = Which::Both)]
     pub formulation: Which,
-    /// QP solver backend(s) to measure, comma-separated: `riccati`, `clarabel`.
-    #[arg(long, value_enum, value_delimiter = ',', default_value = "clarabel")]
+    /// QP solver backend(s) to measure, comma-separated: `riccati` (basepushd's
+    /// default), `clarabel` (the reference); both print their ratios.
+    #[arg(long, value_enum, value_delimiter = ',', default_value = "riccati")]
     pub qp: Vec<QpSolver>,
     /// The peer solvers are benchmarked by `basepush bench peers`.
     #[arg(long)]

@@ -92,9 +92,9 @@ pub struct Args {
     /// one Python process per thread and orientation).
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
-    /// Our MPC's QP solver (`mpc.qp_solver` of basepushd.toml), in its closed loop
-    /// and its timed solves.
-    #[arg(long, value_enum, default_value = "clarabel")]
+    /// Our MPC's QP solver (`mpc.qp_solver` of basepushd.toml, whose default is
+    /// riccati), in its closed loop and its timed solves.
+    #[arg(long, value_enum, default_value = "riccati")]
     pub qp_solver: QpSolver,
     /// QP solver of the sqpmethod peer (qrqp or osqp).
     #[arg(long, default_value = "osqp")]
