@@ -391,6 +391,7 @@ pub fn run_episode_with(
         res.phases.tick(
             state,
             period_s,
+            (t.v, t.omega),
             t.object_twist.vx.hypot(t.object_twist.vy),
             (out.distance_to_goal, out.yaw_error),
         );

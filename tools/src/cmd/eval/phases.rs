@@ -24,11 +24,21 @@ use serde_json::json;
 use super::episode::{EpisodeResult, EpisodeSpec, Task};
 use super::num;
 
+/// Below this forward speed (m/s) a robot that yaws counts as turning in place.
+pub const TURNING_SPEED: f64 = 0.02;
+
+/// Above this yaw rate (rad/s) a robot below [`TURNING_SPEED`] counts as turning in
+/// place.
+pub const TURNING_RATE: f64 = 0.05;
+
 /// One episode's time per phase and its pushes.
 #[derive(Debug, Clone, Default, PartialEq)]
 pub struct PhaseLog {
     /// Simulated time in approach, s.
     pub approach_s: f64,
+    /// Of it, the time the robot turned in place (speed below [`TURNING_SPEED`], yaw
+    /// rate above [`TURNING_RATE`]), s.
+    pub turning_s: f64,
     /// Simulated time in engage, s.
     pub engage_s: f64,
     /// Simulated time in push, s.
@@ -42,6 +52,8 @@ pub struct PhaseLog {
     pub push_ends: Vec<(f64, f64)>,
     /// The task's lower bound on the time to goal, s (module docs).
     pub lower_bound_s: f64,
+    /// Its push part: the straight box path at `v_push_max`, s.
+    pub push_bound_s: f64,
     /// The push phase under way: summed box speed and ticks.
     current: Option<(f64, u32)>,
     /// The last push cycle's distance and heading error.
@@ -51,18 +63,32 @@ pub struct PhaseLog {
 impl PhaseLog {
     /// An empty log for `task` (its lower bound computed).
     pub fn new(spec: &EpisodeSpec, task: &Task) -> Self {
+        let (approach, push) = bound_parts(spec, task);
         Self {
-            lower_bound_s: lower_bound(spec, task),
+            lower_bound_s: approach + push,
+            push_bound_s: push,
             ..Self::default()
         }
     }
 
-    /// One control period of `period_s` spent in `state`, the true box moving at
-    /// `box_speed` m/s at its end; `error`: the controller's distance and heading
-    /// error to the goal.
-    pub fn tick(&mut self, state: TaskState, period_s: f64, box_speed: f64, error: (f64, f64)) {
+    /// One control period of `period_s` spent in `state`, the true robot moving at
+    /// `robot` (forward speed m/s, yaw rate rad/s) and the true box at `box_speed` m/s
+    /// at its end; `error`: the controller's distance and heading error to the goal.
+    pub fn tick(
+        &mut self,
+        state: TaskState,
+        period_s: f64,
+        robot: (f64, f64),
+        box_speed: f64,
+        error: (f64, f64),
+    ) {
         match state {
-            TaskState::Approach => self.approach_s += period_s,
+            TaskState::Approach => {
+                self.approach_s += period_s;
+                if robot.0.abs() < TURNING_SPEED && robot.1.abs() > TURNING_RATE {
+                    self.turning_s += period_s;
+                }
+            }
             TaskState::Engage => self.engage_s += period_s,
             TaskState::Push => self.push_s += period_s,
             _ => {}
@@ -92,7 +118,15 @@ impl PhaseLog {
 }
 
 /// The task's lower bound on the time to goal (module docs), s.
+#[cfg(test)]
 pub fn lower_bound(spec: &EpisodeSpec, task: &Task) -> f64 {
+    let (approach, push) = bound_parts(spec, task);
+    approach + push
+}
+
+/// The lower bound's two legs, s: the robot's to the pre-push pose at `v_cruise` and
+/// the box's to the goal at `v_push_max`.
+pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
     let c = &spec.controller;
     let face = choose_face(task.box_pose, task.goal);
     let (depth, width) = face.dims(task.body.depth, task.body.width);
@@ -109,7 +143,7 @@ pub fn lower_bound(spec: &EpisodeSpec, task: &Task) -> f64 {
     let pp = pre_push_pose(&c.task.approach, &view, spec.scenario.robot.radius);
     let approach = (pp[0] - task.robot[0]).hypot(pp[1] - task.robot[1]);
     let push = (task.goal[0] - task.box_pose[0]).hypot(task.goal[1] - task.box_pose[1]);
-    approach / c.task.approach.v_cruise + push / c.mpc.v_push_max
+    (approach / c.task.approach.v_cruise, push / c.mpc.v_push_max)
 }
 
 /// The ratio of the time to goal over the lower bound (`None` without a time to goal).
@@ -126,7 +160,7 @@ fn p50_p95(v: &[f64]) -> serde_json::Value {
     json!({ "p50": num(pct(v, 50.0)), "p95": num(pct(v, 95.0)) })
 }
 
-/// The report's keys on where time goes: `phase_time_s` (approach, engage, push: p50
+/// The report's keys on where time goes: `phase_time_s` (approach, of it turning in place, engage, push: p50
 /// and p95 over the tasks of each task's time in that phase), `pushes_per_task` (p50,
 /// p95, max), `push_speed_mps` (p50 over all push phases of their mean box speed) and
 /// `time_ratio` (p50, p95 over the tasks that reached the goal), with the lower
@@ -144,6 +178,7 @@ pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json:
         "phase_time_s".into(),
         json!({
             "approach": p50_p95(&of(|p| p.approach_s)),
+            "approach_turning": p50_p95(&of(|p| p.turning_s)),
             "engage": p50_p95(&of(|p| p.engage_s)),
             "push": p50_p95(&of(|p| p.push_s)),
         }),
@@ -178,14 +213,16 @@ pub fn verbose(e: &EpisodeResult) -> String {
         .map(|(d, y)| format!("{d:.3}m/{:.1}deg", y.to_degrees()))
         .collect();
     format!(
-        "approach {:.1} s engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s ends [{}] bound {:.1} s ratio {}",
+        "approach {:.1} s (turning {:.1} s) engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s ends [{}] bound {:.1} s (push {:.1} s) ratio {}",
         p.approach_s,
+        p.turning_s,
         p.engage_s,
         p.push_s,
         p.pushes,
         speeds.join(" "),
         ends.join(" "),
         p.lower_bound_s,
+        p.push_bound_s,
         time_ratio(e).map_or("-".to_owned(), |r| format!("{r:.2}")),
     )
 }
@@ -207,10 +244,16 @@ mod tests {
             (TaskState::Done, 0.0),
         ];
         for (k, (s, v)) in seq.into_iter().enumerate() {
-            log.tick(s, 0.1, v, (k as f64, 0.0));
+            let robot = if s == TaskState::Approach {
+                (0.0, 0.5)
+            } else {
+                (0.1, 0.0)
+            };
+            log.tick(s, 0.1, robot, v, (k as f64, 0.0));
         }
         log.close();
         assert!((log.approach_s - 0.2).abs() < 1e-12);
+        assert!((log.turning_s - 0.2).abs() < 1e-12);
         assert!((log.engage_s - 0.1).abs() < 1e-12);
         assert!((log.push_s - 0.3).abs() < 1e-12);
         assert_eq!(log.pushes, 2);
