@@ -537,13 +537,7 @@ mod tests {
                 }
             }
             let d = data(&c);
-            let tight = Settings {
-                max_iter: 100,
-                tol_feas: 1e-13,
-                tol_gap_abs: 1e-12,
-                tol_gap_rel: 1e-13,
-                ..Settings::default()
-            };
+            let tight = Settings::reference();
             let mut r = RiccatiQp::with_settings(
                 &c.cfg,
                 &d,

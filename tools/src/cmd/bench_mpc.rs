@@ -55,7 +55,8 @@ pub struct Args {
     /// Base scenario.
     #[arg(long, default_value = "config/scenarios/tiago-box.toml")]
     pub scenario: std::path::PathBuf,
-    /// QP formulation(s) to measure.
+    /// QP formulation(s) Clarabel is measured on (with `--qp clarabel`); the riccati
+    /// backend always solves the multiple-shooting QP in stage form.
     #[arg(long, value_enum, default_value_t = Which::Both)]
     pub formulation: Which,
     /// QP solver backend(s) to measure, comma-separated: `riccati` (basepushd's

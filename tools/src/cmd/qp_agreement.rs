@@ -95,16 +95,7 @@ impl Compare {
     /// Solves `d` with both; panics with `case` if they disagree.
     fn run(&mut self, d: &QpData<'_>, case: &str, kinds: &mut Kinds) {
         let n = d.lin.n;
-        // Clarabel's reference tolerances (`MultipleShootingQp::reference`); the
-        // refinement keeps the Newton directions accurate where λ/t reaches 1e15
-        let tight = Settings {
-            max_iter: 200,
-            tol_feas: 1e-12,
-            tol_gap_abs: 1e-12,
-            tol_gap_rel: 1e-14,
-            refine_steps: 3,
-            ..Settings::default()
-        };
+        let tight = Settings::reference();
         let cfg = self.cfg.clone();
         let r = self.riccati.get_or_insert_with(|| {
             let deadline = Arc::new(AtomicU64::new(u64::MAX));

@@ -225,6 +225,24 @@ impl Default for Settings {
     }
 }
 
+impl Settings {
+    /// The tolerances of Clarabel's reference solve
+    /// (`MultipleShootingQp::reference`): feasibility and absolute gap 1e-12, relative
+    /// gap 1e-14, up to 200 iterations, with 3 steps of iterative refinement (without
+    /// them the dual residual grows near the optimum where λ/t reaches 1e15). For
+    /// tests that compare the two solvers' answers, not for the MPC.
+    pub fn reference() -> Self {
+        Self {
+            max_iter: 200,
+            tol_feas: 1e-12,
+            tol_gap_abs: 1e-12,
+            tol_gap_rel: 1e-14,
+            refine_steps: 3,
+            ..Self::default()
+        }
+    }
+}
+
 /// The data of one QP, pre-sized at construction and refilled in place.
 ///
 /// `NA` ≤ `NX` states are propagated by the dynamics: A_k is zero outside its leading
