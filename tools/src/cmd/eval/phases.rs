@@ -50,9 +50,10 @@ pub struct PhaseLog {
     /// Where each push phase ended: the controller's distance (m) and heading error
     /// (rad) to the goal in its last cycle.
     pub push_ends: Vec<(f64, f64)>,
-    /// The task's lower bound on the time to goal, s (module docs).
-    pub lower_bound_s: f64,
-    /// Its push part: the straight box path at `v_push_max`, s.
+    /// The approach leg of the task's lower bound on the time to goal (module docs):
+    /// the robot's straight path to the pre-push pose at `v_cruise`, s.
+    pub approach_bound_s: f64,
+    /// Its push leg: the box's straight path to the goal at `v_push_max`, s.
     pub push_bound_s: f64,
     /// The push phase under way: summed box speed and ticks.
     current: Option<(f64, u32)>,
@@ -63,12 +64,17 @@ pub struct PhaseLog {
 impl PhaseLog {
     /// An empty log for `task` (its lower bound computed).
     pub fn new(spec: &EpisodeSpec, task: &Task) -> Self {
-        let (approach, push) = bound_parts(spec, task);
+        let (approach_bound_s, push_bound_s) = bound_parts(spec, task);
         Self {
-            lower_bound_s: approach + push,
-            push_bound_s: push,
+            approach_bound_s,
+            push_bound_s,
             ..Self::default()
         }
+    }
+
+    /// The task's lower bound on the time to goal (module docs), s.
+    pub fn lower_bound_s(&self) -> f64 {
+        self.approach_bound_s + self.push_bound_s
     }
 
     /// One control period of `period_s` spent in `state`, the true robot moving at
@@ -117,14 +123,7 @@ impl PhaseLog {
     }
 }
 
-/// The task's lower bound on the time to goal (module docs), s.
-#[cfg(test)]
-pub fn lower_bound(spec: &EpisodeSpec, task: &Task) -> f64 {
-    let (approach, push) = bound_parts(spec, task);
-    approach + push
-}
-
-/// The lower bound's two legs, s: the robot's to the pre-push pose at `v_cruise` and
+/// The task's lower bound's two legs, s: the robot's to the pre-push pose at `v_cruise` and
 /// the box's to the goal at `v_push_max`.
 pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
     let c = &spec.controller;
@@ -148,7 +147,7 @@ pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
 
 /// The ratio of the time to goal over the lower bound (`None` without a time to goal).
 pub fn time_ratio(e: &EpisodeResult) -> Option<f64> {
-    e.time_to_goal_s.map(|t| t / e.phases.lower_bound_s)
+    e.time_to_goal_s.map(|t| t / e.phases.lower_bound_s())
 }
 
 /// Percentile by nearest rank (p in 0..=100) of `v`; NaN when empty.
@@ -160,11 +159,11 @@ fn p50_p95(v: &[f64]) -> serde_json::Value {
     json!({ "p50": num(pct(v, 50.0)), "p95": num(pct(v, 95.0)) })
 }
 
-/// The report's keys on where time goes: `phase_time_s` (approach, of it turning in place, engage, push: p50
-/// and p95 over the tasks of each task's time in that phase), `pushes_per_task` (p50,
-/// p95, max), `push_speed_mps` (p50 over all push phases of their mean box speed) and
-/// `time_ratio` (p50, p95 over the tasks that reached the goal), with the lower
-/// bound's definition.
+/// The report's keys on where time goes: `phase_time_s` (approach, of it turning in
+/// place, engage, push: p50 and p95 over the tasks of each task's time in that phase),
+/// `pushes_per_task` (p50, p95, max), `push_speed_mps` (p50 over all push phases of
+/// their mean box speed) and `time_ratio` (p50, p95 over the tasks that reached the
+/// goal), with the lower bound's definition.
 pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json::Value> {
     let of = |f: fn(&PhaseLog) -> f64| eps.iter().map(|e| f(&e.phases)).collect::<Vec<_>>();
     let pushes = of(|p| f64::from(p.pushes));
@@ -221,7 +220,7 @@ pub fn verbose(e: &EpisodeResult) -> String {
         p.pushes,
         speeds.join(" "),
         ends.join(" "),
-        p.lower_bound_s,
+        p.lower_bound_s(),
         p.push_bound_s,
         time_ratio(e).map_or("-".to_owned(), |r| format!("{r:.2}")),
     )
@@ -289,6 +288,7 @@ mod tests {
             goal: [2.0, 0.0, 0.0],
         };
         let want = 1.0 / c.task.approach.v_cruise + 2.0 / c.mpc.v_push_max;
-        assert!((lower_bound(&spec, &task) - want).abs() < 1e-12);
+        let (approach, push) = bound_parts(&spec, &task);
+        assert!((approach + push - want).abs() < 1e-12);
     }
 }
