@@ -14,6 +14,7 @@
 //! by index). Solve times are wall-clock and do vary.
 
 pub mod episode;
+pub mod ideal;
 pub mod phases;
 
 use std::io::IsTerminal;

@@ -14,7 +14,10 @@
 //!
 //! It leaves out the orbit around the box, the turns in place, the engage creep and
 //! every acceleration, so a ratio of 1 is not reachable; `time_ratio` = time to goal
-//! / T_lb measures how far a run is from it.
+//! / T_lb measures how far a run is from it. [`super::ideal`] prices the turns a
+//! differential-drive base cannot avoid (`kinematic_ideal` in the report: over T_lb
+//! at p50 1.37 on `--tasks 200 --seed 1`), for telling the part of `time_ratio` a
+//! controller can remove from the part the base's kinematics impose.
 
 use basepush_daemon::task::approach::{BoxView, pre_push_pose};
 use basepush_daemon::task::choose_face;
@@ -55,6 +58,9 @@ pub struct PhaseLog {
     pub approach_bound_s: f64,
     /// Its push leg: the box's straight path to the goal at `v_push_max`, s.
     pub push_bound_s: f64,
+    /// The task's kinematic ideal ([`super::ideal`]), s; `None` when no candidate
+    /// path keeps the robot off the box.
+    pub ideal_s: Option<f64>,
     /// The push phase under way: summed box speed and ticks.
     current: Option<(f64, u32)>,
     /// The last push cycle's distance and heading error.
@@ -62,12 +68,13 @@ pub struct PhaseLog {
 }
 
 impl PhaseLog {
-    /// An empty log for `task` (its lower bound computed).
+    /// An empty log for `task` (its lower bound and kinematic ideal computed).
     pub fn new(spec: &EpisodeSpec, task: &Task) -> Self {
         let (approach_bound_s, push_bound_s) = bound_parts(spec, task);
         Self {
             approach_bound_s,
             push_bound_s,
+            ideal_s: super::ideal::ideal_s(spec, task),
             ..Self::default()
         }
     }
@@ -123,13 +130,12 @@ impl PhaseLog {
     }
 }
 
-/// The task's lower bound's two legs, s: the robot's to the pre-push pose at `v_cruise` and
-/// the box's to the goal at `v_push_max`.
-pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
-    let c = &spec.controller;
+/// The box re-labelled for the face the controller first chooses (the push from the
+/// centre), as the approach sees it.
+pub fn first_push(task: &Task) -> BoxView {
     let face = choose_face(task.box_pose, task.goal);
     let (depth, width) = face.dims(task.body.depth, task.body.width);
-    let view = BoxView {
+    BoxView {
         pose: [
             task.box_pose[0],
             task.box_pose[1],
@@ -138,8 +144,18 @@ pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
         depth,
         width,
         offset: 0.0,
-    };
-    let pp = pre_push_pose(&c.task.approach, &view, spec.scenario.robot.radius);
+    }
+}
+
+/// The task's lower bound's two legs, s: the robot's to the pre-push pose at
+/// `v_cruise` and the box's to the goal at `v_push_max`.
+pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
+    let c = &spec.controller;
+    let pp = pre_push_pose(
+        &c.task.approach,
+        &first_push(task),
+        spec.scenario.robot.radius,
+    );
     let approach = (pp[0] - task.robot[0]).hypot(pp[1] - task.robot[1]);
     let push = (task.goal[0] - task.box_pose[0]).hypot(task.goal[1] - task.box_pose[1]);
     (approach / c.task.approach.v_cruise, push / c.mpc.v_push_max)
@@ -148,6 +164,11 @@ pub fn bound_parts(spec: &EpisodeSpec, task: &Task) -> (f64, f64) {
 /// The ratio of the time to goal over the lower bound (`None` without a time to goal).
 pub fn time_ratio(e: &EpisodeResult) -> Option<f64> {
     e.time_to_goal_s.map(|t| t / e.phases.lower_bound_s())
+}
+
+/// The time to goal over the kinematic ideal (`None` without either).
+pub fn ideal_ratio(e: &EpisodeResult) -> Option<f64> {
+    Some(e.time_to_goal_s? / e.phases.ideal_s?)
 }
 
 /// Percentile by nearest rank (p in 0..=100) of `v`; NaN when empty.
@@ -163,7 +184,9 @@ fn p50_p95(v: &[f64]) -> serde_json::Value {
 /// place, engage, push: p50 and p95 over the tasks of each task's time in that phase),
 /// `pushes_per_task` (p50, p95, max), `push_speed_mps` (p50 over all push phases of
 /// their mean box speed) and `time_ratio` (p50, p95 over the tasks that reached the
-/// goal), with the lower bound's definition.
+/// goal), with the lower bound's definition; `kinematic_ideal` (p50, p95 of the ideal
+/// over the lower bound, and of the time to goal over the ideal; the tasks without
+/// one).
 pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json::Value> {
     let of = |f: fn(&PhaseLog) -> f64| eps.iter().map(|e| f(&e.phases)).collect::<Vec<_>>();
     let pushes = of(|p| f64::from(p.pushes));
@@ -199,10 +222,25 @@ pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json:
             "lower_bound": "straight path from the robot's start to the pre-push pose of the first chosen face at v_cruise, plus the straight box path to the goal at v_push_max; time_ratio = time to goal / that bound, over the tasks that reached the goal",
         }),
     );
+    let over_bound: Vec<f64> = eps
+        .iter()
+        .filter_map(|e| Some(e.phases.ideal_s? / e.phases.lower_bound_s()))
+        .collect();
+    let over_ideal: Vec<f64> = eps.iter().filter_map(ideal_ratio).collect();
+    m.insert(
+        "kinematic_ideal".into(),
+        json!({
+            "over_lower_bound": p50_p95(&over_bound),
+            "time_over_ideal": p50_p95(&over_ideal),
+            "tasks_without": eps.iter().filter(|e| e.phases.ideal_s.is_none()).count(),
+            "definition": "the fastest forward Dubins path (turn radii 0.01-1.5 m, clear of the box) from the robot's start to the pre-push pose of the first chosen face, each segment at its cap (v_cruise; min(v_cruise, omega_cruise * radius) on arcs), plus v_cruise / (2 a_max) for the start from rest, plus the clearance and the straight box path to the goal at v_push_max; no other acceleration, stop or box turn is priced",
+        }),
+    );
     m
 }
 
-/// The per-task part of `--verbose`: phase times, pushes, push speeds, ratio.
+/// The per-task part of `--verbose`: phase times, pushes, push speeds, bound, ideal,
+/// ratio.
 pub fn verbose(e: &EpisodeResult) -> String {
     let p = &e.phases;
     let speeds: Vec<String> = p.push_speeds.iter().map(|s| format!("{s:.3}")).collect();
@@ -212,7 +250,7 @@ pub fn verbose(e: &EpisodeResult) -> String {
         .map(|(d, y)| format!("{d:.3}m/{:.1}deg", y.to_degrees()))
         .collect();
     format!(
-        "approach {:.1} s (turning {:.1} s) engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s ends [{}] bound {:.1} s (push {:.1} s) ratio {}",
+        "approach {:.1} s (turning {:.1} s) engage {:.1} s push {:.1} s pushes {} push speed [{}] m/s ends [{}] bound {:.1} s (push {:.1} s) ideal {} s ratio {}",
         p.approach_s,
         p.turning_s,
         p.engage_s,
@@ -222,6 +260,7 @@ pub fn verbose(e: &EpisodeResult) -> String {
         ends.join(" "),
         p.lower_bound_s(),
         p.push_bound_s,
+        p.ideal_s.map_or("-".to_owned(), |t| format!("{t:.1}")),
         time_ratio(e).map_or("-".to_owned(), |r| format!("{r:.2}")),
     )
 }
@@ -290,5 +329,31 @@ mod tests {
         let want = 1.0 / c.task.approach.v_cruise + 2.0 / c.mpc.v_push_max;
         let (approach, push) = bound_parts(&spec, &task);
         assert!((approach + push - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn the_report_puts_the_ideal_against_the_bound_and_the_time() {
+        let episode = |time: Option<f64>, ideal: Option<f64>| EpisodeResult {
+            time_to_goal_s: time,
+            phases: PhaseLog {
+                approach_bound_s: 4.0,
+                push_bound_s: 6.0,
+                ideal_s: ideal,
+                ..PhaseLog::default()
+            },
+            ..EpisodeResult::default()
+        };
+        let eps = [
+            episode(Some(15.0), Some(12.0)),
+            episode(None, Some(12.0)),
+            episode(Some(20.0), None),
+        ];
+        let keys = report_keys(&eps);
+        let k = &keys["kinematic_ideal"];
+        assert!((k["over_lower_bound"]["p50"].as_f64().unwrap() - 1.2).abs() < 1e-12);
+        // only the task with both a time to goal and an ideal
+        assert!((k["time_over_ideal"]["p50"].as_f64().unwrap() - 1.25).abs() < 1e-12);
+        assert_eq!(k["tasks_without"], 1);
+        assert!((keys["time_ratio"]["p50"].as_f64().unwrap() - 1.5).abs() < 1e-12);
     }
 }
