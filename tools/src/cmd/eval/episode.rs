@@ -466,21 +466,28 @@ fn conclude(
     res
 }
 
+/// The specification the eval's unit tests share: the default scenario and
+/// controller, a 1 s time limit.
+#[cfg(test)]
+pub fn test_spec() -> EpisodeSpec {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../config/scenarios/tiago-box.toml"
+    );
+    EpisodeSpec {
+        scenario: Scenario::load(path).unwrap(),
+        randomize: false,
+        time_limit_s: 1.0,
+        controller: ControllerConfig::default(),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
 
     fn spec() -> EpisodeSpec {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../config/scenarios/tiago-box.toml"
-        );
-        EpisodeSpec {
-            scenario: Scenario::load(path).unwrap(),
-            randomize: false,
-            time_limit_s: 1.0,
-            controller: ControllerConfig::default(),
-        }
+        test_spec()
     }
 
     #[test]

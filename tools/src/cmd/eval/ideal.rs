@@ -203,16 +203,7 @@ mod tests {
     use super::*;
 
     fn spec() -> EpisodeSpec {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../config/scenarios/tiago-box.toml"
-        );
-        EpisodeSpec {
-            scenario: basepush_dynamics::scenario::Scenario::load(path).unwrap(),
-            randomize: false,
-            time_limit_s: 1.0,
-            controller: basepush_daemon::controller::ControllerConfig::default(),
-        }
+        super::super::episode::test_spec()
     }
 
     /// The pre-push pose's x of the paper face of a box at the origin.

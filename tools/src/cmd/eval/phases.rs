@@ -303,16 +303,7 @@ mod tests {
 
     #[test]
     fn the_lower_bound_is_the_two_straight_legs() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/../config/scenarios/tiago-box.toml"
-        );
-        let spec = EpisodeSpec {
-            scenario: basepush_dynamics::scenario::Scenario::load(path).unwrap(),
-            randomize: false,
-            time_limit_s: 1.0,
-            controller: basepush_daemon::controller::ControllerConfig::default(),
-        };
+        let spec = super::super::episode::test_spec();
         let c = &spec.controller;
         // box at the origin, goal 2 m ahead along +x: the paper face, pre-push pose
         // at x = −W_o/2 − r_r − clearance; the robot 1 m behind that
