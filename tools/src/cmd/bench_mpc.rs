@@ -63,6 +63,12 @@ pub struct Args {
     /// default), `clarabel` (the reference); both print their ratios.
     #[arg(long, value_enum, value_delimiter = ',', default_value = "riccati")]
     pub qp: Vec<QpSolver>,
+    /// A basepushd configuration whose `[mpc]` and `[controller]` tables (and
+    /// `runtime.period_s`) the episodes are recorded and replayed with instead of the
+    /// defaults, as `basepush eval --config` runs them (to time a tuning: the states a
+    /// tuning visits change the figures as much as its solves do).
+    #[arg(long, value_name = "FILE")]
+    pub config: Option<std::path::PathBuf>,
     /// The peer solvers are benchmarked by `basepush bench peers`.
     #[arg(long)]
     pub peers: bool,
@@ -254,12 +260,15 @@ pub fn run(args: Args) -> Result<ExitCode> {
         scenario,
         randomize: false,
         time_limit_s: 60.0,
-        controller: ControllerConfig::default(),
+        controller: super::eval::tuning(args.config.as_deref())?,
     };
-    let cfg = ControllerConfig::default();
+    let cfg = spec.controller.clone();
     let episodes = record_episodes(&spec, args.seed, args.episodes)?;
     println!(
-        "MPC: N = {}, {} SQP iterations (QPs before the last to gap {:.0e} / feasibility {:.0e}), qp_max_iter {}, default formulation {:?}, default QP solver {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
+        "MPC ({}): N = {}, {} SQP iterations (QPs before the last to gap {:.0e} / feasibility {:.0e}), qp_max_iter {}, formulation {:?}, QP solver {:?}; {} recorded push cycles of {} episodes (seed {}), replayed without a budget",
+        args.config
+            .as_ref()
+            .map_or("the defaults".to_owned(), |p| p.display().to_string()),
         cfg.mpc.horizon,
         cfg.mpc.sqp_iterations,
         cfg.mpc.early_qp_tol_gap,

@@ -240,8 +240,20 @@ fn check_args(args: &Args) -> Result<()> {
 fn episode_spec(args: &Args) -> Result<EpisodeSpec> {
     let scenario = Scenario::load(&args.scenario)
         .with_context(|| format!("loading the scenario {}", args.scenario.display()))?;
+    Ok(EpisodeSpec {
+        scenario,
+        randomize: args.randomize,
+        time_limit_s: args.time_limit,
+        controller: tuning(args.config.as_deref())?,
+    })
+}
+
+/// The controller's defaults, or with `config` (a basepushd configuration) its
+/// `[mpc]` and `[controller]` tables and `runtime.period_s`: the tuning `--config`
+/// selects (here and in `basepush bench mpc`).
+pub fn tuning(config: Option<&std::path::Path>) -> Result<ControllerConfig> {
     let mut controller = ControllerConfig::default();
-    if let Some(path) = &args.config {
+    if let Some(path) = config {
         let c = basepush_daemon::config::Config::load(path)
             .and_then(|c| c.validate().map(|()| c))
             .with_context(|| format!("loading the configuration {}", path.display()))?;
@@ -249,12 +261,7 @@ fn episode_spec(args: &Args) -> Result<EpisodeSpec> {
         controller.task = c.controller;
         controller.dt = c.runtime.period_s;
     }
-    Ok(EpisodeSpec {
-        scenario,
-        randomize: args.randomize,
-        time_limit_s: args.time_limit,
-        controller,
-    })
+    Ok(controller)
 }
 
 /// A progress bar on a terminal; hidden otherwise, so that logs stay clean.
