@@ -522,3 +522,30 @@ fn report_json(args: &Args, s: &Summary, eps: &[EpisodeResult]) -> serde_json::V
     }
     report
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_tuning_file_replaces_the_controller_tables_and_a_bad_one_is_refused() {
+        assert_eq!(tuning(None).unwrap(), ControllerConfig::default());
+        let dir = std::env::temp_dir().join(format!("eval-tuning-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let good = dir.join("good.toml");
+        std::fs::write(
+            &good,
+            "[runtime]\nperiod_s = 0.01\n[mpc]\npath_turn_rate = 0.4\n[controller]\nstall_cycles = 400\n",
+        )
+        .unwrap();
+        let c = tuning(Some(&good)).unwrap();
+        assert_eq!(c.mpc.path_turn_rate, 0.4);
+        assert_eq!(c.task.stall_cycles, 400);
+        assert_eq!(c.dt, 0.01);
+        let bad = dir.join("bad.toml");
+        std::fs::write(&bad, "[mpc]\nhorizon = 0\n").unwrap();
+        let err = format!("{:#}", tuning(Some(&bad)).unwrap_err());
+        assert!(err.contains("bad.toml") && err.contains("horizon"), "{err}");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}
