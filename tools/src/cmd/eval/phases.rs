@@ -233,7 +233,7 @@ pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json:
             "over_lower_bound": p50_p95(&over_bound),
             "time_over_ideal": p50_p95(&over_ideal),
             "tasks_without": eps.iter().filter(|e| e.phases.ideal_s.is_none()).count(),
-            "definition": "the fastest forward Dubins path (turn radii 0.01-1.5 m, clear of the box) from the robot's start to the pre-push pose of the first chosen face, each segment at its cap (v_cruise; min(v_cruise, omega_cruise * radius) on arcs), plus v_cruise / (2 a_max) for the start from rest, plus the clearance and the straight box path to the goal at v_push_max; no other acceleration, stop or box turn is priced",
+            "definition": "the fastest forward path clear of the box (Dubins words of turn radii 0.05-1.5 m; straight legs with turns in place, direct or through one or two waypoints around the box) from the robot's start to the pre-push pose of the first chosen face, each segment at its cap (v_cruise; min(v_cruise, omega_cruise * radius) on arcs; omega_cruise turning in place), plus v_cruise / (2 a_max) for the start from rest, plus the clearance and the straight box path to the goal at v_push_max; no other acceleration, stop or box turn is priced",
         }),
     );
     m
