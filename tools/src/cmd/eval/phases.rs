@@ -16,7 +16,7 @@
 //! every acceleration, so a ratio of 1 is not reachable; `time_ratio` = time to goal
 //! / T_lb measures how far a run is from it. [`super::ideal`] prices the turns a
 //! differential-drive base cannot avoid (`kinematic_ideal` in the report: over T_lb
-//! at p50 1.37 on `--tasks 200 --seed 1`), for telling the part of `time_ratio` a
+//! at p50 1.35 on `--tasks 200 --seed 1`), for telling the part of `time_ratio` a
 //! controller can remove from the part the base's kinematics impose.
 
 use basepush_daemon::task::approach::{BoxView, pre_push_pose};
@@ -233,7 +233,7 @@ pub fn report_keys(eps: &[EpisodeResult]) -> serde_json::Map<String, serde_json:
             "over_lower_bound": p50_p95(&over_bound),
             "time_over_ideal": p50_p95(&over_ideal),
             "tasks_without": eps.iter().filter(|e| e.phases.ideal_s.is_none()).count(),
-            "definition": "the fastest forward path clear of the box (Dubins words of turn radii 0.05-1.5 m; straight legs with turns in place, direct or through one or two waypoints around the box) from the robot's start to the pre-push pose of the first chosen face, each segment at its cap (v_cruise; min(v_cruise, omega_cruise * radius) on arcs; omega_cruise turning in place), plus v_cruise / (2 a_max) for the start from rest, plus the clearance and the straight box path to the goal at v_push_max; no other acceleration, stop or box turn is priced",
+            "definition": "the fastest forward way clear of the box from the robot's start, at rest, to the pre-push pose of the first chosen face: Dubins words of turn radii 0.05-1.5 m at v_cruise (arcs at min(v_cruise, omega_cruise * radius)) plus v_cruise / (2 a_max), or straight legs with turns in place, direct or through one or two waypoints around the box, each turn and leg from rest to rest (omega_cruise and alpha_max, v_cruise and a_max); plus the clearance and the straight box path to the goal at v_push_max. Dubins paths change curvature instantly and do not brake; no engage, no braking at the goal, no box turn is priced",
         }),
     );
     m
