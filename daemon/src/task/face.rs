@@ -9,6 +9,8 @@ use std::f64::consts::{FRAC_PI_2, PI};
 
 use basepush_dynamics::wrap_angle;
 
+use super::approach::BoxView;
+
 /// One face of the box and its re-labelling.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Face(pub usize);
@@ -44,6 +46,18 @@ impl Face {
     /// The re-labelled heading of a box at heading `theta`.
     pub fn heading(self, theta: f64) -> f64 {
         theta + self.heading_offset()
+    }
+
+    /// The box at `pose` (x, y, θ) of `depth` × `width` re-labelled so this face is its
+    /// −x face, to be touched at `offset` along it.
+    pub fn view(self, pose: [f64; 3], depth: f64, width: f64, offset: f64) -> BoxView {
+        let (depth, width) = self.dims(depth, width);
+        BoxView {
+            pose: [pose[0], pose[1], self.heading(pose[2])],
+            depth,
+            width,
+            offset,
+        }
     }
 }
 

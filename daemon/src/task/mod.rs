@@ -287,13 +287,7 @@ impl TaskMachine {
 
     /// The box re-labelled for `face`.
     pub fn box_view(&self, pose: [f64; 3], face: Face) -> BoxView {
-        let (depth, width) = face.dims(self.depth, self.width);
-        BoxView {
-            pose: [pose[0], pose[1], face.heading(pose[2])],
-            depth,
-            width,
-            offset: self.offset,
-        }
+        face.view(pose, self.depth, self.width, self.offset)
     }
 
     /// Tells the machine how the MPC did this cycle: `usable` false means it fell back

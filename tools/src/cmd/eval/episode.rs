@@ -486,13 +486,9 @@ pub fn test_spec() -> EpisodeSpec {
 mod tests {
     use super::*;
 
-    fn spec() -> EpisodeSpec {
-        test_spec()
-    }
-
     #[test]
     fn the_daemon_configuration_gives_the_controller_eval_ran_before() {
-        let spec = spec();
+        let spec = test_spec();
         let task = draw_task(&spec, task_seed(1, 0));
         let config = daemon_config(&spec, &task).unwrap();
         let mut old = spec.controller.clone();
@@ -504,7 +500,7 @@ mod tests {
 
     #[test]
     fn process_flags_parse_back_to_the_same_bits() {
-        let mut spec = spec();
+        let mut spec = test_spec();
         spec.randomize = true;
         let task = draw_task(&spec, task_seed(3, 5));
         let p = process_args(&spec, &task, std::path::Path::new("s.toml")).unwrap();
@@ -529,7 +525,7 @@ mod tests {
 
     #[test]
     fn an_episode_starts_with_the_runtimes_stop_and_repeats_bit_for_bit() {
-        let spec = spec();
+        let spec = test_spec();
         let task = draw_task(&spec, task_seed(1, 22));
         let run = || {
             let mut log = Vec::new();

@@ -42,7 +42,8 @@
 //! (the candidates are not every path a unicycle can drive), but no run of the real
 //! loop reaches it.
 
-use basepush_daemon::task::approach::{BoxView, pre_push_pose, rect_distance};
+use basepush_daemon::task::Face;
+use basepush_daemon::task::approach::{pre_push_pose, rect_distance};
 use basepush_dynamics::geometry::to_frame;
 use basepush_dynamics::wrap_angle;
 use std::f64::consts::FRAC_PI_2;
@@ -69,12 +70,7 @@ pub fn ideal_s(spec: &EpisodeSpec, task: &Task) -> Option<f64> {
     let view = first_push(task);
     let pre = pre_push_pose(a, &view, radius);
     // the box as it is, for the clearance check: any face's labelling will do
-    let body = BoxView {
-        pose: task.box_pose,
-        depth: task.body.depth,
-        width: task.body.width,
-        offset: 0.0,
-    };
+    let body = Face::PAPER.view(task.box_pose, task.body.depth, task.body.width, 0.0);
     let around = (body.depth / 2.0).hypot(body.width / 2.0) + radius;
     let mut waypoints = [[0.0; 2]; 2 * WAYPOINTS];
     for (i, w) in waypoints.iter_mut().enumerate() {
@@ -146,12 +142,12 @@ pub fn fastest_path(
     (centre, waypoints): ([f64; 2], &[[f64; 2]]),
     clear: impl Fn([f64; 2]) -> bool,
 ) -> Option<f64> {
-    let mut best = spun(from, &[], to, caps, &clear);
+    let mut best = spun(from, &[], to, caps, None, &clear);
     for (i, w) in waypoints.iter().enumerate() {
-        best = fastest(best, spun(from, &[*w], to, caps, &clear));
+        best = fastest(best, spun(from, &[*w], to, caps, best, &clear));
         for u in &waypoints[i + 1..] {
-            best = fastest(best, spun(from, &[*w, *u], to, caps, &clear));
-            best = fastest(best, spun(from, &[*u, *w], to, caps, &clear));
+            best = fastest(best, spun(from, &[*w, *u], to, caps, best, &clear));
+            best = fastest(best, spun(from, &[*u, *w], to, caps, best, &clear));
         }
     }
     let start = caps.v / (2.0 * caps.a);
@@ -205,10 +201,9 @@ fn dubins(
             if best.or(under).is_some_and(|b| b <= time) {
                 continue;
             }
-            let steps = (path.length() / SAMPLE_STEP).ceil().max(1.0) as usize;
-            let free = (0..=steps).all(|i| {
-                let q = path.sample(path.length() * i as f64 / steps as f64);
-                clear([q.x(), q.y()])
+            let free = sampled_clear(path.length(), clear, |s| {
+                let q = path.sample(s);
+                [q.x(), q.y()]
             });
             if free {
                 best = Some(time);
@@ -216,6 +211,17 @@ fn dubins(
         }
     }
     best
+}
+
+/// Whether every point `point_at(s)`, s every [`SAMPLE_STEP`] or less from 0 to
+/// `length` (both ends included), passes `clear`.
+fn sampled_clear(
+    length: f64,
+    clear: &impl Fn([f64; 2]) -> bool,
+    point_at: impl Fn(f64) -> [f64; 2],
+) -> bool {
+    let steps = (length / SAMPLE_STEP).ceil().max(1.0) as usize;
+    (0..=steps).all(|i| clear(point_at(length * i as f64 / steps as f64)))
 }
 
 /// The smaller of two candidate times.
@@ -230,12 +236,14 @@ fn fastest(a: Option<f64>, b: Option<f64>) -> Option<f64> {
 /// every corner (and at both ends onto the pose's heading); `None` when a leg is not
 /// clear. A turn in place begins and ends at rest, so every turn is priced from rest to
 /// rest at `alpha`, and every leg from rest to rest at `a`, but the last when no turn
-/// follows it (it may run on into the engage).
+/// follows it (it may run on into the engage). A way that takes `under` (when given)
+/// or longer before its last turn is not checked further: `None`.
 fn spun(
     from: [f64; 3],
     via: &[[f64; 2]],
     to: [f64; 3],
     caps: Caps,
+    under: Option<f64>,
     clear: &impl Fn([f64; 2]) -> bool,
 ) -> Option<f64> {
     let turn = |angle: f64| rest_to_rest(wrap_angle(angle).abs(), caps.omega, caps.alpha);
@@ -259,12 +267,9 @@ fn spun(
                     from_rest(len, caps.v, caps.a)
                 };
             heading = bearing;
-            let steps = (len / SAMPLE_STEP).ceil().max(1.0) as usize;
-            let free = (0..=steps).all(|i| {
-                let f = i as f64 / steps as f64;
-                clear([at[0] + f * dx, at[1] + f * dy])
-            });
-            if !free {
+            if under.is_some_and(|b| b <= time)
+                || !sampled_clear(len, clear, |s| [at[0] + s / len * dx, at[1] + s / len * dy])
+            {
                 return None;
             }
         }
@@ -277,13 +282,9 @@ fn spun(
 mod tests {
     use std::f64::consts::PI;
 
-    use super::super::episode::{draw_task, task_seed};
+    use super::super::episode::{draw_task, task_seed, test_spec};
     use super::super::phases::bound_parts;
     use super::*;
-
-    fn spec() -> EpisodeSpec {
-        super::super::episode::test_spec()
-    }
 
     /// The pre-push pose's x of the paper face of a box at the origin.
     fn pre_x(spec: &EpisodeSpec) -> f64 {
@@ -294,7 +295,7 @@ mod tests {
 
     #[test]
     fn a_robot_behind_the_face_drives_straight_in() {
-        let spec = spec();
+        let spec = test_spec();
         let c = &spec.controller;
         let a = &c.task.approach;
         let task = Task {
@@ -349,7 +350,7 @@ mod tests {
     fn a_path_through_the_box_is_never_taken() {
         // the robot on the far side of the box, facing the pushed face's pose
         // through it: the straight line crosses the box
-        let spec = spec();
+        let spec = test_spec();
         let a = &spec.controller.task.approach;
         let x0 = -pre_x(&spec);
         let task = Task {
@@ -382,7 +383,7 @@ mod tests {
 
     #[test]
     fn the_ideal_is_never_below_the_straight_bound() {
-        let spec = spec();
+        let spec = test_spec();
         let a = &spec.controller.task.approach;
         // every candidate is at least as long as the straight line and no faster
         let floor = a.clearance / spec.controller.mpc.v_push_max;

@@ -133,18 +133,7 @@ impl PhaseLog {
 /// The box re-labelled for the face the controller first chooses (the push from the
 /// centre), as the approach sees it.
 pub fn first_push(task: &Task) -> BoxView {
-    let face = choose_face(task.box_pose, task.goal);
-    let (depth, width) = face.dims(task.body.depth, task.body.width);
-    BoxView {
-        pose: [
-            task.box_pose[0],
-            task.box_pose[1],
-            face.heading(task.box_pose[2]),
-        ],
-        depth,
-        width,
-        offset: 0.0,
-    }
+    choose_face(task.box_pose, task.goal).view(task.box_pose, task.body.depth, task.body.width, 0.0)
 }
 
 /// The task's lower bound's two legs, s: the robot's to the pre-push pose at
